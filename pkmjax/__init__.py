@@ -1,0 +1,24 @@
+"""pkmjax: dimensional synthesis of parallel robots in JAX.
+
+Importing pkmjax enables float64 (``jax_enable_x64``), the default of every entry point; the
+kernels are dtype-generic, so a robot cast with :func:`pkmjax.robot.astype` to float32 runs in
+float32 (e.g. on accelerators).
+"""
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from . import soa, linalg  # noqa: E402
+from .robot import (  # noqa: E402
+    LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
+    base_circular, base_pairwise_pyramid, platform_circular, platform_pairwise, frames_from_list,
+    euler_xyz, LEG_CHAINS,
+)
+from .kinematics import (  # noqa: E402
+    leg_forward_kinematics, leg_geometric_jacobian, constraints, constraint_jacobians,
+    full_inverse_jacobian, inverse_jacobian, joint_velocities, joint_accelerations,
+    inverse_jacobian_dot_xd,
+)
+from .ik import IKSettings, pose_ik, trajectory_ik  # noqa: E402
+
+__version__ = "0.1.0"

@@ -1,0 +1,227 @@
+"""Inverse kinematics on the full constraints: at poses and along trajectories (Sec. 2.1, eq. 8).
+
+Every leg is solved independently (dPhi/dq is block diagonal) by a damped Newton /
+Levenberg-Marquardt iteration
+
+    (Phi_q^T Phi_q + lambda I) dq = -Phi_q^T Phi,   lambda = mu |Phi|^2 + lambda_0,
+
+whose damping vanishes quadratically at a solution (so the last steps are Newton steps) and
+keeps singular Jacobians finite.  The step is scaled down uniformly so that no revolute
+joint moves more than ``max_step_rev`` and no prismatic joint more than a fraction of the
+leg's size per iteration.  All legs, poses and designs of a batch iterate together in one
+``lax.while_loop`` with per-element convergence masks; the loop ends when all converged or
+at ``max_iter``.  Outputs are always finite: failure is reported through flags.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import kinematics as K
+from . import linalg
+from . import soa as S
+from .robot import ParallelRobot
+
+
+class IKSettings(NamedTuple):
+    max_iter: int = 50
+    tol_trans: float = 1e-10  # m, max abs translational residual
+    tol_rot: float = 1e-10  # rad
+    mu: float = 1.0
+    lambda0: float = 1e-12
+    max_step_rev: float = 0.5  # rad per iteration
+    max_step_pris: float = 0.25  # fraction of the leg reach per iteration
+
+
+class PoseIKResult(NamedTuple):
+    """q (..., m, n), phi (..., m, 6), success (..., m) per leg, iterations (..., m)."""
+    q: jax.Array
+    phi: jax.Array
+    success: jax.Array
+    iterations: jax.Array
+
+    @property
+    def pose_success(self):
+        """(...,): all legs of the pose converged."""
+        return jnp.all(self.success, axis=-1)
+
+
+class TrajectoryIKResult(NamedTuple):
+    """q, qd, qdd (T, m, n); phi_max (T,) largest |Phi| over legs; success (T,);
+    first_failure () index of the first failing sample (T if none); iterations (T,)."""
+    q: jax.Array
+    qd: jax.Array
+    qdd: jax.Array
+    phi_max: jax.Array
+    success: jax.Array
+    first_failure: jax.Array
+    iterations: jax.Array
+
+
+def leg_reach(robot: ParallelRobot):
+    """Sum of the constant link offsets of each leg, (m,): a length scale for step limits."""
+    return jnp.sum(jnp.sqrt(robot.dh_a**2 + robot.dh_d**2), axis=-1)
+
+
+def _step_limits(robot: ParallelRobot, settings: IKSettings):
+    reach = leg_reach(robot) + jnp.sqrt(jnp.sum(robot.base_pos**2, -1)) + 1e-3
+    pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
+    lim = pris * settings.max_step_pris * reach[:, None] + (1 - pris) * settings.max_step_rev
+    return tuple(lim[:, j] for j in range(robot.n_joints))
+
+
+def _converged(phi, s: IKSettings):
+    et = jnp.maximum(jnp.maximum(jnp.abs(phi[0]), jnp.abs(phi[1])), jnp.abs(phi[2]))
+    er = jnp.maximum(jnp.maximum(jnp.abs(phi[3]), jnp.abs(phi[4])), jnp.abs(phi[5]))
+    ok = (et <= s.tol_trans) & (er <= s.tol_rot)
+    return ok & jnp.isfinite(et) & jnp.isfinite(er)
+
+
+def lm_step_soa(ev: K.ConstraintEval, limits, s: IKSettings):
+    """One damped Newton step dq (tuple over joints) from an evaluation of the constraints."""
+    Jq, phi = ev.phi_q, ev.phi
+    n = len(Jq[0])
+    norm2 = sum(p * p for p in phi)
+    lam = s.mu * norm2 + s.lambda0
+    A = tuple(tuple(sum(Jq[k][i] * Jq[k][j] for k in range(6)) + (lam if i == j else 0.0)
+                    for j in range(n)) for i in range(n))
+    g = tuple(-sum(Jq[k][i] * phi[k] for k in range(6)) for i in range(n))
+    dq = linalg.cholesky_solve(A, g)
+    ratio = None
+    for j in range(n):
+        r = jnp.abs(dq[j]) / limits[j]
+        ratio = r if ratio is None else jnp.maximum(ratio, r)
+    scale = 1.0 / jnp.maximum(ratio, 1.0)
+    scale = jnp.where(jnp.isfinite(scale), scale, 0.0)
+    return tuple(jnp.where(jnp.isfinite(d), d * scale, 0.0) for d in dq)
+
+
+def solve_soa(lp, pp, q0, x, limits, s: IKSettings):
+    """Batched LM solve.  q0: tuple over joints of (..., m); x: 6-tuple of (...,).
+
+    Returns (q, ev, converged (..., m), iterations (..., m))."""
+    ev0 = K.evaluate_constraints_soa(lp, pp, q0, x)
+    conv0 = _converged(ev0.phi, s)
+    it0 = jnp.zeros(conv0.shape, jnp.int32)
+
+    def cond(c):
+        _, _, conv, _, k = c
+        return (k < s.max_iter) & ~jnp.all(conv)
+
+    def body(c):
+        q, ev, conv, its, k = c
+        dq = lm_step_soa(ev, limits, s)
+        qn = tuple(jnp.where(conv, qj, qj + dj) for qj, dj in zip(q, dq))
+        evn = K.evaluate_constraints_soa(lp, pp, qn, x)
+        convn = _converged(evn.phi, s)
+        return qn, evn, convn, its + (~conv).astype(jnp.int32), k + 1
+
+    q, ev, conv, its, _ = jax.lax.while_loop(cond, body, (q0, ev0, conv0, it0, jnp.int32(0)))
+    return q, ev, conv, its
+
+
+def _wrap(q, pris):
+    """Revolute joint values into (-pi, pi]."""
+    return q - (1 - pris) * 2 * jnp.pi * jnp.round(q / (2 * jnp.pi))
+
+
+def random_joint_values(robot: ParallelRobot, key, shape):
+    """Uniform joint values within the limits, shape (*shape, m, n).  Prismatic joints are
+    drawn from [q_min, q_min + 2 reach] where the upper limit is much larger."""
+    pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
+    reach = leg_reach(robot)[:, None] + jnp.sqrt(jnp.sum(robot.base_pos**2, -1))[:, None]
+    lo = jnp.maximum(robot.q_min, -jnp.pi * (1 - pris) - 1e9 * pris)
+    hi = jnp.minimum(robot.q_max, jnp.pi * (1 - pris) + pris * (robot.q_min + 2 * reach))
+    u = jax.random.uniform(key, tuple(shape) + lo.shape, dtype=lo.dtype)
+    return lo + u * (hi - lo)
+
+
+def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
+            settings: IKSettings = IKSettings()) -> PoseIKResult:
+    """IK at poses x (..., 6) from initial values q0 (..., m, n) (default: zeros).
+
+    With ``n_restarts`` > 0 and a ``key``, each leg is additionally started from that many
+    random joint values; per leg the first converged start is kept (the given q0 first),
+    otherwise the start with the smallest residual.  Revolute results are wrapped to (-pi, pi].
+    """
+    x = jnp.asarray(x, dtype=robot.dh_a.dtype)
+    batch = x.shape[:-1]
+    m, n = robot.n_legs, robot.n_joints
+    if q0 is None:
+        q0 = jnp.zeros(batch + (m, n), x.dtype)
+    q0 = jnp.broadcast_to(jnp.asarray(q0, x.dtype), batch + (m, n))
+    if n_restarts > 0:
+        if key is None:
+            raise ValueError("pose_ik with n_restarts > 0 needs a jax.random key")
+        qr = random_joint_values(robot, key, (n_restarts,) + batch)
+        starts = jnp.concatenate([q0[None], qr], axis=0)
+    else:
+        starts = q0[None]
+    xs = jnp.broadcast_to(x, (starts.shape[0],) + x.shape)
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    q, ev, conv, its = solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
+                                 _step_limits(robot, settings), settings)
+    qa = S.to_last(q)
+    phi = S.to_last(ev.phi)
+    err = jnp.max(jnp.abs(phi), axis=-1)
+    err = jnp.where(jnp.isfinite(err), err, jnp.inf)
+    # choose per leg: the first converged start (q0 first), else the smallest residual
+    R = starts.shape[0]
+    order = jnp.arange(R, dtype=err.dtype).reshape((R,) + (1,) * (err.ndim - 1))
+    score = jnp.where(conv, order - R, err)
+    best = jnp.argmin(score, axis=0)
+    take = lambda v: jnp.take_along_axis(v, best[None, ..., None], axis=0)[0]
+    q_best = take(qa)
+    pris = jnp.asarray(robot.prismatic, dtype=x.dtype)
+    q_best = _wrap(q_best, pris)
+    q_best = jnp.where(jnp.isfinite(q_best), q_best, 0.0)
+    phi_best = take(phi)
+    phi_best = jnp.where(jnp.isfinite(phi_best), phi_best, 1e6)
+    conv_best = jnp.take_along_axis(conv, best[None], axis=0)[0]
+    its_best = jnp.take_along_axis(its, best[None], axis=0)[0]
+    return PoseIKResult(q_best, phi_best, conv_best, its_best)
+
+
+def trajectory_ik(robot: ParallelRobot, x, xd, xdd, q0, dt,
+                  settings: IKSettings = IKSettings(max_iter=20, tol_trans=1e-9, tol_rot=1e-9),
+                  fail_tol: float = 1e-3) -> TrajectoryIKResult:
+    """IK along a trajectory x, xd, xdd (T, 6) sampled at ``dt``, from q0 (m, n) near x[0].
+
+    Each sample starts from the prediction of eq. (8), q_k + qd_k dt + qdd_k dt^2/2, and
+    iterates to ``settings`` tolerances; qd and qdd follow from eq. (5) and (7) (exact,
+    including the J~^-1-dot term) at the converged q.  A sample fails if the largest
+    residual exceeds ``fail_tol`` or the iteration did not reach the tolerance.
+    """
+    dtype = robot.dh_a.dtype
+    x, xd, xdd = (jnp.asarray(v, dtype) for v in (x, xd, xdd))
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    limits = _step_limits(robot, settings)
+    q0 = S.from_last(jnp.asarray(q0, dtype))
+    zeros = tuple(jnp.zeros_like(c) for c in q0)
+
+    def step(carry, inp):
+        q, qd, qdd, first = carry
+        xk, xdk, xddk = (S.from_last(v) for v in inp)
+        qp = tuple(a + b * dt + 0.5 * c * dt * dt for a, b, c in zip(q, qd, qdd))
+        qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
+        qn, ev, conv, its = solve_soa(lp, pp, qp, xk, limits, settings)
+        fac = linalg.lu_factor(ev.phi_q)
+        qdn = K.joint_velocities_soa(fac, ev.phi_x, xdk)
+        h = K.constraint_second_derivative_soa(lp, pp, qn, qdn, xk, xdk)
+        qddn = K.joint_accelerations_soa(fac, ev.phi_x, xddk, h)
+        phi_max = jnp.max(jnp.stack([jnp.max(jnp.abs(p)) for p in ev.phi]))
+        ok_vals = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in qn + qdn + qddn]))
+        ok = jnp.all(conv) & (phi_max <= fail_tol) & ok_vals
+        fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
+        qn, qdn, qddn = fin(qn, q), fin(qdn, zeros), fin(qddn, zeros)
+        out = (S.to_last(qn), S.to_last(qdn), S.to_last(qddn),
+               jnp.where(jnp.isfinite(phi_max), phi_max, 1e6), ok, jnp.max(its))
+        return (qn, qdn, qddn, jnp.array(False)), out
+
+    _, (q, qd, qdd, phi_max, ok, its) = jax.lax.scan(
+        step, (q0, zeros, zeros, jnp.array(True)), (x, xd, xdd))
+    T = x.shape[0]
+    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
+    return TrajectoryIKResult(q, qd, qdd, phi_max, ok, first_fail, its)
