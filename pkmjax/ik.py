@@ -69,7 +69,13 @@ def _step_limits(robot: ParallelRobot, settings: IKSettings):
     reach = leg_reach(robot) + jnp.sqrt(jnp.sum(robot.base_pos**2, -1)) + 1e-3
     pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
     lim = pris * settings.max_step_pris * reach[:, None] + (1 - pris) * settings.max_step_rev
-    return tuple(lim[:, j] for j in range(robot.n_joints))
+    # prismatic joints are projected onto their limits (keeps e.g. a leg length positive);
+    # revolute joints are periodic and left free
+    big = jnp.asarray(jnp.finfo(robot.dh_a.dtype).max / 4, robot.dh_a.dtype)
+    lo = jnp.where(pris > 0, robot.q_min, -big)
+    hi = jnp.where(pris > 0, robot.q_max, big)
+    cols = lambda v: tuple(v[:, j] for j in range(robot.n_joints))
+    return cols(lim), cols(lo), cols(hi)
 
 
 def _converged(phi, s: IKSettings):
@@ -99,7 +105,8 @@ def lm_step_soa(ev: K.ConstraintEval, limits, s: IKSettings):
 
 
 def solve_soa(lp, pp, q0, x, limits, s: IKSettings):
-    """Batched LM solve.  q0: tuple over joints of (..., m); x: 6-tuple of (...,).
+    """Batched LM solve.  q0: tuple over joints of (..., m); x: 6-tuple of (...,);
+    limits: (step limits, lower, upper) tuples over joints of (m,) from ``_step_limits``.
 
     Returns (q, ev, converged (..., m), iterations (..., m))."""
     ev0 = K.evaluate_constraints_soa(lp, pp, q0, x)
@@ -112,8 +119,10 @@ def solve_soa(lp, pp, q0, x, limits, s: IKSettings):
 
     def body(c):
         q, ev, conv, its, k = c
-        dq = lm_step_soa(ev, limits, s)
-        qn = tuple(jnp.where(conv, qj, qj + dj) for qj, dj in zip(q, dq))
+        step_lim, lo, hi = limits
+        dq = lm_step_soa(ev, step_lim, s)
+        qn = tuple(jnp.where(conv, qj, jnp.clip(qj + dj, l, h))
+                   for qj, dj, l, h in zip(q, dq, lo, hi))
         evn = K.evaluate_constraints_soa(lp, pp, qn, x)
         convn = _converged(evn.phi, s)
         return qn, evn, convn, its + (~conv).astype(jnp.int32), k + 1

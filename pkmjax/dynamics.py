@@ -1,0 +1,339 @@
+"""Unified inverse dynamics of the parallel robot (paper Sec. 2.2-2.5, eq. 9-21).
+
+Subsystems (Do Thanh et al., ref. [19]): every leg chain cut open at its coupling joint, and
+the platform.  Leg dynamics come from the recursive Newton-Euler algorithm (RNEA), which also
+yields the wrench transmitted through every joint (eq. 14); the platform's from Newton-Euler
+in its minimal coordinates x.  The implicit projection (eq. 12-13)
+
+    tau_x = sum_i J~_i^-T tau_i + tau_P,        J^-T tau_a = tau_x
+
+needs no assembled mass matrix: J~_i^-T tau_i = -Phi_x,i^T (Phi_q,i^-T tau_i) is one
+transposed solve per leg with the LU factors the kinematics already has.  The cut wrench at
+the coupling point (eq. 16), w_B,i = J_i^-T (tau_i - tau_m,i), reuses the same solve because
+the leg's geometric Jacobian is J_i = diag(1, A^-1) Phi_q,i with A = T(Phi_r)^-1 R_B^T.
+
+All vectors are in the robot base frame 0.  Wrench convention: ``w_B`` is the wrench the
+platform exerts ON leg i at its coupling point; the joint wrench of joint j is the force /
+moment (about the joint origin) that body j-1 exerts on body j.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import kinematics as K
+from . import linalg
+from . import soa as S
+from .robot import ParallelRobot
+
+
+class LegInertia(NamedTuple):
+    mass: tuple  # over joints: (m,)
+    com: tuple  # over joints: Vec3 (m,) in the joint frame
+    inertia: tuple  # over joints: Mat3 (m,) about the com, joint frame
+
+
+def leg_inertia(robot: ParallelRobot) -> LegInertia:
+    n = robot.n_joints
+    return LegInertia(
+        mass=tuple(robot.link_mass[..., j] for j in range(n)),
+        com=tuple(S.from_last(robot.link_com[..., j, :]) for j in range(n)),
+        inertia=tuple(S.mat_from_last(robot.link_inertia[..., j, :, :]) for j in range(n)))
+
+
+class LegMotion(NamedTuple):
+    """Per-joint kinematic quantities of the forward pass (frame 0), lists over joints."""
+    omega: list
+    alpha: list
+    acc: list  # origin acceleration, gravity included as base acceleration -g
+    com: list  # centre of mass positions
+    com_acc: list
+
+
+def rnea_soa(lp: K.LegParams, li: LegInertia, frames, qd, qdd, g0):
+    """Recursive Newton-Euler for all legs (batch (..., m)).
+
+    frames: joint frames (R, p) in frame 0; qd, qdd: tuples over joints; g0: gravity Vec3 in
+    frame 0 (pass zeros to drop gravity).  Returns (tau tuple over joints, forces, moments)
+    where forces[j], moments[j] are the wrench body j-1 exerts on body j, moment about the
+    origin of joint frame j, for the free chain (no coupling wrench).
+    """
+    n = len(frames)
+    like = frames[0][1][0]
+    z = jnp.zeros_like(like)
+    w = (z, z, z)
+    dw = (z, z, z)
+    acc = tuple(-gi + z for gi in g0)
+    p_prev = lp.base_pos
+    F, N, C = [], [], []
+    for j in range(n):
+        R, p = frames[j]
+        zj = S.col(R, 2)
+        s = lp.prismatic[j]
+        r = S.vsub(p, p_prev)
+        # origin acceleration: moves with body j-1, plus the prismatic slide
+        acc = S.vadd(acc, S.vadd(S.vcross(dw, r), S.vcross(w, S.vcross(w, r))))
+        wz = S.vcross(w, zj)
+        acc = tuple(acc[k] + s * (qdd[j] * zj[k] + 2 * qd[j] * wz[k]) for k in range(3))
+        rs = 1.0 - s
+        dw = tuple(dw[k] + rs * (qdd[j] * zj[k] + qd[j] * wz[k]) for k in range(3))
+        w = tuple(w[k] + rs * qd[j] * zj[k] for k in range(3))
+        c = S.mv(R, li.com[j])
+        ac = S.vadd(acc, S.vadd(S.vcross(dw, c), S.vcross(w, S.vcross(w, c))))
+        m = li.mass[j]
+        I0 = S.mm(R, S.mm(li.inertia[j], S.mT(R)))
+        F.append(S.vscale(m, ac))
+        N.append(S.vadd(S.mv(I0, dw), S.vcross(w, S.mv(I0, w))))
+        C.append(c)
+        p_prev = p
+    forces, moments = [None] * n, [None] * n
+    f_next, n_next, p_next = (z, z, z), (z, z, z), frames[-1][1]
+    tau = [None] * n
+    for j in reversed(range(n)):
+        R, p = frames[j]
+        f = S.vadd(F[j], f_next)
+        mom = S.vadd(S.vadd(N[j], S.vcross(C[j], F[j])),
+                     S.vadd(n_next, S.vcross(S.vsub(p_next, p), f_next)))
+        forces[j], moments[j] = f, mom
+        zj = S.col(R, 2)
+        s = lp.prismatic[j]
+        tau[j] = (1.0 - s) * S.vdot(zj, mom) + s * S.vdot(zj, f)
+        f_next, n_next, p_next = f, mom, p
+    return tuple(tau), forces, moments
+
+
+def platform_generalised_force_soa(robot: ParallelRobot, x, xd, xdd, g_world):
+    """tau_P = M_P xdd + c_P + g_P of platform + payload in the coordinates x (eq. 9).
+
+    Newton-Euler of the rigid body E/P, mapped by virtual work: delta r = delta x_t +
+    delta theta x l, delta theta = T(x_r) delta x_r  =>  tau_P = [F; T^T (N_c + l x F)]
+    (world frame).  Returns a 6-tuple of arrays (...)."""
+    xr, xdr, xddr = x[3:], xd[3:], xdd[3:]
+    RE = S.euler_xyz_to_rot(xr)
+    ee_rot = S.mat_from_last(robot.ee_rot)
+    RP = S.mm(RE, S.mT(ee_rot))
+    rPE = S.mv(RP, S.from_last(robot.ee_pos))
+    l = S.vsub(S.mv(RP, S.from_last(robot.plf_com)), rPE)  # E -> com
+    T = S.euler_xyz_rate_matrix(xr)
+    ca, sa = jnp.cos(xr[0]), jnp.sin(xr[0])
+    cb, sb = jnp.cos(xr[1]), jnp.sin(xr[1])
+    da, db = xdr[0], xdr[1]
+    z = jnp.zeros_like(ca)
+    Td = ((z, z, cb * db), (z, -sa * da, -ca * cb * da + sa * sb * db),
+          (z, ca * da, -sa * cb * da - ca * sb * db))
+    w = S.mv(T, xdr)
+    dw = S.vadd(S.mv(T, xddr), S.mv(Td, xdr))
+    a_c = S.vadd(xdd[:3], S.vadd(S.vcross(dw, l), S.vcross(w, S.vcross(w, l))))
+    g = S.from_last(g_world)
+    m = robot.plf_mass
+    F = S.vscale(m, S.vsub(a_c, g))
+    I_w = S.mm(RP, S.mm(S.mat_from_last(robot.plf_inertia), S.mT(RP)))
+    Nc = S.vadd(S.mv(I_w, dw), S.vcross(w, S.mv(I_w, w)))
+    M_E = S.vadd(Nc, S.vcross(l, F))
+    return F + S.mtv(T, M_E)
+
+
+class DynamicsResult(NamedTuple):
+    """Inverse dynamics at a batch of samples (...).  Frame 0 except tau_x (x coordinates).
+
+    tau_a (..., m): actuator force/torque of each leg's actuated joint (eq. 13)
+    tau_x (..., 6): generalised force in x (eq. 12)
+    tau_legs (..., m, n): joint forces of the free leg chains (eq. 14)
+    w_B (..., m, 6): coupling wrench (force, moment) of the platform on each leg (eq. 16)
+    joint_force, joint_moment (..., m, n, 3): total cut wrench of every joint (eq. 18)
+    power (...): DC-link power tau_a^T qd_a (eq. 19)
+    drive_power (..., m): tau_a * qd_a per drive
+    """
+    tau_a: jax.Array
+    tau_x: jax.Array
+    tau_legs: jax.Array
+    w_B: jax.Array
+    joint_force: jax.Array
+    joint_moment: jax.Array
+    power: jax.Array
+    drive_power: jax.Array
+
+
+class DynamicsSoA(NamedTuple):
+    """SoA core results, batch (..., m) per leg or (...) per sample."""
+    tau_a: tuple  # unused container for symmetry
+    tau_x: tuple
+    tau_legs: tuple
+    w_B: tuple
+    joint_force: list
+    joint_moment: list
+    drive_power: jax.Array
+    power: jax.Array
+    cond_J: jax.Array | None
+
+
+def inverse_dynamics_soa(robot: ParallelRobot, lp, pp, li, q, qd, qdd, x, xd, xdd,
+                         ev: K.ConstraintEval | None = None, fac=None, with_cond=False):
+    """Core of :func:`inverse_dynamics` on SoA values (q etc. tuples over joints of
+    (..., m); x tuples of 6 arrays (...)).  ``ev``/``fac``: constraint evaluation and LU of
+    Phi_q at (q, x) if the caller has them (the trajectory IK does)."""
+    if ev is None:
+        ev = K.evaluate_constraints_soa(lp, pp, q, x)
+    if fac is None:
+        fac = linalg.lu_factor(ev.phi_q)
+    n = len(q)
+    m = robot.n_legs
+    g0 = S.mtv(S.mat_from_last(robot.world_rot), S.from_last(robot.gravity))
+    tau, forces, moments = rnea_soa(lp, li, ev.frames, qd, qdd, g0)
+    # J~_i^-T tau_i = -Phi_x^T y,  y = Phi_q^-T tau_i
+    y_tau = linalg.lu_solve_transpose(fac, tau)
+    e_act = tuple(jnp.asarray(robot.actuated_mask[:, j], dtype=q[0].dtype) for j in range(n))
+    y_act = linalg.lu_solve_transpose(fac, e_act)
+    legs_x = tuple(-sum(y_tau[i] * ev.phi_x[i][k] for i in range(6)) for k in range(6))
+    tau_P = platform_generalised_force_soa(robot, x, xd, xdd, robot.gravity)
+    tau_x = tuple(jnp.sum(legs_x[k], axis=-1) + tau_P[k] for k in range(6))
+    # J^-1: row i = actuated row of leg i (eq. 6); solve (J^-1)^T tau_a = tau_x (eq. 13)
+    jrow = tuple(-sum(y_act[i] * ev.phi_x[i][k] for i in range(6)) for k in range(6))
+    Jinv = tuple(tuple(jrow[k][..., i] for k in range(6)) for i in range(m))
+    facJ = linalg.lu_factor(Jinv)
+    tau_a_list = linalg.lu_solve_transpose(facJ, tau_x)
+    tau_a = jnp.stack(tau_a_list, axis=-1)  # (..., m)
+    # coupling wrench (eq. 16): y = Phi_q^-T (tau_i - tau_a e_a);  w_B = (y_t, A^T y_r)
+    y_B = tuple(yt - tau_a * ya for yt, ya in zip(y_tau, y_act))
+    plat = K.platform_pose_soa(pp, x)
+    Tinv = S.euler_xyz_rate_matrix_inv(ev.phi[3:])
+    A = S.mm(Tinv, S.mT(plat.RB))
+    fB = y_B[:3]
+    mB = S.mtv(A, y_B[3:6])
+    # total cut wrench in every joint (eq. 17-18): free-chain wrench minus transported w_B
+    pE = ev.frames[-1][1]
+    jf, jm = [], []
+    for j in range(n):
+        pj = ev.frames[j][1]
+        jf.append(S.vsub(forces[j], fB))
+        jm.append(S.vsub(moments[j], S.vadd(mB, S.vcross(S.vsub(pE, pj), fB))))
+    qd_a = sum(e * v for e, v in zip(e_act, qd))
+    drive_power = tau_a * qd_a
+    power = jnp.sum(drive_power, axis=-1)
+    cond = None
+    if with_cond:
+        cond = condition_number_soa(Jinv)
+    return DynamicsSoA(tau_a_list, tau_x, tau, fB + mB, jf, jm, drive_power, power, cond), Jinv
+
+
+def condition_number_soa(A, sweeps: int = 8):
+    """2-norm condition number of square matrices A (nested tuples, batch (...)), from the
+    eigenvalues of A^T A by cyclic Jacobi rotations (unrolled, elementwise).  Infinite
+    (1e300-capped) condition numbers are reported as 1e300, never NaN."""
+    n = len(A)
+    B = [[sum(A[k][i] * A[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+    for _ in range(sweeps):
+        for p in range(n - 1):
+            for r in range(p + 1, n):
+                apq = B[p][r]
+                app, aqq = B[p][p], B[r][r]
+                small = jnp.abs(apq) < 1e-300
+                theta = (aqq - app) / (2 * jnp.where(small, 1.0, apq))
+                t = jnp.sign(theta) / (jnp.abs(theta) + jnp.sqrt(theta * theta + 1.0))
+                t = jnp.where(theta == 0, 1.0, t)
+                t = jnp.where(small, 0.0, t)
+                c = 1.0 / jnp.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    bkp, bkq = B[k][p], B[k][r]
+                    B[k][p] = c * bkp - s * bkq
+                    B[k][r] = s * bkp + c * bkq
+                for k in range(n):
+                    bpk, bqk = B[p][k], B[r][k]
+                    B[p][k] = c * bpk - s * bqk
+                    B[r][k] = s * bpk + c * bqk
+    ev = jnp.stack([B[i][i] for i in range(n)], axis=-1)
+    lmax = jnp.max(ev, -1)
+    lmin = jnp.maximum(jnp.min(ev, -1), 0.0)
+    ratio = jnp.where(lmin > lmax * 1e-300, lmax / jnp.maximum(lmin, 1e-300), 1e300)
+    out = jnp.sqrt(jnp.clip(ratio, 1.0, 1e300))
+    return jnp.where(jnp.isfinite(out), out, 1e300)
+
+
+# ----------------------------------------------------------------------------- public API
+
+def leg_rnea(robot: ParallelRobot, q, qd, qdd, gravity=True):
+    """RNEA of the free leg chains: q, qd, qdd (..., m, n) -> (tau (..., m, n),
+    joint_force (..., m, n, 3), joint_moment (..., m, n, 3)), frame 0, moments about the
+    joint origins."""
+    lp = K.leg_params(robot)
+    qs, qds, qdds = (S.from_last(jnp.asarray(v)) for v in (q, qd, qdd))
+    frames = K.leg_frames_soa(lp, qs)
+    g0 = S.mtv(S.mat_from_last(robot.world_rot), S.from_last(robot.gravity))
+    if not gravity:
+        g0 = tuple(0 * c for c in g0)
+    tau, f, mo = rnea_soa(lp, leg_inertia(robot), frames, qds, qdds, g0)
+    stack = lambda vs: jnp.stack([S.to_last(v) for v in vs], axis=-2)
+    return S.to_last(tau), stack(f), stack(mo)
+
+
+def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd) -> DynamicsResult:
+    """Implicit inverse dynamics (eq. 9-18) at samples: q, qd, qdd (..., m, n); x, xd, xdd
+    (..., 6).  See :class:`DynamicsResult`."""
+    lp, pp, li = K.leg_params(robot), K.platform_params(robot), leg_inertia(robot)
+    qs, qds, qdds = (S.from_last(jnp.asarray(v)) for v in (q, qd, qdd))
+    xs, xds, xdds = (S.from_last(jnp.asarray(v)) for v in (x, xd, xdd))
+    d, _ = inverse_dynamics_soa(robot, lp, pp, li, qs, qds, qdds, xs, xds, xdds)
+    stack = lambda vs: jnp.stack([S.to_last(v) for v in vs], axis=-2)
+    return DynamicsResult(
+        tau_a=jnp.stack(d.tau_a, -1), tau_x=S.to_last(d.tau_x), tau_legs=S.to_last(d.tau_legs),
+        w_B=S.to_last(d.w_B), joint_force=stack(d.joint_force), joint_moment=stack(d.joint_moment),
+        power=d.power, drive_power=d.drive_power)
+
+
+def explicit_dynamics(robot: ParallelRobot, q, qd, x, xd):
+    """Explicit terms in platform coordinates (eq. 11-12) at one sample: q, qd (m, n), x, xd (6,)
+    -> (M (6, 6), c (6,), g (6,)) with tau_x = M xdd + c + g.
+
+    Built from the leg mass matrices (RNEA columns) and J~^-1; for analysis (conditioning,
+    eigenfrequencies), not for the hot path."""
+    q, qd, x, xd = (jnp.asarray(v) for v in (q, qd, x, xd))
+    m, n = robot.n_legs, robot.n_joints
+    Jt = K.full_inverse_jacobian(robot, q, x)  # (m, n, 6)
+    Jdot_xd = K.inverse_jacobian_dot_xd(robot, q, x, xd)  # (m, n)
+    eye = jnp.eye(n, dtype=q.dtype)
+    zero = jnp.zeros_like(q)
+
+    def leg_tau(qd_, qdd_, grav):
+        return leg_rnea(robot, q, qd_, qdd_, gravity=grav)[0]
+
+    # M_i e_k: RNEA without velocity and gravity, unit acceleration of joint k in every leg
+    Mcols = jax.vmap(lambda e: leg_tau(zero, jnp.broadcast_to(e, (m, n)), False))(eye)  # (n, m, n)
+    M_legs = jnp.transpose(Mcols, (1, 2, 0))  # (m, n, n)
+    c_legs = leg_tau(qd, zero, False)
+    g_legs = leg_tau(zero, zero, True)
+    plat = lambda xdd_, xd_, grav: S.to_last(platform_generalised_force_soa(
+        robot, S.from_last(x), S.from_last(xd_), S.from_last(xdd_),
+        robot.gravity if grav else jnp.zeros(3, q.dtype)))
+    z6 = jnp.zeros(6, q.dtype)
+    M_P = jax.jacfwd(lambda a: plat(a, z6, False))(z6)
+    c_P = plat(z6, xd, False)
+    g_P = plat(z6, z6, True)
+    M = jnp.einsum("mja,mjk,mkb->ab", Jt, M_legs, Jt) + M_P
+    c = jnp.einsum("mja,mjk,mk->a", Jt, M_legs, Jdot_xd) + jnp.einsum("mja,mj->a", Jt, c_legs) + c_P
+    g = jnp.einsum("mja,mj->a", Jt, g_legs) + g_P
+    return M, c, g
+
+
+def grid_energy(power, dt):
+    """E_grid = integral of max(P, 0) dt (eq. 20-21), trapezoidal rule over the last axis."""
+    p = jnp.maximum(power, 0.0)
+    return dt * (jnp.sum(p, -1) - 0.5 * (p[..., 0] + p[..., -1]))
+
+
+def drive_energy(drive_power, dt):
+    """Energy without the common DC link: sum over drives of their positive power,
+    drive_power (..., T, m) -> (...)."""
+    p = jnp.maximum(drive_power, 0.0)
+    e = dt * (jnp.sum(p, -2) - 0.5 * (p[..., 0, :] + p[..., -1, :]))
+    return jnp.sum(e, -1)
+
+
+def link_stress(joint_force, joint_moment, A0, W):
+    """sigma = |f|/A0 + |m|/W of the cut wrench at the proximal end of every link (eq. 29),
+    (..., m, n, 3) -> (..., m, n).  The norms are smoothed at zero to keep gradients finite."""
+    fn = jnp.sqrt(jnp.sum(joint_force**2, -1) + 1e-30)
+    mn = jnp.sqrt(jnp.sum(joint_moment**2, -1) + 1e-30)
+    return fn / A0 + mn / W

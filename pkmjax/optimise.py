@@ -1,0 +1,429 @@
+"""Box-constrained black-box minimisation over the unit box [0, 1]^n (evosax PSO / CMA-ES).
+
+A small pure-functional wrapper around :mod:`evosax`: the whole generation (ask, clip to the
+box, evaluate, sanitise, tell, best-so-far bookkeeping) is one jitted function of a pytree
+state, so it can be driven either from a Python loop (:func:`run`, with a progress callback)
+or as a single :func:`jax.lax.scan` (:func:`run_scan`); both give bitwise identical results.
+
+Design parameters are expected to be mapped to [0, 1]^n by the caller; the wrapper guarantees
+that ``fitness_fn`` never sees a point outside that box and never feeds a non-finite fitness
+to the optimiser.
+
+Shapes: ``P`` = population size, ``n`` = number of design variables, ``G`` = generations
+(after generation 0, the evaluated uniform initial population).
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from evosax.algorithms import CMA_ES, PSO
+
+__all__ = [
+    "OptimiserConfig", "OptimiserState", "GenerationRecord", "OptimiserResult",
+    "make_init", "make_generation_step", "run", "run_scan", "progress_printer",
+    "FAILED_FITNESS", "METHODS", "MIN_POPULATION",
+]
+
+#: Value that replaces non-finite fitness before it reaches evosax. Finite (so rank-based and
+#: arithmetic updates stay well defined) and representable in float32.
+FAILED_FITNESS = 1e30
+
+#: Supported methods and their smallest sensible population.  CMA-ES with P < 4 has a single
+#: elite, so evosax's rank-mu learning rate c_mu is exactly 0 (the covariance only learns from
+#: the rank-one path) — degenerate, hence refused.
+MIN_POPULATION = {"pso": 2, "cmaes": 4}
+METHODS = tuple(MIN_POPULATION)
+
+FitnessFn = Callable[[jax.Array], tuple[jax.Array, Any]]
+
+
+@dataclass(frozen=True)
+class OptimiserConfig:
+    """Optimiser settings (validated on construction; hashable).
+
+    Attributes:
+        method: ``"pso"`` or ``"cmaes"``.
+        population_size: P, particles / samples per generation (PSO >= 2, CMA-ES >= 4).
+        generations: G >= 1 generations after generation 0; P*(G+1) evaluations in total.
+        seed: PRNG seed; the same config gives a bitwise identical result.
+        inertia_coeff, cognitive_coeff, social_coeff: PSO coefficients (w, c1, c2); ``None``
+            keeps the evosax default.
+        init_std: CMA-ES initial step size in unit-box coordinates.
+        init_mean: CMA-ES initial mean (every coordinate), the box centre by default.
+    """
+
+    method: str = "pso"
+    population_size: int = 100
+    generations: int = 30
+    seed: int = 0
+    inertia_coeff: float | None = None
+    cognitive_coeff: float | None = None
+    social_coeff: float | None = None
+    init_std: float = 0.3
+    init_mean: float = 0.5
+
+    def __post_init__(self):
+        if not isinstance(self.method, str) or self.method not in MIN_POPULATION:
+            hint = ""
+            if isinstance(self.method, str):
+                close = difflib.get_close_matches(self.method.lower().replace("-", "").replace("_", ""),
+                                                  METHODS, n=1, cutoff=0.5)
+                if close:
+                    hint = f"; did you mean {close[0]!r}?"
+            raise ValueError(f"unknown optimiser method {self.method!r}{hint} "
+                             f"(choose one of {', '.join(map(repr, METHODS))})")
+        if not _is_int(self.population_size):
+            raise TypeError(f"population_size must be an int, got {self.population_size!r}")
+        p_min = MIN_POPULATION[self.method]
+        if self.population_size < p_min:
+            raise ValueError(f"population_size={self.population_size} is too small for "
+                             f"{self.method!r}: it needs population_size >= {p_min}")
+        if not _is_int(self.generations):
+            raise TypeError(f"generations must be an int, got {self.generations!r}")
+        if self.generations < 1:
+            raise ValueError(f"generations must be >= 1, got {self.generations}")
+        if not _is_int(self.seed):
+            raise TypeError(f"seed must be an int, got {self.seed!r}")
+        for name in ("inertia_coeff", "cognitive_coeff", "social_coeff"):
+            v = getattr(self, name)
+            if v is not None and not _is_finite_real(v):
+                raise ValueError(f"{name} must be a finite number or None, got {v!r}")
+        if not (_is_finite_real(self.init_std) and self.init_std > 0):
+            raise ValueError(f"init_std must be a finite number > 0, got {self.init_std!r}")
+        if not (_is_finite_real(self.init_mean) and 0.0 <= self.init_mean <= 1.0):
+            raise ValueError(f"init_mean must lie in [0, 1], got {self.init_mean!r}")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def _is_finite_real(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) \
+        and math.isfinite(v)
+
+
+class OptimiserState(NamedTuple):
+    """Carry of one generation step (a pytree).
+
+    Attributes:
+        es_state: evosax state of the underlying PSO / CMA-ES.
+        key: PRNG key for the next generation.
+        best_x: (n,) best point found so far (always inside the box).
+        best_fitness: () its (sanitised) fitness.
+        best_aux: aux pytree of that point (per-particle leading axis removed), or None.
+        generation: () int32, index of the last completed generation (0 after init).
+    """
+
+    es_state: Any
+    key: jax.Array
+    best_x: jax.Array
+    best_fitness: jax.Array
+    best_aux: Any
+    generation: jax.Array
+
+
+class GenerationRecord(NamedTuple):
+    """What one generation evaluated (stacked over generations in :class:`OptimiserResult`).
+
+    Attributes:
+        generation: () int32.
+        population: (P, n) evaluated points (clipped into the box).
+        fitness: (P,) raw fitness as returned by ``fitness_fn`` (may hold NaN / inf, so
+            failures stay visible in histograms; the optimiser saw :data:`FAILED_FITNESS`).
+        aux: per-particle aux pytree, leading axis P (or None).
+        best_fitness: () best sanitised fitness so far, this generation included.
+    """
+
+    generation: jax.Array
+    population: jax.Array
+    fitness: jax.Array
+    aux: Any
+    best_fitness: jax.Array
+
+
+class OptimiserResult(NamedTuple):
+    """Outcome of :func:`run` / :func:`run_scan`.
+
+    Attributes:
+        best_x: (n,) best point found.
+        best_fitness: () its fitness (sanitised: :data:`FAILED_FITNESS` if nothing succeeded).
+        best_aux: aux pytree of the best point (leading axis removed), or None.
+        history_best: (G+1,) best fitness so far after each generation.
+        populations: (G+1, P, n) evaluated points.
+        fitness: (G+1, P) raw fitness of those points.
+        aux: aux stacked, leading axes (G+1, P).
+        n_evaluations: P*(G+1).
+        wall_times: (G+1,) seconds per generation (numpy) for :func:`run`, None for
+            :func:`run_scan`.  Generations 0 and 1 include compilation.
+        wall_time_total: seconds for the whole optimisation, compilation included.
+        final_state: the last :class:`OptimiserState` (e.g. to continue with more steps).
+        config: the :class:`OptimiserConfig` used.
+    """
+
+    best_x: jax.Array
+    best_fitness: jax.Array
+    best_aux: Any
+    history_best: jax.Array
+    populations: jax.Array
+    fitness: jax.Array
+    aux: Any
+    n_evaluations: int
+    wall_times: np.ndarray | None
+    wall_time_total: float
+    final_state: OptimiserState
+    config: OptimiserConfig
+
+
+# ----------------------------------------------------------------------------------------------
+# building blocks
+
+
+def _check_n_dims(n_dims) -> int:
+    if not _is_int(n_dims) or n_dims < 1:
+        raise ValueError(f"n_dims must be an int >= 1, got {n_dims!r}")
+    return int(n_dims)
+
+
+def _dtype():
+    # The package default float (float64 once pkmjax has enabled x64).
+    return jnp.result_type(float)
+
+
+def _make_algorithm(config: OptimiserConfig, n_dims: int):
+    """evosax algorithm object and its params for ``config``."""
+    dummy = jnp.zeros((n_dims,), _dtype())
+    if config.method == "pso":
+        algo = PSO(config.population_size, dummy)
+        params = algo.default_params
+        overrides = {k: getattr(config, k) for k in ("inertia_coeff", "cognitive_coeff",
+                                                      "social_coeff")
+                     if getattr(config, k) is not None}
+        params = params.replace(**overrides)
+    else:
+        algo = CMA_ES(config.population_size, dummy)
+        # evosax's default std_init is 1.0, i.e. the whole box; the unit-box default here is 0.3.
+        params = algo.default_params.replace(std_init=jnp.asarray(config.init_std, _dtype()))
+    return algo, params
+
+
+def _evaluate(fitness_fn: FitnessFn, population: jax.Array):
+    """Evaluate and sanitise: returns (raw (P,), safe (P,), aux)."""
+    out = fitness_fn(population)
+    if not (isinstance(out, tuple) and len(out) == 2):
+        raise TypeError("fitness_fn must return a tuple (fitness (P,), aux)")
+    raw, aux = out
+    raw = jnp.asarray(raw)
+    P = population.shape[0]
+    if raw.shape != (P,):
+        raise ValueError(f"fitness_fn returned fitness of shape {raw.shape}, expected ({P},)")
+    raw = raw.astype(population.dtype)
+    for leaf in jax.tree.leaves(aux):
+        if jnp.ndim(leaf) < 1 or jnp.shape(leaf)[0] != P:
+            raise ValueError(f"every aux leaf needs leading axis P={P}, got shape "
+                             f"{jnp.shape(leaf)}")
+    # NaN and +-inf are evaluation failures: evosax only maps NaN to "worst" (and only in some
+    # places), and a -inf would otherwise become an unbeatable best.
+    safe = jnp.where(jnp.isfinite(raw), raw, jnp.asarray(FAILED_FITNESS, raw.dtype))
+    return raw, safe, aux
+
+
+def _into_box(population: jax.Array) -> jax.Array:
+    # NaN would survive jnp.clip; the centre is an arbitrary but in-box stand-in.
+    population = jnp.where(jnp.isnan(population), 0.5, population)
+    return jnp.clip(population, 0.0, 1.0)
+
+
+def _best_of(population, safe, aux):
+    idx = jnp.argmin(safe)  # first minimum: deterministic tie-break
+    return population[idx], safe[idx], jax.tree.map(lambda a: a[idx], aux)
+
+
+def _update_best(state_best, population, safe, aux):
+    best_x, best_f, best_aux = state_best
+    x, f, a = _best_of(population, safe, aux)
+    better = f < best_f  # strict: keep the earliest of equal bests
+    return (jnp.where(better, x, best_x), jnp.where(better, f, best_f),
+            jax.tree.map(lambda new, old: jnp.where(better, new, old), a, best_aux))
+
+
+def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
+    """Generation 0 as a jitted ``init() -> (OptimiserState, GenerationRecord)``.
+
+    Evaluates a seeded uniform population (P, n) in the box.  PSO is initialised from it (its
+    personal bests); CMA-ES starts at ``config.init_mean`` with ``config.init_std`` and uses the
+    uniform population only for the best-so-far / history.
+    """
+    n_dims = _check_n_dims(n_dims)
+    algo, params = _make_algorithm(config, n_dims)
+    P = config.population_size
+
+    @jax.jit
+    def init():
+        key = jax.random.PRNGKey(config.seed)
+        key, k_pop, k_init = jax.random.split(key, 3)
+        population = jax.random.uniform(k_pop, (P, n_dims), _dtype())
+        raw, safe, aux = _evaluate(fitness_fn, population)
+        if config.method == "pso":
+            es_state = algo.init(k_init, population, safe, params)
+        else:
+            es_state = algo.init(k_init, jnp.full((n_dims,), config.init_mean, _dtype()),
+                                 params)
+        # evosax initialises some leaves weakly typed (e.g. CMA-ES best_solution), while tell
+        # returns them strongly typed; a changing carry type would retrace the step (and break
+        # lax.scan), so strengthen every leaf now.
+        es_state = jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.result_type(a)), es_state)
+        best_x, best_f, best_aux = _best_of(population, safe, aux)
+        gen = jnp.asarray(0, jnp.int32)
+        state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
+        return state, GenerationRecord(gen, population, raw, aux, best_f)
+
+    return init
+
+
+def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
+    """One generation as a jitted pure ``step(state) -> (state, record)``.
+
+    ask -> clip into [0, 1]^n -> ``fitness_fn`` -> non-finite to :data:`FAILED_FITNESS` ->
+    tell (with the clipped population, so evosax's state describes the points actually
+    evaluated) -> best-so-far update.  For PSO, velocity components that were clipped are
+    zeroed (absorbing walls) so particles do not keep pushing against the bound.
+
+    Args:
+        fitness_fn: jittable ``(P, n) -> ((P,), aux)``; aux a pytree with leading axis P or None.
+        config: :class:`OptimiserConfig`.
+        n_dims: n.
+
+    Returns:
+        ``step(OptimiserState) -> (OptimiserState, GenerationRecord)``.
+    """
+    n_dims = _check_n_dims(n_dims)
+    algo, params = _make_algorithm(config, n_dims)
+
+    @jax.jit
+    def step(state: OptimiserState):
+        key, k_ask, k_tell = jax.random.split(state.key, 3)
+        asked, es_state = algo.ask(k_ask, state.es_state, params)
+        population = _into_box(asked)
+        if config.method == "pso":
+            # evosax PSO does not know about bounds; stop the clipped velocity components so
+            # that position + velocity stays consistent with the position we tell it.
+            hit = population != asked
+            es_state = es_state.replace(velocity=jnp.where(hit, 0.0, es_state.velocity))
+        raw, safe, aux = _evaluate(fitness_fn, population)
+        es_state, _ = algo.tell(k_tell, population, safe, es_state, params)
+        best_x, best_f, best_aux = _update_best(
+            (state.best_x, state.best_fitness, state.best_aux), population, safe, aux)
+        gen = state.generation + 1
+        new_state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
+        return new_state, GenerationRecord(gen, population, raw, aux, best_f)
+
+    return step
+
+
+def _stack(records):
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *records)
+
+
+def _result(state, records: GenerationRecord, config, wall_times, wall_total) -> OptimiserResult:
+    return OptimiserResult(
+        best_x=state.best_x, best_fitness=state.best_fitness, best_aux=state.best_aux,
+        history_best=records.best_fitness, populations=records.population,
+        fitness=records.fitness, aux=records.aux,
+        n_evaluations=config.population_size * (config.generations + 1),
+        wall_times=wall_times, wall_time_total=wall_total, final_state=state, config=config)
+
+
+# ----------------------------------------------------------------------------------------------
+# drivers
+
+
+def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserConfig(),
+        callback: Callable[[int, GenerationRecord, OptimiserState], Any] | None = None,
+        ) -> OptimiserResult:
+    """Minimise ``fitness_fn`` over [0, 1]^n: generation 0 plus ``config.generations`` steps.
+
+    One jitted call per generation from a Python loop, so ``callback(gen, record, state)`` is
+    called after every generation (gen = 0..G), e.g. :func:`progress_printer`.
+
+    Args:
+        fitness_fn: jittable ``(P, n) -> (fitness (P,), aux)``.
+        n_dims: n.
+        config: :class:`OptimiserConfig`.
+        callback: optional ``callback(gen: int, record: GenerationRecord, state)``.
+
+    Returns:
+        :class:`OptimiserResult` with per-generation ``wall_times`` (G+1,).
+    """
+    init = make_init(fitness_fn, config, n_dims)
+    step = make_generation_step(fitness_fn, config, n_dims)
+    times, records = [], []
+    t_start = time.perf_counter()
+    state, record = None, None
+    for gen in range(config.generations + 1):
+        t0 = time.perf_counter()
+        state, record = init() if gen == 0 else step(state)
+        # block so that the timing measures this generation, not the dispatch
+        jax.block_until_ready((state, record))
+        times.append(time.perf_counter() - t0)
+        records.append(record)
+        if callback is not None:
+            callback(gen, record, state)
+    wall_total = time.perf_counter() - t_start
+    return _result(state, _stack(records), config, np.asarray(times), wall_total)
+
+
+def run_scan(fitness_fn: FitnessFn, n_dims: int,
+             config: OptimiserConfig = OptimiserConfig()) -> OptimiserResult:
+    """Same as :func:`run` (bitwise identical result) with the G steps in one ``lax.scan``.
+
+    No callback and no per-generation timing (``wall_times`` is None).
+    """
+    init = make_init(fitness_fn, config, n_dims)
+    step = make_generation_step(fitness_fn, config, n_dims)
+
+    @jax.jit
+    def scan_steps(state):
+        return jax.lax.scan(lambda s, _: step(s), state, None, length=config.generations)
+
+    t_start = time.perf_counter()
+    # generation 0 through the very same jitted init as run()
+    state, record0 = init()
+    state, records = scan_steps(state)
+    records = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), record0, records)
+    jax.block_until_ready((state, records))
+    return _result(state, records, config, None, time.perf_counter() - t_start)
+
+
+def progress_printer(generations: int, every: int = 1, stream=None):
+    """A ``callback`` for :func:`run` printing ``gen g/G  best f  elapsed  ETA`` lines.
+
+    Elapsed time counts from the creation of the printer.  The ETA extrapolates the mean time per generation since generation 1 finished (so the
+    compilation in generations 0 and 1 does not inflate it).
+    """
+    t = {"start": time.perf_counter()}
+
+    def callback(gen, record, state):
+        now = time.perf_counter()
+        if gen == 1:
+            t["ref"] = now
+        if gen % every and gen != generations:
+            return
+        elapsed = now - t["start"]
+        if gen >= 2:
+            eta = f"{(now - t['ref']) / (gen - 1) * (generations - gen):.1f}s"
+        else:
+            eta = "?"
+        print(f"gen {gen:>{len(str(generations))}}/{generations}  "
+              f"best {float(record.best_fitness):.6g}  elapsed {elapsed:.1f}s  eta {eta}",
+              file=stream if stream is not None else sys.stderr, flush=True)
+
+    return callback

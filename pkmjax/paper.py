@@ -1,0 +1,157 @@
+"""The paper's four robots and their optimisation parameters (Sec. 3.2, Sec. 4.1, SCENARIO.md).
+
+A design is a normalised vector ``u`` in [0, 1]^n; :func:`physical_parameters` maps it to
+named physical values with the published bounds, :func:`build_robot` turns those into a
+:class:`~pkmjax.robot.ParallelRobot` with the tube mass model.  Both are pure jnp functions,
+so a swarm of designs maps with ``vmap``.
+
+Variables (robot I: 16, II: 19, III: 12, IV: 15):
+  p_scale                     [1e-3 Lref, 3 Lref]   multiplies every DH length and the
+                                                    prismatic limits
+  r_base, r_plf               [1, 2] m, [0.3, 1] m  absolute (as in the published runs)
+  base_pair, plf_pair (I, II) [0.2, 0.8]            times r_base / r_plf (pair distance)
+  alpha_pyr (I, II)           [pi/4, 3 pi/4]        pyramid elevation of the base joints
+  theta1 (I, II)              [-pi, pi]
+  alpha2, alpha3, alpha4      [-pi, pi]
+  a2, a3, a4, d2, d3, d4      [-1, 1] times p_scale
+  a5, d5, a6 (II, IV)         [-1, 1] times p_scale
+Every variable acts on the robot (the reference code left base_pair and alpha_pyr unused).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import mass, robot as R
+from .scenario import Scenario, get_scenario
+from .trajectory import bounding_box_diagonal, cube_corners
+
+PI = np.pi
+
+
+class RobotSpec(NamedTuple):
+    key: str  # I..IV
+    name: str  # reference name
+    label: str  # 6-PRRS etc.
+    leg: str  # leg chain name
+    base: str  # G1 or G8
+    platform: str  # P1 or P3
+    variables: tuple
+
+
+_COMMON = ("alpha2", "alpha3", "alpha4", "a2", "a3", "a4", "d2", "d3", "d4")
+ROBOTS = {
+    "I": RobotSpec("I", "P6PRRRRR6V2G8P3A1", "6-PRRS", "S6PRRRRR6V2", "G8", "P3",
+                   ("p_scale", "r_base", "r_plf", "base_pair", "alpha_pyr", "plf_pair", "theta1")
+                   + _COMMON),
+    "II": RobotSpec("II", "P6PRRRRR6G8P3A1", "6-PRRRRR", "S6PRRRRR6", "G8", "P3",
+                    ("p_scale", "r_base", "r_plf", "base_pair", "alpha_pyr", "plf_pair", "theta1")
+                    + _COMMON + ("a5", "d5", "a6")),
+    "III": RobotSpec("III", "P6RRRRRR10V3G1P1A1", "6-RRRS", "S6RRRRRR10V3", "G1", "P1",
+                     ("p_scale", "r_base", "r_plf") + _COMMON),
+    "IV": RobotSpec("IV", "P6RRRRRR10G1P1A1", "6-RRRRRR", "S6RRRRRR10", "G1", "P1",
+                    ("p_scale", "r_base", "r_plf") + _COMMON + ("a5", "d5", "a6")),
+}
+ALIASES = {s.name: k for k, s in ROBOTS.items()} | {s.label: k for k, s in ROBOTS.items()}
+
+
+def robot_spec(name: str) -> RobotSpec:
+    """Look up a paper robot by key (I..IV), reference name or label."""
+    key = name if name in ROBOTS else ALIASES.get(name)
+    if key is None:
+        raise ValueError("robot: " + R.suggest(name, list(ROBOTS) + list(ALIASES)))
+    return ROBOTS[key]
+
+
+def reference_length(scenario: Scenario) -> float:
+    """Lref: diagonal of the task's bounding box (0.52 m for the published cube)."""
+    return bounding_box_diagonal(cube_corners(0.0, scenario.cube_start, scenario.cube_edge))
+
+
+def base_position(scenario: Scenario) -> np.ndarray:
+    """Robot base frame in the world: centred under the task, base_below_task * Lref below the
+    centre of its bounding box."""
+    c = cube_corners(0.0, scenario.cube_start, scenario.cube_edge)[:, :3]
+    mid = (c.min(0) + c.max(0)) / 2
+    return mid - np.array([0.0, 0.0, scenario.base_below_task * reference_length(scenario)])
+
+
+def bounds(spec: RobotSpec, scenario: Scenario):
+    """(lo, hi) arrays of the physical values each normalised variable maps to (lengths of the
+    DH table in units of p_scale, pair distances relative to the radius)."""
+    Lref = reference_length(scenario)
+    table = {"p_scale": (1e-3 * Lref, 3 * Lref), "r_base": (1.0, 2.0), "r_plf": (0.3, 1.0),
+             "base_pair": (0.2, 0.8), "plf_pair": (0.2, 0.8), "alpha_pyr": (PI / 4, 3 * PI / 4)}
+    lo, hi = [], []
+    for v in spec.variables:
+        if v in table:
+            a, b = table[v]
+        elif v.startswith(("alpha", "theta")):
+            a, b = -PI, PI
+        else:
+            a, b = -1.0, 1.0
+        lo.append(a)
+        hi.append(b)
+    return np.array(lo), np.array(hi)
+
+
+def physical_parameters(spec: RobotSpec, u, scenario: Scenario | str = "paper") -> dict:
+    """Normalised u (..., n) -> dict of physical values (lengths in m, angles in rad)."""
+    scenario = get_scenario(scenario)
+    u = jnp.asarray(u)
+    if u.shape[-1] != len(spec.variables):
+        raise ValueError(f"robot {spec.key} ({spec.label}) has {len(spec.variables)} variables "
+                         f"{spec.variables}, got a vector of length {u.shape[-1]}")
+    lo, hi = bounds(spec, scenario)
+    v = lo + u * (hi - lo)
+    raw = {name: v[..., i] for i, name in enumerate(spec.variables)}
+    out = dict(raw)
+    for k in ("a2", "a3", "a4", "a5", "a6", "d2", "d3", "d4", "d5"):
+        if k in raw:
+            out[k] = raw[k] * raw["p_scale"]
+    if "base_pair" in raw:
+        out["base_pair"] = raw["base_pair"] * raw["r_base"]
+        out["plf_pair"] = raw["plf_pair"] * raw["r_plf"]
+    return out
+
+
+def build_robot(spec: RobotSpec, phys: dict, scenario: Scenario | str = "paper") -> R.ParallelRobot:
+    """Robot of one design from physical parameters (unbatched; vmap for a swarm)."""
+    scenario = get_scenario(scenario)
+    g = lambda k: phys.get(k, 0.0)
+    al = jnp.stack([jnp.zeros(()), g("alpha2"), g("alpha3"), g("alpha4"),
+                    jnp.asarray(PI / 2), jnp.asarray(PI / 2)])
+    a = jnp.stack([jnp.zeros(()), g("a2"), g("a3"), g("a4"), g("a5") + 0.0, g("a6") + 0.0])
+    d = jnp.stack([jnp.zeros(()), g("d2"), g("d3"), g("d4"), g("d5") + 0.0, jnp.zeros(())])
+    prismatic_first = spec.leg.startswith("S6P")
+    th = jnp.stack([g("theta1") + 0.0 if prismatic_first else jnp.zeros(())] + [jnp.zeros(())] * 5)
+    al, a, d, th = (jnp.asarray(v, dtype=jnp.result_type(float)) for v in (al, a, d, th))
+    leg = R.LEG_CHAINS[spec.leg]()
+    if spec.base == "G1":
+        base = R.base_circular(phys["r_base"])
+        plf = R.platform_circular(phys["r_plf"])
+    else:
+        base = R.base_pairwise_pyramid(phys["r_base"], phys["base_pair"], phys["alpha_pyr"])
+        plf = R.platform_pairwise(phys["r_plf"], phys["plf_pair"])
+    Lref = reference_length(scenario)
+    pris = np.array([t == "P" for t in leg.joint_types], dtype=float)
+    ps = jnp.asarray(phys["p_scale"])
+    lo_p, hi_p = scenario.prismatic_limits_lref
+    q_min = (1 - pris) * (-PI) + pris * lo_p * Lref * ps
+    q_max = (1 - pris) * PI + pris * hi_p * Lref * ps
+    qd_max = (1 - pris) * scenario.qd_max_revolute + pris * scenario.qd_max_prismatic
+    robot = R.make_robot(leg, base, plf, actuated=0, name=spec.name,
+                         world_pos=base_position(scenario), gravity=scenario.gravity)
+    m = robot.n_legs
+    tile = lambda v: jnp.broadcast_to(v, (m, 6))
+    robot = robot.replace(dh_alpha=tile(al), dh_a=tile(a), dh_d=tile(d), dh_theta=tile(th),
+                          q_min=tile(q_min), q_max=tile(q_max), qd_max=tile(jnp.asarray(qd_max)))
+    return mass.with_mass_model(robot, phys["r_plf"], scenario.mass_model)
+
+
+def robot_from_vector(name: str, u, scenario: Scenario | str = "paper") -> R.ParallelRobot:
+    """Convenience: paper robot ``name`` at normalised design ``u`` (n,)."""
+    spec = robot_spec(name)
+    return build_robot(spec, physical_parameters(spec, u, scenario), scenario)

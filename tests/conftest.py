@@ -1,0 +1,117 @@
+"""Shared fixtures: random leg chains, robots, and independent oracles (Pinocchio, energy)."""
+import os
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false")
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import pkmjax as pk  # noqa: E402
+from pkmjax import robot as R  # noqa: E402
+
+
+def random_chain(rng, types="RRRRRR", name="rand"):
+    n = len(types)
+    return R.LegChain(name, tuple(types), tuple(rng.uniform(-np.pi, np.pi, n)),
+                      tuple(rng.uniform(-0.5, 0.5, n)), tuple(rng.uniform(-np.pi, np.pi, n)),
+                      tuple(rng.uniform(-0.5, 0.5, n)), tuple(rng.uniform(-0.3, 0.3, n)))
+
+
+def random_inertia(rng, m, n):
+    mass = rng.uniform(0.1, 2.0, (m, n))
+    com = rng.normal(0, 0.1, (m, n, 3))
+    A = rng.normal(0, 0.1, (m, n, 3, 3))
+    inertia = A @ np.swapaxes(A, -1, -2) + 0.01 * np.eye(3)
+    return mass, com, inertia
+
+
+def ups_robot(r_base=1.0, r_plf=0.5, inertia=True, seed=0):
+    """A Gough-Stewart 6-UPS with pairwise couplings and random link inertias."""
+    base = R.base_pairwise_pyramid(r_base, 0.3 * r_base, 0.0)
+    plf = R.platform_pairwise(r_plf, 0.3 * r_plf)
+    qmin = np.tile([-np.pi, -np.pi, 0.3, -np.pi, -np.pi, -np.pi], (6, 1))
+    qmax = np.tile([np.pi, np.pi, 3.0, np.pi, np.pi, np.pi], (6, 1))
+    rob = pk.make_robot(R.leg_UPS(), base, plf, actuated=2, name="6-UPS", q_min=qmin, q_max=qmax)
+    if inertia:
+        rng = np.random.default_rng(seed)
+        lm, lc, li = random_inertia(rng, 6, 6)
+        rob = pk.with_inertia(rob, lm, lc, li, 4.0, np.array([0.01, -0.02, 0.05]),
+                              np.diag([0.1, 0.12, 0.2]))
+    return rob
+
+
+UPS_HOME = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+
+
+def pin_leg_model(robot, leg):
+    """Pinocchio model of leg ``leg`` of ``robot`` built joint by joint from its modified-DH
+    table (independent of pkmjax's kinematics code)."""
+    import pinocchio as pin
+
+    model = pin.Model()
+    model.gravity = pin.Motion(np.r_[np.asarray(robot.gravity), 0, 0, 0])
+    T0A = pin.SE3(np.asarray(robot.world_rot) @ np.asarray(robot.base_rot[leg]),
+                  np.asarray(robot.world_rot) @ np.asarray(robot.base_pos[leg]) + np.asarray(robot.world_pos))
+    parent = 0
+    for j, t in enumerate(robot.joint_types[leg]):
+        al, a = float(robot.dh_alpha[leg, j]), float(robot.dh_a[leg, j])
+        th, d, off = float(robot.dh_theta[leg, j]), float(robot.dh_d[leg, j]), float(robot.dh_offset[leg, j])
+        thc, dc = (th + off, d) if t == "R" else (th, d + off)
+        Rx = pin.utils.rotate("x", al)
+        Rz = pin.utils.rotate("z", thc)
+        M = pin.SE3(Rx @ Rz, np.array([a, -np.sin(al) * dc, np.cos(al) * dc]))
+        if j == 0:
+            M = T0A * M
+        jm = pin.JointModelRZ() if t == "R" else pin.JointModelPZ()
+        jid = model.addJoint(parent, jm, M, f"j{j}")
+        model.appendBodyToJoint(jid, pin.Inertia(float(robot.link_mass[leg, j]),
+                                                 np.asarray(robot.link_com[leg, j], dtype=float),
+                                                 np.asarray(robot.link_inertia[leg, j], dtype=float)),
+                                pin.SE3.Identity())
+        parent = jid
+    return model
+
+
+def energy_oracle(robot):
+    """Total mechanical energy (kinetic + potential) of all leg links, platform and payload,
+    computed directly from link velocities obtained by differentiating positions and
+    orientations (forward kinematics, jvp) -- independent of the RNEA and the projection.
+    Returns E(q, qd, x, xd) for one sample (q (m, n), x (6,))."""
+
+    def vee(W):
+        return jnp.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], -1)
+
+    def energy(q, qd, x, xd):
+        def pos(q):
+            Rl, pl = pk.leg_forward_kinematics(robot, q)
+            Rw = robot.world_rot @ Rl
+            c = pl + jnp.einsum("mnij,mnj->mni", Rl, robot.link_com)
+            return Rw, c @ robot.world_rot.T + robot.world_pos
+        (Rl, c), (dR, dc) = jax.jvp(pos, (q,), (qd,))
+        w = vee(dR @ jnp.swapaxes(Rl, -1, -2))
+        I0 = Rl @ robot.link_inertia @ jnp.swapaxes(Rl, -1, -2)
+        ke = 0.5 * jnp.sum(robot.link_mass * jnp.sum(dc**2, -1))
+        ke += 0.5 * jnp.sum(jnp.einsum("mni,mnij,mnj->mn", w, I0, w))
+        pe = -jnp.sum(robot.link_mass * jnp.einsum("i,mni->mn", robot.gravity, c))
+
+        def ppos(x):
+            RP = pk.euler_xyz(x[3:]) @ robot.ee_rot.T
+            return RP, x[:3] - RP @ robot.ee_pos + RP @ robot.plf_com
+        (RP, cP), (dRP, dcP) = jax.jvp(ppos, (x,), (xd,))
+        wp = vee(dRP @ RP.T)
+        Ip = RP @ robot.plf_inertia @ RP.T
+        ke += 0.5 * robot.plf_mass * dcP @ dcP + 0.5 * wp @ Ip @ wp
+        pe += -robot.plf_mass * robot.gravity @ cP
+        return ke + pe
+
+    return energy
+
+
+@pytest.fixture(scope="session")
+def rng():
+    return np.random.default_rng(12345)

@@ -1,0 +1,170 @@
+"""Kinematics of Sec. 2.1 against independent references: Pinocchio, closed forms, finite
+differences."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pkmjax as pk
+from pkmjax import robot as R
+from conftest import UPS_HOME, pin_leg_model, random_chain, ups_robot
+
+CHAINS = ["RRRRRR", "PRRRRR", "RRPRRR", "RPRPRR"]
+
+
+def _random_robot(rng, types):
+    legs = [random_chain(rng, types, name=f"leg{i}") for i in range(6)]
+    base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    return pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3))
+
+
+@pytest.mark.parametrize("types", CHAINS)
+def test_leg_fk_and_jacobian_match_pinocchio(rng, types):
+    import pinocchio as pin
+    robot = _random_robot(rng, types)
+    # shift world pose to zero: pkmjax reports frames in the robot base frame 0
+    robot = robot.replace(world_pos=jnp.zeros(3))
+    q = rng.uniform(-np.pi, np.pi, (6, 6))
+    rot, pos = pk.leg_forward_kinematics(robot, q)
+    J = pk.leg_geometric_jacobian(robot, q)
+    for leg in range(6):
+        model = pin_leg_model(robot, leg)
+        data = model.createData()
+        pin.forwardKinematics(model, data, q[leg])
+        pin.computeJointJacobians(model, data, q[leg])
+        for j in range(6):
+            M = data.oMi[j + 1]
+            np.testing.assert_allclose(rot[leg, j], M.rotation, atol=1e-10)
+            np.testing.assert_allclose(pos[leg, j], M.translation, atol=1e-10)
+        Jp = pin.getJointJacobian(model, data, 6, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(J[leg], Jp, atol=1e-10)
+
+
+def test_ups_actuated_joints_equal_closed_form_leg_lengths():
+    robot = ups_robot(inertia=False)
+    key = jax.random.PRNGKey(0)
+    k1, k2 = jax.random.split(key)
+    n = 1000
+    pos = jax.random.uniform(k1, (n, 3), minval=jnp.array([-0.15, -0.15, 0.8]),
+                             maxval=jnp.array([0.15, 0.15, 1.2]))
+    ang = jax.random.uniform(k2, (n, 3), minval=-0.25, maxval=0.25)
+    x = jnp.concatenate([pos, ang], -1)
+    q0 = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), (6, 6))
+    res = jax.jit(lambda r, x: pk.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
+    assert bool(jnp.all(res.success)), f"{int(jnp.sum(~res.success))} legs did not converge"
+    Rp = pk.euler_xyz(x[:, 3:])
+    length = jnp.linalg.norm(x[:, None, :3] + jnp.einsum("nij,mj->nmi", Rp, robot.plf_pos)
+                             - robot.base_pos[None], axis=-1)
+    np.testing.assert_allclose(res.q[..., 2], length, atol=1e-9)
+
+
+def _central(f, x0, h):
+    cols = []
+    for k in range(x0.size):
+        e = np.zeros(x0.size)
+        e[k] = h
+        e = e.reshape(x0.shape)
+        cols.append((f(x0 + e) - f(x0 - e)) / (2 * h))
+    return np.stack(cols, -1)
+
+
+@pytest.mark.parametrize("types", ["RRRRRR", "PRRRRR"])
+def test_constraint_gradients_match_finite_differences(rng, types):
+    robot = _random_robot(rng, types)
+    q = rng.uniform(-1, 1, (6, 6))
+    x = np.array([0.1, 0.2, 0.4, 0.3, -0.2, 0.5])
+    Pq, Px = pk.constraint_jacobians(robot, q, x)
+    for leg in range(6):
+        f = lambda qi: np.asarray(pk.constraints(robot, np.asarray(q).copy().__setitem__ if False else
+                                                 np.concatenate([q[:leg], qi[None], q[leg + 1:]]), x))[leg]
+        np.testing.assert_allclose(Pq[leg], _central(f, q[leg], 1e-6), atol=1e-7)
+    fx = lambda xx: np.asarray(pk.constraints(robot, q, xx))
+    np.testing.assert_allclose(Px, _central(fx, x, 1e-6), atol=1e-7)
+
+
+def _ups_trajectory(T=1.0, dt=0.01):
+    def pose(t):
+        return jnp.stack([0.05 * jnp.sin(2 * t), 0.04 * jnp.cos(3 * t) - 0.04, 1.0 + 0.05 * jnp.sin(t),
+                          0.1 * jnp.sin(t), 0.05 * jnp.cos(2 * t) - 0.05, 0.2 * jnp.sin(1.5 * t)])
+    t = jnp.arange(0, T, dt)
+    return (jax.vmap(pose)(t), jax.vmap(jax.jacfwd(pose))(t),
+            jax.vmap(jax.jacfwd(jax.jacfwd(pose)))(t), dt, pose)
+
+
+def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
+    robot = ups_robot()
+    x, xd, xdd, dt, pose = _ups_trajectory()
+    k = 37
+    res = pk.pose_ik(robot, x[k], UPS_HOME)
+    assert bool(jnp.all(res.success))
+    q = res.q
+    Jt = pk.full_inverse_jacobian(robot, q, x[k])
+    # J~^-1 = -(dPhi/dq)^-1 dPhi/dx  against FD of the IK solution map x -> q(x)
+    solve = lambda xx: np.asarray(pk.pose_ik(robot, xx, q, settings=pk.IKSettings(tol_trans=1e-13,
+                                                                                  tol_rot=1e-13)).q)
+    np.testing.assert_allclose(Jt, _central(solve, np.asarray(x[k]), 1e-6), atol=1e-6)
+    # time derivative along the motion: d/dt J~^-1(q(t), x(t)) xd against FD in time
+    h = 1e-5
+    qd = jnp.einsum("mjk,k->mj", Jt, xd[k])
+
+    def Jt_at(tt_shift):
+        xs = pose(k * dt + tt_shift)
+        qs = pk.pose_ik(robot, xs, q, settings=pk.IKSettings(tol_trans=1e-13, tol_rot=1e-13)).q
+        return pk.full_inverse_jacobian(robot, qs, xs)
+    Jdot_fd = (Jt_at(h) - Jt_at(-h)) / (2 * h)
+    term = pk.inverse_jacobian_dot_xd(robot, q, x[k], xd[k])
+    np.testing.assert_allclose(term, jnp.einsum("mjk,k->mj", Jdot_fd, xd[k]), atol=1e-6)
+    # and the full eq. (7)
+    qdd = pk.joint_accelerations(robot, q, x[k], xd[k], xdd[k])
+    np.testing.assert_allclose(qdd, jnp.einsum("mjk,k->mj", Jt, xdd[k]) + term, atol=1e-12)
+    assert qd.shape == (6, 6)
+
+
+@pytest.fixture(scope="module")
+def ups_traj():
+    robot = ups_robot()
+    x, xd, xdd, dt, _ = _ups_trajectory(T=2.0)
+    q0 = pk.pose_ik(robot, x[0], UPS_HOME).q
+    tr = jax.jit(pk.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
+    return robot, x, xd, xdd, dt, tr
+
+
+def test_trajectory_ik_velocities_match_finite_differences(ups_traj):
+    robot, x, xd, xdd, dt, tr = ups_traj
+    assert bool(jnp.all(tr.success)) and int(tr.first_failure) == x.shape[0]
+    assert float(jnp.max(tr.phi_max)) < 1e-9
+    qd_fd = (tr.q[2:] - tr.q[:-2]) / (2 * dt)
+    qdd_fd = (tr.qd[2:] - tr.qd[:-2]) / (2 * dt)
+    # central differences carry an O(dt^2) truncation error: bound it by the third derivative
+    q3 = jnp.max(jnp.abs(jnp.diff(tr.qdd, axis=0))) / dt
+    assert float(jnp.max(jnp.abs(qd_fd - tr.qd[1:-1]))) <= q3 * dt**2 / 6 * 2 + 1e-8
+    q4 = jnp.max(jnp.abs(jnp.diff(tr.qdd, 2, axis=0))) / dt**2
+    assert float(jnp.max(jnp.abs(qdd_fd - tr.qdd[1:-1]))) <= q4 * dt**2 / 6 * 2 + 1e-6
+    # warm start (8) needs few iterations
+    assert int(jnp.max(tr.iterations[1:])) <= 3
+
+
+def test_batched_designs_equal_one_call_per_design():
+    robots = [ups_robot(r_base=rb, r_plf=rp, inertia=False) for rb, rp in [(1.0, 0.5), (1.2, 0.4), (0.9, 0.6)]]
+    batch = R.stack_robots(robots)
+    x = jnp.array([0.03, -0.02, 1.05, 0.05, 0.1, -0.1])
+    f = jax.jit(lambda r: pk.pose_ik(r, x, UPS_HOME))
+    out_b = jax.vmap(f)(batch)
+    for i, r in enumerate(robots):
+        out = f(r)
+        np.testing.assert_array_equal(np.asarray(out.success), np.asarray(out_b.success[i]))
+        np.testing.assert_allclose(out.q, out_b.q[i], rtol=0, atol=1e-14)
+
+
+def test_unreachable_pose_reports_failure_with_finite_values():
+    robot = ups_robot(inertia=False)
+    x = jnp.array([5.0, 0.0, 9.0, 0.0, 0.0, 0.0])  # far beyond the prismatic limits
+    res = pk.pose_ik(robot, x, UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=3)
+    assert not bool(jnp.any(res.pose_success))
+    for v in res:
+        assert bool(jnp.all(jnp.isfinite(v)))
+    # a nonsense input also stays finite
+    res = pk.pose_ik(robot, jnp.full(6, jnp.nan), UPS_HOME)
+    assert not bool(jnp.any(res.success))
+    assert bool(jnp.all(jnp.isfinite(res.q)))

@@ -1,0 +1,220 @@
+"""Tests of pkmjax.optimise on toy fitness functions in [0, 1]^5 (small P and G: seconds)."""
+import contextlib
+import io
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pkmjax.optimise import (
+    FAILED_FITNESS, OptimiserConfig, make_generation_step, make_init, progress_printer, run,
+    run_scan,
+)
+from pkmjax.optimise import _make_algorithm
+
+
+N = 5
+CENTRE = jnp.array([0.3, 0.7, 0.2, 0.6, 0.45])
+METHODS = ("pso", "cmaes")
+SMALL = dict(population_size=24, generations=25, seed=3)
+
+
+def violation(x):
+    """(P,) how far each point lies outside [0, 1]^n (0 inside)."""
+    return jnp.max(jnp.maximum(jnp.maximum(-x, x - 1.0), 0.0), axis=1)
+
+
+def sphere(x):
+    """Shifted sphere, optimum 0 at CENTRE (inside the box); aux records box violations."""
+    return jnp.sum((x - CENTRE) ** 2, axis=1), {"violation": violation(x), "x0": x[:, 0]}
+
+
+def _assert_same(a, b):
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    assert jax.tree.structure(a) == jax.tree.structure(b)
+    for x, y in zip(la, lb):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def _comparable(r):
+    return (r.best_x, r.best_fitness, r.best_aux, r.history_best, r.populations, r.fitness,
+            r.aux, r.final_state)
+
+
+class _Recorder:
+    """Callback collecting (gen, best so far, state.generation) and printing progress."""
+
+    def __init__(self, generations):
+        self.seen = []
+        self.printer = progress_printer(generations, every=10)
+
+    def __call__(self, gen, record, state):
+        self.seen.append((gen, float(record.best_fitness), int(state.generation)))
+        self.printer(gen, record, state)
+
+
+@pytest.fixture(scope="module", params=METHODS)
+def sphere_run(request):
+    """(config, run, run_scan, second run with callback, callback recorder, its stderr)."""
+    cfg = OptimiserConfig(method=request.param, **SMALL)
+    res, res_scan = run(sphere, N, cfg), run_scan(sphere, N, cfg)
+    rec = _Recorder(cfg.generations)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        again = run(sphere, N, cfg, callback=rec)
+    return cfg, res, res_scan, again, rec, err.getvalue()
+
+
+def test_improves_and_converges(sphere_run):
+    cfg, res, *_ = sphere_run
+    hist = np.asarray(res.history_best)
+    assert hist.shape == (cfg.generations + 1,)
+    assert np.all(np.diff(hist) <= 0), "best-so-far must be monotone"
+    assert hist[-1] < 0.1 * hist[0]
+    assert float(res.best_fitness) < 1e-3
+    np.testing.assert_allclose(np.asarray(res.best_x), np.asarray(CENTRE), atol=0.05)
+    assert float(res.best_fitness) == hist[-1]
+    # best_aux belongs to best_x
+    assert float(res.best_aux["x0"]) == float(res.best_x[0])
+
+
+def test_shapes_and_evaluation_count(sphere_run):
+    cfg, res, *_ = sphere_run
+    P, G = cfg.population_size, cfg.generations
+    assert res.n_evaluations == P * (G + 1)
+    assert res.populations.shape == (G + 1, P, N)
+    assert res.fitness.shape == (G + 1, P)
+    assert res.aux["violation"].shape == (G + 1, P)
+    assert res.best_x.shape == (N,) and res.best_fitness.shape == ()
+    assert res.wall_times.shape == (G + 1,) and np.all(res.wall_times > 0)
+    assert int(res.final_state.generation) == G
+    # history is the running minimum of the recorded fitness
+    np.testing.assert_array_equal(np.minimum.accumulate(np.min(res.fitness, axis=1)),
+                                  res.history_best)
+
+
+def test_never_leaves_box(sphere_run):
+    _, res, *_ = sphere_run
+    assert float(jnp.max(res.aux["violation"])) == 0.0
+    assert float(jnp.min(res.populations)) >= 0.0 and float(jnp.max(res.populations)) <= 1.0
+
+
+def test_run_equals_run_scan(sphere_run):
+    _, res, res_scan, *_ = sphere_run
+    _assert_same(_comparable(res), _comparable(res_scan))
+    assert res_scan.wall_times is None and res_scan.n_evaluations == res.n_evaluations
+
+
+def test_reproducible(sphere_run):
+    _, res, _, again, *_ = sphere_run
+    _assert_same(_comparable(res), _comparable(again))
+
+
+def test_callback_and_progress(sphere_run):
+    cfg, res, _, _, rec, err = sphere_run
+    assert [g for g, _, _ in rec.seen] == list(range(cfg.generations + 1))
+    assert all(g == sg for g, _, sg in rec.seen)
+    np.testing.assert_array_equal([b for _, b, _ in rec.seen], res.history_best)
+    lines = err.strip().splitlines()
+    assert len(lines) == 4 and lines[-1].startswith(f"gen {cfg.generations}/{cfg.generations}")
+    assert "best" in lines[-1] and "eta" in lines[-1]
+
+
+def hard_sphere(x):
+    """Optimum outside the box (constrained optimum CORNER_OPT) and failures on parts of it:
+    NaN for x0 < 0.3, +inf for x1 > 0.7, -inf for x2 > 0.8; aux = box violation."""
+    c = jnp.array([1.3, -0.4, 0.5, 1.1, 0.2])
+    f = jnp.sum((x - c) ** 2, axis=1)
+    f = jnp.where(x[:, 0] < 0.3, jnp.nan, f)
+    f = jnp.where(x[:, 1] > 0.7, jnp.inf, f)
+    f = jnp.where(x[:, 2] > 0.8, -jnp.inf, f)
+    return f, violation(x)
+
+
+CORNER_OPT = np.array([1.0, 0.0, 0.5, 1.0, 0.2])
+
+
+def test_clipping_and_non_finite(sphere_run):
+    method = sphere_run[0].method
+    cfg = OptimiserConfig(method=method, population_size=SMALL["population_size"],
+                          generations=20, seed=0)
+    res = run(hard_sphere, N, cfg)
+    # the fitness never saw a point outside the box ...
+    assert float(jnp.max(res.aux)) == 0.0
+    # ... although the bounds were hit, i.e. clipping was exercised
+    assert bool(jnp.any(res.populations == 1.0)) and bool(jnp.any(res.populations == 0.0))
+    np.testing.assert_allclose(np.asarray(res.best_x), CORNER_OPT, atol=0.05)
+
+    # failures happened and stay visible in the recorded (raw) fitness ...
+    raw = np.asarray(res.fitness)
+    assert np.isnan(raw).any() and np.isposinf(raw).any() and np.isneginf(raw).any()
+    # ... but never became the best, and the optimiser state stayed finite
+    assert np.all(np.isfinite(res.history_best)) and float(res.history_best[0]) < FAILED_FITNESS
+    es = res.final_state.es_state
+    assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree.leaves(es)
+               if jnp.issubdtype(jnp.result_type(leaf), jnp.floating))
+
+    if method == "pso":
+        # evosax was told the clipped positions ...
+        np.testing.assert_array_equal(np.asarray(es.population), np.asarray(res.populations[-1]))
+        # ... and velocity components that hit a bound were zeroed
+        last = np.asarray(res.populations[-1])
+        at_bound = (last == 0.0) | (last == 1.0)
+        assert at_bound.any() and np.all(np.asarray(es.velocity)[at_bound] == 0.0)
+    else:
+        # the CMA-ES mean is a convex combination of told (clipped) points: stays in the box
+        assert np.all((np.asarray(es.mean) >= 0) & (np.asarray(es.mean) <= 1))
+
+    # a different seed draws a different initial swarm (same P as the sphere fixture)
+    assert not np.array_equal(np.asarray(res.populations[0]),
+                              np.asarray(sphere_run[1].populations[0]))
+
+
+def test_all_failed_keeps_sentinel():
+    cfg = OptimiserConfig(method="pso", population_size=4, generations=2)
+    res = run(lambda x: (jnp.full(x.shape[0], jnp.nan), None), N, cfg)
+    np.testing.assert_array_equal(res.history_best, FAILED_FITNESS)
+    assert np.all((np.asarray(res.best_x) >= 0) & (np.asarray(res.best_x) <= 1))
+
+
+def test_validation_errors():
+    with pytest.raises(ValueError, match=r"unknown optimiser method 'psoo'.*did you mean 'pso'"):
+        OptimiserConfig(method="psoo")
+    with pytest.raises(ValueError, match=r"did you mean 'cmaes'"):
+        OptimiserConfig(method="CMA-ES")
+    with pytest.raises(ValueError, match=r"unknown optimiser method"):
+        OptimiserConfig(method="newton")
+    with pytest.raises(ValueError, match=r"'pso'.*population_size >= 2"):
+        OptimiserConfig(method="pso", population_size=1)
+    with pytest.raises(ValueError, match=r"'cmaes'.*population_size >= 4"):
+        OptimiserConfig(method="cmaes", population_size=3)
+    OptimiserConfig(method="cmaes", population_size=4)
+    OptimiserConfig(method="pso", population_size=2)
+    with pytest.raises(ValueError, match=r"generations must be >= 1"):
+        OptimiserConfig(generations=0)
+    with pytest.raises(TypeError, match=r"population_size must be an int"):
+        OptimiserConfig(population_size=10.0)
+    with pytest.raises(ValueError, match=r"init_std"):
+        OptimiserConfig(method="cmaes", init_std=0.0)
+    with pytest.raises(ValueError, match=r"init_mean"):
+        OptimiserConfig(method="cmaes", init_mean=1.5)
+    with pytest.raises(ValueError, match=r"inertia_coeff"):
+        OptimiserConfig(inertia_coeff=float("nan"))
+    with pytest.raises(ValueError, match=r"n_dims"):
+        make_generation_step(sphere, OptimiserConfig(), 0)
+
+
+def test_bad_fitness_shape():
+    cfg = OptimiserConfig(population_size=4, generations=1)
+    with pytest.raises(ValueError, match=r"expected \(4,\)"):
+        make_init(lambda x: (jnp.sum(x), None), cfg, N)()
+    with pytest.raises(ValueError, match=r"leading axis P=4"):
+        make_init(lambda x: (jnp.sum(x, axis=1), jnp.zeros(3)), cfg, N)()
+
+
+def test_pso_coefficients_are_passed():
+    _, p = _make_algorithm(OptimiserConfig(method="pso", inertia_coeff=0.1, social_coeff=0.2), N)
+    assert (p.inertia_coeff, p.cognitive_coeff, p.social_coeff) == (0.1, 1.5, 0.2)
+    _, p = _make_algorithm(OptimiserConfig(method="cmaes", init_std=0.05), N)
+    assert float(p.std_init) == 0.05
