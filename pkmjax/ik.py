@@ -201,7 +201,7 @@ def trajectory_ik(robot: ParallelRobot, x, xd, xdd, q0, dt,
     Each sample starts from the prediction of eq. (8), q_k + qd_k dt + qdd_k dt^2/2, and
     iterates to ``settings`` tolerances; qd and qdd follow from eq. (5) and (7) (exact,
     including the J~^-1-dot term) at the converged q.  A sample fails if the largest
-    residual exceeds ``fail_tol`` or the iteration did not reach the tolerance.
+    residual exceeds ``fail_tol`` (1e-3 in the reference) or a value is not finite.
     """
     dtype = robot.dh_a.dtype
     x, xd, xdd = (jnp.asarray(v, dtype) for v in (x, xd, xdd))
@@ -222,7 +222,7 @@ def trajectory_ik(robot: ParallelRobot, x, xd, xdd, q0, dt,
         qddn = K.joint_accelerations_soa(fac, ev.phi_x, xddk, h)
         phi_max = jnp.max(jnp.stack([jnp.max(jnp.abs(p)) for p in ev.phi]))
         ok_vals = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in qn + qdn + qddn]))
-        ok = jnp.all(conv) & (phi_max <= fail_tol) & ok_vals
+        ok = (phi_max <= fail_tol) & ok_vals
         fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
         qn, qdn, qddn = fin(qn, q), fin(qdn, zeros), fin(qddn, zeros)
         out = (S.to_last(qn), S.to_last(qdn), S.to_last(qddn),

@@ -9,16 +9,21 @@ Design parameters are expected to be mapped to [0, 1]^n by the caller; the wrapp
 that ``fitness_fn`` never sees a point outside that box and never feeds a non-finite fitness
 to the optimiser.
 
+The jitted pieces are cached on the ``fitness_fn`` object and the config (seed and number
+of generations excluded), so repeated runs, e.g. over seeds, compile once.
+
 Shapes: ``P`` = population size, ``n`` = number of design variables, ``G`` = generations
 (after generation 0, the evaluated uniform initial population).
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -58,6 +63,10 @@ class OptimiserConfig:
             keeps the evosax default.
         init_std: CMA-ES initial step size in unit-box coordinates.
         init_mean: CMA-ES initial mean (every coordinate), the box centre by default.
+        pso_wall_reflection: PSO bound handling. A velocity component whose step was clipped
+            at a bound becomes ``-pso_wall_reflection * v`` (0: absorbing wall, 1: elastic).
+            Plain clipping with kept or zeroed velocity lets whole coordinates of the swarm
+            collapse exactly onto a bound and stall there; a damped reflection avoids that.
     """
 
     method: str = "pso"
@@ -69,6 +78,7 @@ class OptimiserConfig:
     social_coeff: float | None = None
     init_std: float = 0.3
     init_mean: float = 0.5
+    pso_wall_reflection: float = 0.5
 
     def __post_init__(self):
         if not isinstance(self.method, str) or self.method not in MIN_POPULATION:
@@ -92,6 +102,8 @@ class OptimiserConfig:
             raise ValueError(f"generations must be >= 1, got {self.generations}")
         if not _is_int(self.seed):
             raise TypeError(f"seed must be an int, got {self.seed!r}")
+        if not 0 <= self.seed < 2**32:
+            raise ValueError(f"seed must lie in [0, 2**32), got {self.seed}")
         for name in ("inertia_coeff", "cognitive_coeff", "social_coeff"):
             v = getattr(self, name)
             if v is not None and not _is_finite_real(v):
@@ -100,6 +112,10 @@ class OptimiserConfig:
             raise ValueError(f"init_std must be a finite number > 0, got {self.init_std!r}")
         if not (_is_finite_real(self.init_mean) and 0.0 <= self.init_mean <= 1.0):
             raise ValueError(f"init_mean must lie in [0, 1], got {self.init_mean!r}")
+        if not (_is_finite_real(self.pso_wall_reflection)
+                and 0.0 <= self.pso_wall_reflection <= 1.0):
+            raise ValueError(f"pso_wall_reflection must lie in [0, 1], "
+                             f"got {self.pso_wall_reflection!r}")
 
 
 def _is_int(v) -> bool:
@@ -255,6 +271,89 @@ def _update_best(state_best, population, safe, aux):
             jax.tree.map(lambda new, old: jnp.where(better, new, old), a, best_aux))
 
 
+class _ByIdentity:
+    """Hashable-by-identity stand-in for an unhashable callable (used as a static jit arg)."""
+
+    __slots__ = ("fn",)
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    def __call__(self, *args):
+        return self.fn(*args)
+
+
+def _static_args(fitness_fn, config: OptimiserConfig, n_dims) -> dict:
+    """Static jit arguments: the compiled code depends on these only.
+
+    The seed and the number of generations are normalised away, so runs that differ only in
+    those (e.g. a multi-seed study with the same ``fitness_fn`` object) share one compilation.
+    """
+    if not isinstance(config, OptimiserConfig):
+        raise TypeError(f"config must be an OptimiserConfig, got {type(config).__name__}")
+    try:
+        hash(fitness_fn)
+    except TypeError:
+        fitness_fn = _ByIdentity(fitness_fn)
+    return dict(fitness_fn=fitness_fn, config=dataclasses.replace(config, seed=0, generations=1),
+                n_dims=_check_n_dims(n_dims))
+
+
+@partial(jax.jit, static_argnames=("fitness_fn", "config", "n_dims"))
+def _init_impl(seed, *, fitness_fn, config, n_dims):
+    algo, params = _make_algorithm(config, n_dims)
+    P = config.population_size
+    key = jax.random.PRNGKey(seed)
+    key, k_pop, k_init = jax.random.split(key, 3)
+    population = jax.random.uniform(k_pop, (P, n_dims), _dtype())
+    raw, safe, aux = _evaluate(fitness_fn, population)
+    if config.method == "pso":
+        es_state = algo.init(k_init, population, safe, params)
+    else:
+        es_state = algo.init(k_init, jnp.full((n_dims,), config.init_mean, _dtype()), params)
+    # evosax initialises some leaves weakly typed (e.g. CMA-ES best_solution), while tell
+    # returns them strongly typed; a changing carry type would retrace the step (and break
+    # lax.scan), so strengthen every leaf now.
+    es_state = jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.result_type(a)), es_state)
+    best_x, best_f, best_aux = _best_of(population, safe, aux)
+    gen = jnp.asarray(0, jnp.int32)
+    state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
+    return state, GenerationRecord(gen, population, raw, aux, best_f)
+
+
+@partial(jax.jit, static_argnames=("fitness_fn", "config", "n_dims"))
+def _step_impl(state: OptimiserState, *, fitness_fn, config, n_dims):
+    algo, params = _make_algorithm(config, n_dims)
+    key, k_ask, k_tell = jax.random.split(state.key, 3)
+    asked, es_state = algo.ask(k_ask, state.es_state, params)
+    population = _into_box(asked)
+    if config.method == "pso":
+        # evosax PSO knows no bounds.  The clipped position is what we tell it; the velocity
+        # component that carried the particle out is turned back into the box (damped),
+        # otherwise the swarm piles up exactly on the bound and stalls there.
+        hit = population != asked
+        velocity = jnp.where(hit, -config.pso_wall_reflection * es_state.velocity,
+                             es_state.velocity)
+        # only reachable with divergent user coefficients: keep inf/NaN out of the state
+        velocity = jnp.where(jnp.isfinite(velocity), velocity, 0.0)
+        es_state = es_state.replace(velocity=velocity)
+    raw, safe, aux = _evaluate(fitness_fn, population)
+    es_state, _ = algo.tell(k_tell, population, safe, es_state, params)
+    best_x, best_f, best_aux = _update_best(
+        (state.best_x, state.best_fitness, state.best_aux), population, safe, aux)
+    gen = state.generation + 1
+    new_state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
+    return new_state, GenerationRecord(gen, population, raw, aux, best_f)
+
+
+@partial(jax.jit, static_argnames=("fitness_fn", "config", "n_dims", "length"))
+def _scan_impl(state: OptimiserState, *, fitness_fn, config, n_dims, length):
+    def body(s, _):
+        return _step_impl(s, fitness_fn=fitness_fn, config=config, n_dims=n_dims)
+
+    return jax.lax.scan(body, state, None, length=length)
+
+
 def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
     """Generation 0 as a jitted ``init() -> (OptimiserState, GenerationRecord)``.
 
@@ -262,31 +361,9 @@ def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
     personal bests); CMA-ES starts at ``config.init_mean`` with ``config.init_std`` and uses the
     uniform population only for the best-so-far / history.
     """
-    n_dims = _check_n_dims(n_dims)
-    algo, params = _make_algorithm(config, n_dims)
-    P = config.population_size
-
-    @jax.jit
-    def init():
-        key = jax.random.PRNGKey(config.seed)
-        key, k_pop, k_init = jax.random.split(key, 3)
-        population = jax.random.uniform(k_pop, (P, n_dims), _dtype())
-        raw, safe, aux = _evaluate(fitness_fn, population)
-        if config.method == "pso":
-            es_state = algo.init(k_init, population, safe, params)
-        else:
-            es_state = algo.init(k_init, jnp.full((n_dims,), config.init_mean, _dtype()),
-                                 params)
-        # evosax initialises some leaves weakly typed (e.g. CMA-ES best_solution), while tell
-        # returns them strongly typed; a changing carry type would retrace the step (and break
-        # lax.scan), so strengthen every leaf now.
-        es_state = jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.result_type(a)), es_state)
-        best_x, best_f, best_aux = _best_of(population, safe, aux)
-        gen = jnp.asarray(0, jnp.int32)
-        state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
-        return state, GenerationRecord(gen, population, raw, aux, best_f)
-
-    return init
+    static = _static_args(fitness_fn, config, n_dims)
+    # the seed is a traced argument, so different seeds share the compiled init
+    return partial(_init_impl, jnp.asarray(config.seed, jnp.uint32), **static)
 
 
 def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
@@ -295,7 +372,11 @@ def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims:
     ask -> clip into [0, 1]^n -> ``fitness_fn`` -> non-finite to :data:`FAILED_FITNESS` ->
     tell (with the clipped population, so evosax's state describes the points actually
     evaluated) -> best-so-far update.  For PSO, velocity components that were clipped are
-    zeroed (absorbing walls) so particles do not keep pushing against the bound.
+    reflected and damped (``config.pso_wall_reflection``) so particles do not keep pushing
+    against, or get stuck on, the bound.
+
+    The compiled step is cached on (``fitness_fn`` object, config without seed/generations,
+    n_dims): pass the same function object to reuse it.
 
     Args:
         fitness_fn: jittable ``(P, n) -> ((P,), aux)``; aux a pytree with leading axis P or None.
@@ -305,28 +386,7 @@ def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims:
     Returns:
         ``step(OptimiserState) -> (OptimiserState, GenerationRecord)``.
     """
-    n_dims = _check_n_dims(n_dims)
-    algo, params = _make_algorithm(config, n_dims)
-
-    @jax.jit
-    def step(state: OptimiserState):
-        key, k_ask, k_tell = jax.random.split(state.key, 3)
-        asked, es_state = algo.ask(k_ask, state.es_state, params)
-        population = _into_box(asked)
-        if config.method == "pso":
-            # evosax PSO does not know about bounds; stop the clipped velocity components so
-            # that position + velocity stays consistent with the position we tell it.
-            hit = population != asked
-            es_state = es_state.replace(velocity=jnp.where(hit, 0.0, es_state.velocity))
-        raw, safe, aux = _evaluate(fitness_fn, population)
-        es_state, _ = algo.tell(k_tell, population, safe, es_state, params)
-        best_x, best_f, best_aux = _update_best(
-            (state.best_x, state.best_fitness, state.best_aux), population, safe, aux)
-        gen = state.generation + 1
-        new_state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
-        return new_state, GenerationRecord(gen, population, raw, aux, best_f)
-
-    return step
+    return partial(_step_impl, **_static_args(fitness_fn, config, n_dims))
 
 
 def _stack(records):
@@ -388,16 +448,11 @@ def run_scan(fitness_fn: FitnessFn, n_dims: int,
     No callback and no per-generation timing (``wall_times`` is None).
     """
     init = make_init(fitness_fn, config, n_dims)
-    step = make_generation_step(fitness_fn, config, n_dims)
-
-    @jax.jit
-    def scan_steps(state):
-        return jax.lax.scan(lambda s, _: step(s), state, None, length=config.generations)
-
+    static = _static_args(fitness_fn, config, n_dims)
     t_start = time.perf_counter()
     # generation 0 through the very same jitted init as run()
     state, record0 = init()
-    state, records = scan_steps(state)
+    state, records = _scan_impl(state, length=config.generations, **static)
     records = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), record0, records)
     jax.block_until_ready((state, records))
     return _result(state, records, config, None, time.perf_counter() - t_start)

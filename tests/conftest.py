@@ -1,7 +1,7 @@
 """Shared fixtures: random leg chains, robots, and independent oracles (Pinocchio, energy)."""
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false")
+
 
 import jax  # noqa: E402
 

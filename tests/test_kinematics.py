@@ -101,8 +101,9 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
     q = res.q
     Jt = pk.full_inverse_jacobian(robot, q, x[k])
     # J~^-1 = -(dPhi/dq)^-1 dPhi/dx  against FD of the IK solution map x -> q(x)
-    solve = lambda xx: np.asarray(pk.pose_ik(robot, xx, q, settings=pk.IKSettings(tol_trans=1e-13,
-                                                                                  tol_rot=1e-13)).q)
+    tight = pk.IKSettings(tol_trans=1e-13, tol_rot=1e-13)
+    solve_j = jax.jit(lambda xx: pk.pose_ik(robot, xx, q, settings=tight).q)
+    solve = lambda xx: np.asarray(solve_j(xx))
     np.testing.assert_allclose(Jt, _central(solve, np.asarray(x[k]), 1e-6), atol=1e-6)
     # time derivative along the motion: d/dt J~^-1(q(t), x(t)) xd against FD in time
     h = 1e-5
@@ -110,7 +111,7 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
 
     def Jt_at(tt_shift):
         xs = pose(k * dt + tt_shift)
-        qs = pk.pose_ik(robot, xs, q, settings=pk.IKSettings(tol_trans=1e-13, tol_rot=1e-13)).q
+        qs = solve_j(xs)
         return pk.full_inverse_jacobian(robot, qs, xs)
     Jdot_fd = (Jt_at(h) - Jt_at(-h)) / (2 * h)
     term = pk.inverse_jacobian_dot_xd(robot, q, x[k], xd[k])
@@ -160,11 +161,9 @@ def test_batched_designs_equal_one_call_per_design():
 def test_unreachable_pose_reports_failure_with_finite_values():
     robot = ups_robot(inertia=False)
     x = jnp.array([5.0, 0.0, 9.0, 0.0, 0.0, 0.0])  # far beyond the prismatic limits
-    res = pk.pose_ik(robot, x, UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=3)
-    assert not bool(jnp.any(res.pose_success))
+    xs = jnp.stack([x, jnp.full(6, jnp.nan), jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])])
+    res = pk.pose_ik(robot, xs, UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=3)
     for v in res:
         assert bool(jnp.all(jnp.isfinite(v)))
-    # a nonsense input also stays finite
-    res = pk.pose_ik(robot, jnp.full(6, jnp.nan), UPS_HOME)
-    assert not bool(jnp.any(res.success))
-    assert bool(jnp.all(jnp.isfinite(res.q)))
+    # the unreachable pose and the NaN pose fail honestly; the reachable one succeeds
+    assert res.pose_success.tolist() == [False, False, True]

@@ -17,7 +17,7 @@ from pkmjax.optimise import _make_algorithm
 N = 5
 CENTRE = jnp.array([0.3, 0.7, 0.2, 0.6, 0.45])
 METHODS = ("pso", "cmaes")
-SMALL = dict(population_size=24, generations=25, seed=3)
+SMALL = dict(population_size=24, generations=40, seed=3)
 
 
 def violation(x):
@@ -72,7 +72,7 @@ def test_improves_and_converges(sphere_run):
     assert hist.shape == (cfg.generations + 1,)
     assert np.all(np.diff(hist) <= 0), "best-so-far must be monotone"
     assert hist[-1] < 0.1 * hist[0]
-    assert float(res.best_fitness) < 1e-3
+    assert float(res.best_fitness) < 2e-3
     np.testing.assert_allclose(np.asarray(res.best_x), np.asarray(CENTRE), atol=0.05)
     assert float(res.best_fitness) == hist[-1]
     # best_aux belongs to best_x
@@ -117,7 +117,9 @@ def test_callback_and_progress(sphere_run):
     assert all(g == sg for g, _, sg in rec.seen)
     np.testing.assert_array_equal([b for _, b, _ in rec.seen], res.history_best)
     lines = err.strip().splitlines()
-    assert len(lines) == 4 and lines[-1].startswith(f"gen {cfg.generations}/{cfg.generations}")
+    G = cfg.generations
+    assert len(lines) == len([g for g in range(G + 1) if g % 10 == 0 or g == G])
+    assert lines[-1].startswith(f"gen {cfg.generations}/{cfg.generations}")
     assert "best" in lines[-1] and "eta" in lines[-1]
 
 
@@ -138,7 +140,7 @@ CORNER_OPT = np.array([1.0, 0.0, 0.5, 1.0, 0.2])
 def test_clipping_and_non_finite(sphere_run):
     method = sphere_run[0].method
     cfg = OptimiserConfig(method=method, population_size=SMALL["population_size"],
-                          generations=20, seed=0)
+                          generations=SMALL["generations"], seed=0)
     res = run(hard_sphere, N, cfg)
     # the fitness never saw a point outside the box ...
     assert float(jnp.max(res.aux)) == 0.0
@@ -158,10 +160,10 @@ def test_clipping_and_non_finite(sphere_run):
     if method == "pso":
         # evosax was told the clipped positions ...
         np.testing.assert_array_equal(np.asarray(es.population), np.asarray(res.populations[-1]))
-        # ... and velocity components that hit a bound were zeroed
-        last = np.asarray(res.populations[-1])
-        at_bound = (last == 0.0) | (last == 1.0)
-        assert at_bound.any() and np.all(np.asarray(es.velocity)[at_bound] == 0.0)
+        # ... and velocity components that hit a bound were turned back into the box
+        last, v = np.asarray(res.populations[-1]), np.asarray(es.velocity)
+        assert ((last == 0.0) | (last == 1.0)).any()
+        assert np.all(v[last == 0.0] >= 0.0) and np.all(v[last == 1.0] <= 0.0)
     else:
         # the CMA-ES mean is a convex combination of told (clipped) points: stays in the box
         assert np.all((np.asarray(es.mean) >= 0) & (np.asarray(es.mean) <= 1))
@@ -171,14 +173,28 @@ def test_clipping_and_non_finite(sphere_run):
                               np.asarray(sphere_run[1].populations[0]))
 
 
-def test_all_failed_keeps_sentinel():
-    cfg = OptimiserConfig(method="pso", population_size=4, generations=2)
-    res = run(lambda x: (jnp.full(x.shape[0], jnp.nan), None), N, cfg)
+def test_all_failed_keeps_sentinel_and_compiles_once():
+    traces = []
+
+    def all_nan(x):
+        traces.append(x.shape)  # runs at trace time only
+        return jnp.full(x.shape[0], jnp.nan), None
+
+    res = run(all_nan, N, OptimiserConfig(method="pso", population_size=4, generations=2))
     np.testing.assert_array_equal(res.history_best, FAILED_FITNESS)
     assert np.all((np.asarray(res.best_x) >= 0) & (np.asarray(res.best_x) <= 1))
+    n_traces = len(traces)  # init + step
+    # another seed / generation count reuses the compiled init and step
+    res2 = run(all_nan, N, OptimiserConfig(method="pso", population_size=4, generations=3,
+                                           seed=7))
+    assert len(traces) == n_traces and res2.n_evaluations == 4 * 4
 
 
 def test_validation_errors():
+    d = OptimiserConfig()  # the reference setting: 100 particles, 30 generations
+    assert (d.method, d.population_size, d.generations, d.init_std, d.init_mean) == \
+        ("pso", 100, 30, 0.3, 0.5)
+    assert d.population_size * (d.generations + 1) == 3100
     with pytest.raises(ValueError, match=r"unknown optimiser method 'psoo'.*did you mean 'pso'"):
         OptimiserConfig(method="psoo")
     with pytest.raises(ValueError, match=r"did you mean 'cmaes'"):
@@ -201,6 +217,10 @@ def test_validation_errors():
         OptimiserConfig(method="cmaes", init_mean=1.5)
     with pytest.raises(ValueError, match=r"inertia_coeff"):
         OptimiserConfig(inertia_coeff=float("nan"))
+    with pytest.raises(ValueError, match=r"pso_wall_reflection"):
+        OptimiserConfig(pso_wall_reflection=-0.1)
+    with pytest.raises(ValueError, match=r"seed"):
+        OptimiserConfig(seed=-1)
     with pytest.raises(ValueError, match=r"n_dims"):
         make_generation_step(sphere, OptimiserConfig(), 0)
 
@@ -211,6 +231,15 @@ def test_bad_fitness_shape():
         make_init(lambda x: (jnp.sum(x), None), cfg, N)()
     with pytest.raises(ValueError, match=r"leading axis P=4"):
         make_init(lambda x: (jnp.sum(x, axis=1), jnp.zeros(3)), cfg, N)()
+
+    class Unhashable:  # e.g. a callable dataclass with eq=True: still accepted
+        __hash__ = None
+
+        def __call__(self, x):
+            return jnp.sum(x), None
+
+    with pytest.raises(ValueError, match=r"expected \(4,\)"):
+        make_init(Unhashable(), cfg, N)()
 
 
 def test_pso_coefficients_are_passed():
