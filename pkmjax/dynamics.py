@@ -218,38 +218,21 @@ def inverse_dynamics_soa(robot: ParallelRobot, lp, pp, li, q, qd, qdd, x, xd, xd
     return DynamicsSoA(tau_a_list, tau_x, tau, fB + mB, jf, jm, drive_power, power, cond), Jinv
 
 
-def condition_number_soa(A, sweeps: int = 8):
-    """2-norm condition number of square matrices A (nested tuples, batch (...)), from the
-    eigenvalues of A^T A by cyclic Jacobi rotations (unrolled, elementwise).  Infinite
-    (1e300-capped) condition numbers are reported as 1e300, never NaN."""
-    n = len(A)
-    B = [[sum(A[k][i] * A[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
-    for _ in range(sweeps):
-        for p in range(n - 1):
-            for r in range(p + 1, n):
-                apq = B[p][r]
-                app, aqq = B[p][p], B[r][r]
-                small = jnp.abs(apq) < 1e-300
-                theta = (aqq - app) / (2 * jnp.where(small, 1.0, apq))
-                t = jnp.sign(theta) / (jnp.abs(theta) + jnp.sqrt(theta * theta + 1.0))
-                t = jnp.where(theta == 0, 1.0, t)
-                t = jnp.where(small, 0.0, t)
-                c = 1.0 / jnp.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(n):
-                    bkp, bkq = B[k][p], B[k][r]
-                    B[k][p] = c * bkp - s * bkq
-                    B[k][r] = s * bkp + c * bkq
-                for k in range(n):
-                    bpk, bqk = B[p][k], B[r][k]
-                    B[p][k] = c * bpk - s * bqk
-                    B[r][k] = s * bpk + c * bqk
-    ev = jnp.stack([B[i][i] for i in range(n)], axis=-1)
-    lmax = jnp.max(ev, -1)
-    lmin = jnp.maximum(jnp.min(ev, -1), 0.0)
-    ratio = jnp.where(lmin > lmax * 1e-300, lmax / jnp.maximum(lmin, 1e-300), 1e300)
-    out = jnp.sqrt(jnp.clip(ratio, 1.0, 1e300))
-    return jnp.where(jnp.isfinite(out), out, 1e300)
+def condition_number_soa(A):
+    """2-norm condition number of square matrices given as nested tuples (batch (...)).
+
+    Uses LAPACK's batched SVD: an unrolled elementwise Jacobi eigenvalue iteration made XLA's
+    fusion duplicate work exponentially at compile time (it ran out of memory), while the
+    batched SVD costs about 2 us per 6x6 matrix here.  Singular matrices give 1e300, not inf."""
+    return condition_number(S.mat_to_last(A))
+
+
+def condition_number(A):
+    """cond_2 of (..., k, k) matrices, finite (capped at 1e300)."""
+    s = jnp.linalg.svd(A, compute_uv=False)
+    smax, smin = s[..., 0], s[..., -1]
+    c = smax / jnp.maximum(smin, smax * 1e-300 + 1e-300)
+    return jnp.where(jnp.isfinite(c), jnp.clip(c, 1.0, 1e300), 1e300)
 
 
 # ----------------------------------------------------------------------------- public API

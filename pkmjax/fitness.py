@@ -31,7 +31,7 @@ from . import dynamics as D
 from . import kinematics as K
 from . import mass, paper
 from . import soa as S
-from .ik import IKSettings, _step_limits, pose_ik, solve_soa, trajectory_ik
+from .ik import IKSettings, pose_ik, trajectory_ik_soa
 from .scenario import Scenario, get_scenario
 from .trajectory import Trajectory, cube_corners, multipoint_trajectory
 
@@ -192,23 +192,25 @@ def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_
     rho4 = range_excess(robot, qc, sc)
     v4 = rho4 > 0
     # 5: IK along the trajectory, started from the first corner's solution
-    tr = trajectory_ik(robot, task.x, task.xd, task.xdd, qc[0], task.dt, st.traj_ik,
-                       st.traj_fail_tol)
+    sol = trajectory_ik_soa(robot, task.x, task.xd, task.xdd, S.from_last(qc[0]), task.dt,
+                            st.traj_ik, st.traj_fail_tol)
+    tr_q, tr_qd = S.to_last(sol.q), S.to_last(sol.qd)
+    tr = sol
     n_t = task.x.shape[0]
     v5 = tr.first_failure < n_t
     frac5 = 1.0 - tr.first_failure.astype(dtype) / n_t
     # 6: joint range along the trajectory
-    rho6 = range_excess(robot, tr.q, sc)
+    rho6 = range_excess(robot, tr_q, sc)
     v6 = rho6 > 0
     # 7: active joint velocity
     act = jnp.asarray(robot.actuated_mask, dtype=dtype)
-    qd_ratio = jnp.max(act * jnp.abs(tr.qd) / robot.qd_max)
+    qd_ratio = jnp.max(act * jnp.abs(tr_qd) / robot.qd_max)
     rho7 = qd_ratio - 1.0
     v7 = rho7 > 0
     # 8: configuration flip: finite-difference qd against J~^-1 xd (interior samples)
-    qd_fd = (tr.q[2:] - tr.q[:-2]) / (2 * task.dt)
-    qd_j = tr.qd[1:-1]
-    scale = jnp.max(jnp.abs(tr.qd), axis=0)
+    qd_fd = (tr_q[2:] - tr_q[:-2]) / (2 * task.dt)
+    qd_j = tr_qd[1:-1]
+    scale = jnp.max(jnp.abs(tr_qd), axis=0)
     considered = jnp.abs(qd_j) >= st.flip_ignore * scale
     rel = jnp.abs(qd_fd - qd_j) / jnp.maximum(jnp.abs(qd_j), 1e-12)
     flip_t = jnp.any(considered & (rel > st.flip_rel), axis=(-2, -1))
@@ -217,10 +219,9 @@ def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_
     frac8 = 1.0 - k_flip.astype(dtype) / n_t
     # 9, 10 and the objective: dynamics, condition number, stress, energy
     li = D.leg_inertia(robot)
-    qs, qds, qdds = (S.from_last(v) for v in (tr.q, tr.qd, tr.qdd))
     xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
-    dyn, _ = D.inverse_dynamics_soa(robot, lp, pp, li, qs, qds, qdds, xs, xds, xdds,
-                                    with_cond=True)
+    dyn, _ = D.inverse_dynamics_soa(robot, lp, pp, li, sol.q, sol.qd, sol.qdd, xs, xds, xdds,
+                                    ev=sol.ev, fac=sol.factors, with_cond=True)
     max_cond = jnp.max(dyn.cond_J)
     v9 = max_cond > st.cond_limit
     A0, W = mass.tube_section(mm)

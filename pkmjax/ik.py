@@ -193,44 +193,113 @@ def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
     return PoseIKResult(q_best, phi_best, conv_best, its_best)
 
 
+class TrajectorySolution(NamedTuple):
+    """SoA results of :func:`trajectory_ik_soa` for reuse by the dynamics (batch (T, m))."""
+    q: tuple
+    qd: tuple
+    qdd: tuple
+    ev: K.ConstraintEval  # constraints and gradients at the converged q
+    factors: tuple  # LU of dPhi/dq at the converged q
+    phi_max: jax.Array  # (T,)
+    success: jax.Array  # (T,)
+    first_failure: jax.Array
+    iterations: jax.Array  # (T,) LM iterations after the first Newton step
+
+
+def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSettings,
+                      fail_tol: float, exact_qdd: bool = True) -> TrajectorySolution:
+    """Trajectory IK, SoA core of :func:`trajectory_ik`.
+
+    The sequential part (``lax.scan`` over samples) is kept lean because its per-step cost is
+    paid 1200 times on small arrays: each sample takes one Newton step from the prediction
+    of eq. (8), checks the residual, and only stragglers iterate further (LM, ``while_loop``).
+    The prediction uses qd = J~^-1 xd and qdd = J~^-1 xdd from the Jacobian at the predicted
+    point (the J~^-1-dot term is dropped there, as in the reference).  Then one vectorised pass
+    over all samples evaluates the constraints at the solutions, flags failures and computes
+    the exact qd (eq. 5) and qdd (eq. 7)."""
+    dtype = robot.dh_a.dtype
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    step_lim, lo, hi = limits = _step_limits(robot, settings)
+    xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
+    zeros = tuple(jnp.zeros_like(c) for c in q0)
+
+    def step(carry, inp):
+        q, qd, qdd, first = carry
+        xk, xdk, xddk = inp
+        qp = tuple(a + b * dt + 0.5 * c * dt * dt for a, b, c in zip(q, qd, qdd))
+        qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
+        ev = K.evaluate_constraints_soa(lp, pp, qp, xk)
+        fac = linalg.lu_factor(ev.phi_q)
+        dq = linalg.lu_solve(fac, tuple(-p for p in ev.phi))
+        ratio = None
+        for j in range(len(dq)):
+            r = jnp.abs(dq[j]) / step_lim[j]
+            ratio = r if ratio is None else jnp.maximum(ratio, r)
+        scale = jnp.where(jnp.isfinite(ratio), 1.0 / jnp.maximum(ratio, 1.0), 0.0)
+        q1 = tuple(jnp.clip(a + jnp.where(jnp.isfinite(d), d * scale, 0.0), l, h)
+                   for a, d, l, h in zip(qp, dq, lo, hi))
+        qd1 = K.joint_velocities_soa(fac, ev.phi_x, xdk)
+        qdd1 = K.joint_velocities_soa(fac, ev.phi_x, xddk)
+        conv1 = _converged(K.constraint_residual_soa(lp, pp, q1, xk), settings)
+
+        def cond(c):
+            return (c[3] < settings.max_iter) & ~jnp.all(c[1])
+
+        def body(c):
+            qq, conv, its, k = c
+            evk = K.evaluate_constraints_soa(lp, pp, qq, xk)
+            d = lm_step_soa(evk, step_lim, settings)
+            qn = tuple(jnp.where(conv, a, jnp.clip(a + b, l, h)) for a, b, l, h in zip(qq, d, lo, hi))
+            convn = _converged(K.constraint_residual_soa(lp, pp, qn, xk), settings)
+            return qn, convn, its + (~conv).astype(jnp.int32), k + 1
+
+        q2, _, its, _ = jax.lax.while_loop(
+            cond, body, (q1, conv1, jnp.zeros(conv1.shape, jnp.int32), jnp.int32(0)))
+        fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
+        q2, qd1, qdd1 = fin(q2, q), fin(qd1, zeros), fin(qdd1, zeros)
+        return (q2, qd1, qdd1, jnp.array(False)), (q2, jnp.max(its))
+
+    # samples on the leading axis of the scan; legs stay the last axis of every array
+    _, (q_t, its) = jax.lax.scan(step, (q0, zeros, zeros, jnp.array(True)), xs_all)
+    # vectorised pass over all samples at the solutions
+    ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0])
+    fac = linalg.lu_factor(ev.phi_q)
+    qd = K.joint_velocities_soa(fac, ev.phi_x, xs_all[1])
+    if exact_qdd:
+        h = K.constraint_second_derivative_soa(lp, pp, q_t, qd, xs_all[0], xs_all[1])
+    else:
+        h = tuple(jnp.zeros_like(p) for p in ev.phi)
+    qdd = K.joint_accelerations_soa(fac, ev.phi_x, xs_all[2], h)
+    phi_abs = jnp.max(jnp.stack([jnp.abs(p) for p in ev.phi], -1), axis=(-2, -1))
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(jnp.stack(v, -1)), axis=(-2, -1))
+                                for v in (q_t, qd, qdd)]), axis=0)
+    phi_max = jnp.where(jnp.isfinite(phi_abs), phi_abs, 1e6)
+    ok = (phi_max <= fail_tol) & finite
+    clean = lambda v: tuple(jnp.where(jnp.isfinite(a), a, 0.0) for a in v)
+    T = x.shape[0]
+    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
+    return TrajectorySolution(clean(q_t), clean(qd), clean(qdd), ev, fac, phi_max, ok,
+                              first_fail, its)
+
+
 def trajectory_ik(robot: ParallelRobot, x, xd, xdd, q0, dt,
                   settings: IKSettings = IKSettings(max_iter=20, tol_trans=1e-9, tol_rot=1e-9),
                   fail_tol: float = 1e-3) -> TrajectoryIKResult:
     """IK along a trajectory x, xd, xdd (T, 6) sampled at ``dt``, from q0 (m, n) near x[0].
 
     Each sample starts from the prediction of eq. (8), q_k + qd_k dt + qdd_k dt^2/2, and
-    iterates to ``settings`` tolerances; qd and qdd follow from eq. (5) and (7) (exact,
-    including the J~^-1-dot term) at the converged q.  A sample fails if the largest
-    residual exceeds ``fail_tol`` (1e-3 in the reference) or a value is not finite.
+    iterates to the ``settings`` tolerances; qd and qdd follow from eq. (5) and (7) (exact,
+    including the J~^-1-dot term) at the solution.  A sample fails if its largest residual
+    exceeds ``fail_tol`` (1e-3 in the reference) or a value is not finite.
     """
     dtype = robot.dh_a.dtype
     x, xd, xdd = (jnp.asarray(v, dtype) for v in (x, xd, xdd))
-    lp, pp = K.leg_params(robot), K.platform_params(robot)
-    limits = _step_limits(robot, settings)
-    q0 = S.from_last(jnp.asarray(q0, dtype))
-    zeros = tuple(jnp.zeros_like(c) for c in q0)
-
-    def step(carry, inp):
-        q, qd, qdd, first = carry
-        xk, xdk, xddk = (S.from_last(v) for v in inp)
-        qp = tuple(a + b * dt + 0.5 * c * dt * dt for a, b, c in zip(q, qd, qdd))
-        qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
-        qn, ev, conv, its = solve_soa(lp, pp, qp, xk, limits, settings)
-        fac = linalg.lu_factor(ev.phi_q)
-        qdn = K.joint_velocities_soa(fac, ev.phi_x, xdk)
-        h = K.constraint_second_derivative_soa(lp, pp, qn, qdn, xk, xdk)
-        qddn = K.joint_accelerations_soa(fac, ev.phi_x, xddk, h)
-        phi_max = jnp.max(jnp.stack([jnp.max(jnp.abs(p)) for p in ev.phi]))
-        ok_vals = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in qn + qdn + qddn]))
-        ok = (phi_max <= fail_tol) & ok_vals
-        fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
-        qn, qdn, qddn = fin(qn, q), fin(qdn, zeros), fin(qddn, zeros)
-        out = (S.to_last(qn), S.to_last(qdn), S.to_last(qddn),
-               jnp.where(jnp.isfinite(phi_max), phi_max, 1e6), ok, jnp.max(its))
-        return (qn, qdn, qddn, jnp.array(False)), out
-
-    _, (q, qd, qdd, phi_max, ok, its) = jax.lax.scan(
-        step, (q0, zeros, zeros, jnp.array(True)), (x, xd, xdd))
-    T = x.shape[0]
-    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
-    return TrajectoryIKResult(q, qd, qdd, phi_max, ok, first_fail, its)
+    if x.ndim != 2 or x.shape[-1] != 6 or x.shape != xd.shape or x.shape != xdd.shape:
+        raise ValueError(f"trajectory x, xd, xdd must all have shape (T, 6); got {x.shape}, "
+                         f"{xd.shape}, {xdd.shape}")
+    if x.shape[0] < 2:
+        raise ValueError(f"a trajectory needs at least two samples, got {x.shape[0]}")
+    sol = trajectory_ik_soa(robot, x, xd, xdd, S.from_last(jnp.asarray(q0, dtype)), dt,
+                            settings, fail_tol)
+    return TrajectoryIKResult(S.to_last(sol.q), S.to_last(sol.qd), S.to_last(sol.qdd),
+                              sol.phi_max, sol.success, sol.first_failure, sol.iterations)
