@@ -147,108 +147,152 @@ def _stage_value(i, frac):
     return lo + (hi - lo) * frac
 
 
-def corner_ik(robot, corners, key, st: FitnessSettings):
+def _corner_failed(phi, st: FitnessSettings):
+    et = jnp.max(jnp.abs(phi[..., :3]), -1)
+    er = jnp.max(jnp.abs(phi[..., 3:]), -1)
+    return jnp.any((et > st.corner_tol_trans) | (er > st.corner_tol_rot))
+
+
+def corner_ik(robot, corners, key, st: FitnessSettings, hopeless=None):
     """IK at the corners, from the last corner backwards, each warm-started from the previous
-    solution with random restarts (reference procedure).  Returns (q (K, m, n), phi (K, m, 6))."""
+    solution with random restarts (reference procedure).  Returns (q (K, m, n), phi (K, m, 6)).
+
+    Once a corner has failed (or the design is ``hopeless`` from the geometric checks) the
+    remaining corners are not iterated: stage 3 is decided, and a failed design must not keep
+    the swarm's batched loop running."""
     K_ = corners.shape[0]
     keys = jax.random.split(key, K_)
+    hopeless = jnp.zeros((), bool) if hopeless is None else hopeless
     first = pose_ik(robot, corners[-1], None, key=keys[-1],
-                    n_restarts=st.corner_restarts_first, settings=st.corner_ik)
+                    n_restarts=st.corner_restarts_first, settings=st.corner_ik, frozen=hopeless)
 
-    def step(q_prev, inp):
+    def step(carry, inp):
+        q_prev, failed = carry
         x, k = inp
-        r = pose_ik(robot, x, q_prev, key=k, n_restarts=st.corner_restarts, settings=st.corner_ik)
-        return r.q, (r.q, r.phi)
+        r = pose_ik(robot, x, q_prev, key=k, n_restarts=st.corner_restarts, settings=st.corner_ik,
+                    frozen=failed)
+        return (r.q, failed | _corner_failed(r.phi, st)), (r.q, r.phi)
 
-    _, (qs, phis) = jax.lax.scan(step, first.q, (corners[:-1][::-1], keys[:-1][::-1]))
+    init = (first.q, hopeless | _corner_failed(first.phi, st))
+    _, (qs, phis) = jax.lax.scan(step, init, (corners[:-1][::-1], keys[:-1][::-1]))
     q = jnp.concatenate([qs[::-1], first.q[None]], 0)
     phi = jnp.concatenate([phis[::-1], first.phi[None]], 0)
     return q, phi
 
 
-def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_base, r_plf):
-    """All stages for one design (vmap for a swarm).  Returns :class:`Diagnostics`."""
-    dtype = robot.dh_a.dtype
-    mm = sc.mass_model
+class CornerStage(NamedTuple):
+    rho: tuple  # degrees of violation of stages 1-4
+    flags: tuple
+    q: jax.Array  # (K, m, n) corner solutions
+
+
+def stage_corners(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_base, r_plf):
+    """Stages 1-4: leg length, coupling reach, IK at the corners, joint range at the corners."""
     l_max = jnp.maximum(jnp.min(leg_reach_max(robot)), 1e-12)
-    # 1: legs too short to bridge base and platform radii
     rho1 = (jnp.abs(r_base - r_plf) - l_max) / l_max
-    v1 = rho1 > 0
-    # 2: coupling points out of reach at a corner
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     plat = K.platform_pose_soa(pp, S.from_last(task.corners))
     dist = S.vnorm(S.vsub(plat.rB, lp.base_pos))  # (K, m)
-    missing = jnp.max(dist - leg_reach_max(robot)[None, :])
-    rho2 = missing / l_max
-    v2 = rho2 > 0
-    # 3: IK at the corners
-    kc, _ = jax.random.split(key)
-    qc, phic = corner_ik(robot, task.corners, kc, st)
-    et = jnp.max(jnp.abs(phic[..., :3]), -1)
-    er = jnp.max(jnp.abs(phic[..., 3:]), -1)
-    v3 = jnp.any((et > st.corner_tol_trans) | (er > st.corner_tol_rot))
+    rho2 = jnp.max(dist - leg_reach_max(robot)[None, :]) / l_max
+    qc, phic = corner_ik(robot, task.corners, key, st, hopeless=(rho1 > 0) | (rho2 > 0))
+    v3 = _corner_failed(phic, st)
     rho3 = jnp.mean(jnp.abs(phic))
-    # 4: joint range at the corners
     rho4 = range_excess(robot, qc, sc)
-    v4 = rho4 > 0
-    # 5: IK along the trajectory, started from the first corner's solution
-    sol = trajectory_ik_soa(robot, task.x, task.xd, task.xdd, S.from_last(qc[0]), task.dt,
-                            st.traj_ik, st.traj_fail_tol)
-    tr_q, tr_qd = S.to_last(sol.q), S.to_last(sol.qd)
-    tr = sol
+    return CornerStage((rho1, rho2, rho3, rho4), (rho1 > 0, rho2 > 0, v3, rho4 > 0), qc)
+
+
+def stage_trajectory(robot, task: Task, st: FitnessSettings, q_start):
+    """Stage 5 input: IK along the trajectory from the first corner's solution (m, n)."""
+    return trajectory_ik_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start), task.dt,
+                             st.traj_ik, st.traj_fail_tol)
+
+
+class KinematicStage(NamedTuple):
+    frac5: jax.Array
+    rho6: jax.Array
+    rho7: jax.Array
+    frac8: jax.Array
+    flags: tuple
+
+
+def stage_kinematic_checks(robot, task: Task, sc: Scenario, st: FitnessSettings, sol):
+    """Stages 5-8: trajectory IK failure, joint range, active joint velocity, configuration flip."""
+    dtype = robot.dh_a.dtype
     n_t = task.x.shape[0]
-    v5 = tr.first_failure < n_t
-    frac5 = 1.0 - tr.first_failure.astype(dtype) / n_t
-    # 6: joint range along the trajectory
-    rho6 = range_excess(robot, tr_q, sc)
-    v6 = rho6 > 0
-    # 7: active joint velocity
+    q, qd = S.to_last(sol.q), S.to_last(sol.qd)
+    frac5 = 1.0 - sol.first_failure.astype(dtype) / n_t
+    rho6 = range_excess(robot, q, sc)
     act = jnp.asarray(robot.actuated_mask, dtype=dtype)
-    qd_ratio = jnp.max(act * jnp.abs(tr_qd) / robot.qd_max)
-    rho7 = qd_ratio - 1.0
-    v7 = rho7 > 0
-    # 8: configuration flip: finite-difference qd against J~^-1 xd (interior samples)
-    qd_fd = (tr_q[2:] - tr_q[:-2]) / (2 * task.dt)
-    qd_j = tr_qd[1:-1]
-    scale = jnp.max(jnp.abs(tr_qd), axis=0)
+    rho7 = jnp.max(act * jnp.abs(qd) / robot.qd_max) - 1.0
+    # configuration flip: finite-difference qd against J~^-1 xd (interior samples)
+    qd_fd = (q[2:] - q[:-2]) / (2 * task.dt)
+    qd_j = qd[1:-1]
+    scale = jnp.max(jnp.abs(qd), axis=0)
     considered = jnp.abs(qd_j) >= st.flip_ignore * scale
     rel = jnp.abs(qd_fd - qd_j) / jnp.maximum(jnp.abs(qd_j), 1e-12)
     flip_t = jnp.any(considered & (rel > st.flip_rel), axis=(-2, -1))
     k_flip = jnp.where(jnp.any(flip_t), jnp.argmax(flip_t) + 1, n_t)
-    v8 = k_flip < n_t
     frac8 = 1.0 - k_flip.astype(dtype) / n_t
-    # 9, 10 and the objective: dynamics, condition number, stress, energy
-    li = D.leg_inertia(robot)
+    flags = (sol.first_failure < n_t, rho6 > 0, rho7 > 0, k_flip < n_t)
+    return KinematicStage(frac5, rho6, rho7, frac8, flags)
+
+
+class DynamicStage(NamedTuple):
+    max_cond: jax.Array
+    stress_ratio: jax.Array
+    energy: jax.Array
+    energy_drives: jax.Array
+
+
+def stage_dynamics(robot, task: Task, sc: Scenario, sol):
+    """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
+    from the cut wrenches, grid energy (eq. 19-21)."""
+    dtype = robot.dh_a.dtype
+    mm = sc.mass_model
+    lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
     xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
     dyn, _ = D.inverse_dynamics_soa(robot, lp, pp, li, sol.q, sol.qd, sol.qdd, xs, xds, xdds,
                                     ev=sol.ev, fac=sol.factors, with_cond=True)
-    max_cond = jnp.max(dyn.cond_J)
-    v9 = max_cond > st.cond_limit
     A0, W = mass.tube_section(mm)
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)  # (T, m, n, 3)
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
     sigma = jnp.max(D.link_stress(jf, jm, A0, W), axis=0)  # (m, n)
     has_tube = (mass.tube_lengths(robot) > 0).astype(dtype)
-    k_stress = jnp.max(has_tube * sigma) / mm.yield_strength
-    v10 = k_stress > 1.0
-    energy = D.grid_energy(dyn.power, task.dt)
-    energy_drives = D.drive_energy(dyn.drive_power, task.dt)
-    clean = lambda v, big=1e30: jnp.where(jnp.isfinite(v), v, big)
-    energy, energy_drives, max_cond, k_stress = (clean(v) for v in
-                                                 (energy, energy_drives, max_cond, k_stress))
-    objective = VALID_BELOW * f_norm(energy, sc.energy_scale)
+    clean = lambda v: jnp.where(jnp.isfinite(v), v, 1e30)
+    return DynamicStage(clean(jnp.max(dyn.cond_J)),
+                        clean(jnp.max(has_tube * sigma) / mm.yield_strength),
+                        clean(D.grid_energy(dyn.power, task.dt)),
+                        clean(D.drive_energy(dyn.drive_power, task.dt)))
+
+
+def combine_stages(robot, sc: Scenario, st: FitnessSettings, cs: CornerStage, ks: KinematicStage,
+                   ds: DynamicStage, first_failure) -> Diagnostics:
+    """Masked hierarchy: the fitness of the first violated stage, else the energy objective."""
+    rho1, rho2, rho3, rho4 = cs.rho
     values = [
         _stage_value(0, f_norm(rho1)), _stage_value(1, f_norm(rho2)),
         _stage_value(2, f_norm(rho3, 0.9e6 / 35)), _stage_value(3, f_norm(rho4, 0.3)),
-        _stage_value(4, frac5), _stage_value(5, f_norm(rho6, 0.3)),
-        _stage_value(6, f_norm(rho7)), _stage_value(7, frac8),
-        _stage_value(8, f_norm(jnp.log(max_cond), 20.0)), _stage_value(9, f_norm(k_stress - 1.0)),
+        _stage_value(4, ks.frac5), _stage_value(5, f_norm(ks.rho6, 0.3)),
+        _stage_value(6, f_norm(ks.rho7)), _stage_value(7, ks.frac8),
+        _stage_value(8, f_norm(jnp.log(ds.max_cond), 20.0)),
+        _stage_value(9, f_norm(ds.stress_ratio - 1.0)),
     ]
-    flags = [v1, v2, v3, v4, v5, v6, v7, v8, v9, v10]
+    flags = list(cs.flags) + list(ks.flags) + [ds.max_cond > st.cond_limit, ds.stress_ratio > 1.0]
+    objective = VALID_BELOW * f_norm(ds.energy, sc.energy_scale)
     fitness, stage = _ladder(flags, values, objective)
-    return Diagnostics(fitness=fitness, stage=stage, energy=energy, energy_drives=energy_drives,
-                       max_cond=max_cond, stress_ratio=k_stress, mass=mass.total_moving_mass(robot),
-                       first_failure=tr.first_failure, max_tilt=jnp.zeros((), dtype))
+    return Diagnostics(fitness=fitness, stage=stage, energy=ds.energy,
+                       energy_drives=ds.energy_drives, max_cond=ds.max_cond,
+                       stress_ratio=ds.stress_ratio, mass=mass.total_moving_mass(robot),
+                       first_failure=first_failure, max_tilt=jnp.zeros((), robot.dh_a.dtype))
+
+
+def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_base, r_plf):
+    """All stages for one design (vmap for a swarm).  Returns :class:`Diagnostics`."""
+    cs = stage_corners(robot, task, sc, st, key, r_base, r_plf)
+    sol = stage_trajectory(robot, task, st, cs.q[0])
+    ks = stage_kinematic_checks(robot, task, sc, st, sol)
+    ds = stage_dynamics(robot, task, sc, sol)
+    return combine_stages(robot, sc, st, cs, ks, ds, sol.first_failure)
 
 
 def make_fitness(robot_name: str, task: Task, scenario: Scenario | str = "paper",

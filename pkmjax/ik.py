@@ -104,7 +104,7 @@ def lm_step_soa(ev: K.ConstraintEval, limits, s: IKSettings):
     return tuple(jnp.where(jnp.isfinite(d), d * scale, 0.0) for d in dq)
 
 
-def solve_soa(lp, pp, q0, x, limits, s: IKSettings):
+def solve_soa(lp, pp, q0, x, limits, s: IKSettings, frozen=None):
     """Batched LM solve.  q0: tuple over joints of (..., m); x: 6-tuple of (...,);
     limits: (step limits, lower, upper) tuples over joints of (m,) from ``_step_limits``.
 
@@ -148,12 +148,13 @@ def random_joint_values(robot: ParallelRobot, key, shape):
 
 
 def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
-            settings: IKSettings = IKSettings()) -> PoseIKResult:
+            settings: IKSettings = IKSettings(), frozen=None) -> PoseIKResult:
     """IK at poses x (..., 6) from initial values q0 (..., m, n) (default: zeros).
 
     With ``n_restarts`` > 0 and a ``key``, each leg is additionally started from that many
     random joint values; per leg the first converged start is kept (the given q0 first),
     otherwise the start with the smallest residual.  Revolute results are wrapped to (-pi, pi].
+    ``frozen`` (bool, broadcastable to the pose batch): poses that are not iterated.
     """
     x = jnp.asarray(x, dtype=robot.dh_a.dtype)
     batch = x.shape[:-1]
@@ -170,8 +171,10 @@ def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
         starts = q0[None]
     xs = jnp.broadcast_to(x, (starts.shape[0],) + x.shape)
     lp, pp = K.leg_params(robot), K.platform_params(robot)
+    if frozen is not None:
+        frozen = jnp.asarray(frozen)[..., None]  # broadcast over legs
     q, ev, conv, its = solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
-                                 _step_limits(robot, settings), settings)
+                                 _step_limits(robot, settings), settings, frozen)
     qa = S.to_last(q)
     phi = S.to_last(ev.phi)
     err = jnp.max(jnp.abs(phi), axis=-1)
@@ -223,8 +226,13 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
     xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
     zeros = tuple(jnp.zeros_like(c) for c in q0)
 
+    def residual_state(q, xk):
+        phi = K.constraint_residual_soa(lp, pp, q, xk)
+        err = jnp.max(jnp.stack([jnp.abs(p) for p in phi], -1), axis=-1)
+        return _converged(phi, settings), jnp.where(jnp.isfinite(err), err, jnp.inf)
+
     def step(carry, inp):
-        q, qd, qdd, first = carry
+        q, qd, qdd, first, dead = carry
         xk, xdk, xddk = inp
         qp = tuple(a + b * dt + 0.5 * c * dt * dt for a, b, c in zip(q, qd, qdd))
         qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
@@ -240,27 +248,32 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
                    for a, d, l, h in zip(qp, dq, lo, hi))
         qd1 = K.joint_velocities_soa(fac, ev.phi_x, xdk)
         qdd1 = K.joint_velocities_soa(fac, ev.phi_x, xddk)
-        conv1 = _converged(K.constraint_residual_soa(lp, pp, q1, xk), settings)
+        conv1, err1 = residual_state(q1, xk)
 
+        # Stragglers iterate (LM) until converged or max_iter.  A design that has already
+        # failed earlier on the trajectory no longer iterates: its fitness is decided, and one
+        # failing design must not make every later sample of the whole batch run max_iter.
         def cond(c):
-            return (c[3] < settings.max_iter) & ~jnp.all(c[1])
+            return (c[4] < settings.max_iter) & ~jnp.all(c[1] | dead)
 
         def body(c):
-            qq, conv, its, k = c
+            qq, conv, err, its, k = c
             evk = K.evaluate_constraints_soa(lp, pp, qq, xk)
             d = lm_step_soa(evk, step_lim, settings)
-            qn = tuple(jnp.where(conv, a, jnp.clip(a + b, l, h)) for a, b, l, h in zip(qq, d, lo, hi))
-            convn = _converged(K.constraint_residual_soa(lp, pp, qn, xk), settings)
-            return qn, convn, its + (~conv).astype(jnp.int32), k + 1
+            active = ~(conv | dead)
+            qn = tuple(jnp.where(active, jnp.clip(a + b, l, h), a) for a, b, l, h in zip(qq, d, lo, hi))
+            convn, errn = residual_state(qn, xk)
+            return qn, convn, errn, its + active.astype(jnp.int32), k + 1
 
-        q2, _, its, _ = jax.lax.while_loop(
-            cond, body, (q1, conv1, jnp.zeros(conv1.shape, jnp.int32), jnp.int32(0)))
+        q2, _, err2, its, _ = jax.lax.while_loop(
+            cond, body, (q1, conv1, err1, jnp.zeros(conv1.shape, jnp.int32), jnp.int32(0)))
+        dead = dead | jnp.any(err2 > fail_tol)
         fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
         q2, qd1, qdd1 = fin(q2, q), fin(qd1, zeros), fin(qdd1, zeros)
-        return (q2, qd1, qdd1, jnp.array(False)), (q2, jnp.max(its))
+        return (q2, qd1, qdd1, jnp.array(False), dead), (q2, jnp.max(its))
 
-    # samples on the leading axis of the scan; legs stay the last axis of every array
-    _, (q_t, its) = jax.lax.scan(step, (q0, zeros, zeros, jnp.array(True)), xs_all)
+    _, (q_t, its) = jax.lax.scan(step, (q0, zeros, zeros, jnp.array(True), jnp.array(False)),
+                                 xs_all)
     # vectorised pass over all samples at the solutions
     ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0])
     fac = linalg.lu_factor(ev.phi_q)
