@@ -137,6 +137,7 @@ class OptimiserState(NamedTuple):
         best_fitness: () its (sanitised) fitness.
         best_aux: aux pytree of that point (per-particle leading axis removed), or None.
         generation: () int32, index of the last completed generation (0 after init).
+        fresh: () bool, True before generation 0 has been evaluated.
     """
 
     es_state: Any
@@ -145,6 +146,7 @@ class OptimiserState(NamedTuple):
     best_fitness: jax.Array
     best_aux: Any
     generation: jax.Array
+    fresh: jax.Array
 
 
 class GenerationRecord(NamedTuple):
@@ -231,9 +233,9 @@ def _make_algorithm(config: OptimiserConfig, n_dims: int):
     return algo, params
 
 
-def _evaluate(fitness_fn: FitnessFn, population: jax.Array):
+def _evaluate(fitness_fn: FitnessFn, population: jax.Array, fitness_args=()):
     """Evaluate and sanitise: returns (raw (P,), safe (P,), aux)."""
-    out = fitness_fn(population)
+    out = fitness_fn(population, *fitness_args)
     if not (isinstance(out, tuple) and len(out) == 2):
         raise TypeError("fitness_fn must return a tuple (fitness (P,), aux)")
     raw, aux = out
@@ -299,74 +301,95 @@ def _static_args(fitness_fn, config: OptimiserConfig, n_dims) -> dict:
                 n_dims=_check_n_dims(n_dims))
 
 
+def _aux_template(fitness_fn, config, n_dims, fitness_args):
+    """Shapes of the aux pytree of one particle (no evaluation: abstract tracing only)."""
+    pop = jax.ShapeDtypeStruct((config.population_size, n_dims), _dtype())
+    out = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a), pop, fitness_args)
+    return jax.tree.map(lambda leaf: jnp.zeros(leaf.shape[1:], leaf.dtype), out[2])
+
+
 @partial(jax.jit, static_argnames=("fitness_fn", "config", "n_dims"))
-def _init_impl(seed, *, fitness_fn, config, n_dims):
+def _fresh_state(seed, fitness_args, *, fitness_fn, config, n_dims):
+    """State before generation 0 (nothing evaluated).  Generation 0 is then run by the very same
+    compiled step as every later generation, so the fitness is compiled once."""
     algo, params = _make_algorithm(config, n_dims)
     P = config.population_size
     key = jax.random.PRNGKey(seed)
-    key, k_pop, k_init = jax.random.split(key, 3)
-    population = jax.random.uniform(k_pop, (P, n_dims), _dtype())
-    raw, safe, aux = _evaluate(fitness_fn, population)
+    key, k_init = jax.random.split(key)
+    dummy = jnp.full((P, n_dims), 0.5, _dtype())
     if config.method == "pso":
-        es_state = algo.init(k_init, population, safe, params)
+        # personal bests at +inf: the first tell replaces all of them (= PSO's own init)
+        es_state = algo.init(k_init, dummy, jnp.full((P,), jnp.inf, _dtype()), params)
     else:
         es_state = algo.init(k_init, jnp.full((n_dims,), config.init_mean, _dtype()), params)
     # evosax initialises some leaves weakly typed (e.g. CMA-ES best_solution), while tell
     # returns them strongly typed; a changing carry type would retrace the step (and break
     # lax.scan), so strengthen every leaf now.
     es_state = jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.result_type(a)), es_state)
-    best_x, best_f, best_aux = _best_of(population, safe, aux)
-    gen = jnp.asarray(0, jnp.int32)
-    state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
-    return state, GenerationRecord(gen, population, raw, aux, best_f)
+    aux0 = _aux_template(fitness_fn, config, n_dims, fitness_args)
+    return OptimiserState(es_state, key, jnp.full((n_dims,), 0.5, _dtype()),
+                          jnp.asarray(jnp.inf, _dtype()), aux0, jnp.asarray(-1, jnp.int32),
+                          jnp.asarray(True))
 
 
 @partial(jax.jit, static_argnames=("fitness_fn", "config", "n_dims"))
-def _step_impl(state: OptimiserState, *, fitness_fn, config, n_dims):
+def _step_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_dims):
     algo, params = _make_algorithm(config, n_dims)
-    key, k_ask, k_tell = jax.random.split(state.key, 3)
-    asked, es_state = algo.ask(k_ask, state.es_state, params)
-    population = _into_box(asked)
+    fresh = state.fresh
+    key, k_ask, k_tell, k_pop = jax.random.split(state.key, 4)
+    asked, es_asked = algo.ask(k_ask, state.es_state, params)
+    uniform = jax.random.uniform(k_pop, asked.shape, _dtype())
+    population = jnp.where(fresh, uniform, _into_box(asked))
     if config.method == "pso":
         # evosax PSO knows no bounds.  The clipped position is what we tell it; the velocity
         # component that carried the particle out is turned back into the box (damped),
         # otherwise the swarm piles up exactly on the bound and stalls there.
         hit = population != asked
-        velocity = jnp.where(hit, -config.pso_wall_reflection * es_state.velocity,
-                             es_state.velocity)
+        velocity = jnp.where(hit, -config.pso_wall_reflection * es_asked.velocity,
+                             es_asked.velocity)
         # only reachable with divergent user coefficients: keep inf/NaN out of the state
-        velocity = jnp.where(jnp.isfinite(velocity), velocity, 0.0)
-        es_state = es_state.replace(velocity=velocity)
-    raw, safe, aux = _evaluate(fitness_fn, population)
-    es_state, _ = algo.tell(k_tell, population, safe, es_state, params)
+        velocity = jnp.where(jnp.isfinite(velocity) & ~fresh, velocity, 0.0)
+        es_asked = es_asked.replace(velocity=velocity)
+    raw, safe, aux = _evaluate(fitness_fn, population, fitness_args)
+    es_told, _ = algo.tell(k_tell, population, safe, es_asked, params)
+    if config.method != "pso":
+        # generation 0 of CMA-ES only seeds the best-so-far; the distribution stays at its init
+        es_told = jax.tree.map(lambda new, old: jnp.where(fresh, old, new), es_told, state.es_state)
     best_x, best_f, best_aux = _update_best(
         (state.best_x, state.best_fitness, state.best_aux), population, safe, aux)
     gen = state.generation + 1
-    new_state = OptimiserState(es_state, key, best_x, best_f, best_aux, gen)
+    new_state = OptimiserState(es_told, key, best_x, best_f, best_aux, gen, jnp.asarray(False))
     return new_state, GenerationRecord(gen, population, raw, aux, best_f)
 
 
 @partial(jax.jit, static_argnames=("fitness_fn", "config", "n_dims", "length"))
-def _scan_impl(state: OptimiserState, *, fitness_fn, config, n_dims, length):
+def _scan_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_dims, length):
     def body(s, _):
-        return _step_impl(s, fitness_fn=fitness_fn, config=config, n_dims=n_dims)
+        return _step_impl(s, fitness_args, fitness_fn=fitness_fn, config=config, n_dims=n_dims)
 
     return jax.lax.scan(body, state, None, length=length)
 
 
-def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
-    """Generation 0 as a jitted ``init() -> (OptimiserState, GenerationRecord)``.
+def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int, fitness_args=()):
+    """Generation 0 as ``init() -> (OptimiserState, GenerationRecord)``.
 
-    Evaluates a seeded uniform population (P, n) in the box.  PSO is initialised from it (its
-    personal bests); CMA-ES starts at ``config.init_mean`` with ``config.init_std`` and uses the
-    uniform population only for the best-so-far / history.
+    Evaluates a seeded uniform population (P, n) in the box with the same compiled step as
+    every later generation.  PSO is initialised from it (its personal bests); CMA-ES starts at
+    ``config.init_mean`` with ``config.init_std`` and uses the uniform population only for the
+    best-so-far / history.
     """
     static = _static_args(fitness_fn, config, n_dims)
-    # the seed is a traced argument, so different seeds share the compiled init
-    return partial(_init_impl, jnp.asarray(config.seed, jnp.uint32), **static)
+    seed = jnp.asarray(config.seed, jnp.uint32)
+
+    def init():
+        state = _fresh_state(seed, fitness_args, **static)
+        return _step_impl(state, fitness_args, **static)
+
+    return init
 
 
-def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int):
+def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int,
+                         fitness_args=()):
     """One generation as a jitted pure ``step(state) -> (state, record)``.
 
     ask -> clip into [0, 1]^n -> ``fitness_fn`` -> non-finite to :data:`FAILED_FITNESS` ->
@@ -379,14 +402,18 @@ def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims:
     n_dims): pass the same function object to reuse it.
 
     Args:
-        fitness_fn: jittable ``(P, n) -> ((P,), aux)``; aux a pytree with leading axis P or None.
+        fitness_fn: jittable ``(P, n, *fitness_args) -> ((P,), aux)``; aux a pytree with
+            leading axis P or None.
         config: :class:`OptimiserConfig`.
         n_dims: n.
+        fitness_args: pytree of arrays passed to ``fitness_fn`` as traced arguments (e.g. the
+            task), so one compilation serves all values of the same shapes.
 
     Returns:
         ``step(OptimiserState) -> (OptimiserState, GenerationRecord)``.
     """
-    return partial(_step_impl, **_static_args(fitness_fn, config, n_dims))
+    static = _static_args(fitness_fn, config, n_dims)
+    return lambda state: _step_impl(state, fitness_args, **static)
 
 
 def _stack(records):
@@ -408,7 +435,7 @@ def _result(state, records: GenerationRecord, config, wall_times, wall_total) ->
 
 def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserConfig(),
         callback: Callable[[int, GenerationRecord, OptimiserState], Any] | None = None,
-        ) -> OptimiserResult:
+        fitness_args=()) -> OptimiserResult:
     """Minimise ``fitness_fn`` over [0, 1]^n: generation 0 plus ``config.generations`` steps.
 
     One jitted call per generation from a Python loop, so ``callback(gen, record, state)`` is
@@ -423,8 +450,8 @@ def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserC
     Returns:
         :class:`OptimiserResult` with per-generation ``wall_times`` (G+1,).
     """
-    init = make_init(fitness_fn, config, n_dims)
-    step = make_generation_step(fitness_fn, config, n_dims)
+    init = make_init(fitness_fn, config, n_dims, fitness_args)
+    step = make_generation_step(fitness_fn, config, n_dims, fitness_args)
     times, records = [], []
     t_start = time.perf_counter()
     state, record = None, None
@@ -442,17 +469,17 @@ def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserC
 
 
 def run_scan(fitness_fn: FitnessFn, n_dims: int,
-             config: OptimiserConfig = OptimiserConfig()) -> OptimiserResult:
+             config: OptimiserConfig = OptimiserConfig(), fitness_args=()) -> OptimiserResult:
     """Same as :func:`run` (bitwise identical result) with the G steps in one ``lax.scan``.
 
     No callback and no per-generation timing (``wall_times`` is None).
     """
-    init = make_init(fitness_fn, config, n_dims)
+    init = make_init(fitness_fn, config, n_dims, fitness_args)
     static = _static_args(fitness_fn, config, n_dims)
     t_start = time.perf_counter()
-    # generation 0 through the very same jitted init as run()
+    # generation 0 through the very same jitted step as run()
     state, record0 = init()
-    state, records = _scan_impl(state, length=config.generations, **static)
+    state, records = _scan_impl(state, fitness_args, length=config.generations, **static)
     records = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), record0, records)
     jax.block_until_ready((state, records))
     return _result(state, records, config, None, time.perf_counter() - t_start)

@@ -140,7 +140,7 @@ CORNER_OPT = np.array([1.0, 0.0, 0.5, 1.0, 0.2])
 def test_clipping_and_non_finite(sphere_run):
     method = sphere_run[0].method
     cfg = OptimiserConfig(method=method, population_size=SMALL["population_size"],
-                          generations=SMALL["generations"], seed=0)
+                          generations=SMALL["generations"], seed=1)
     res = run(hard_sphere, N, cfg)
     # the fitness never saw a point outside the box ...
     assert float(jnp.max(res.aux)) == 0.0
