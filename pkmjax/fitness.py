@@ -46,7 +46,8 @@ VALID_BELOW = 1e3
 def f_norm(rho, scale=1.0):
     """Eq. (23): 2/pi atan(rho / scale), saturating in [0, 1) for rho >= 0; NaN -> 1-."""
     r = jnp.where(jnp.isfinite(rho), rho, 1e300) / scale
-    return 2.0 / jnp.pi * jnp.arctan(jnp.clip(r, 0.0, 1e300))
+    # clipping at 1e12 keeps the value strictly below 1 in float64 (atan(1e300) rounds to pi/2)
+    return 2.0 / jnp.pi * jnp.arctan(jnp.clip(r, 0.0, 1e12))
 
 
 class Task(NamedTuple):
@@ -78,14 +79,40 @@ class FitnessSettings(NamedTuple):
     corner_ik: IKSettings = IKSettings(max_iter=40, tol_trans=1e-9, tol_rot=1e-9)
     corner_restarts_first: int = 6  # random starts at the first corner solved (the last one)
     corner_restarts: int = 1  # random starts at the following corners (besides the warm start)
+    traj_ik: IKSettings = IKSettings(max_iter=4, tol_trans=1e-9, tol_rot=1e-9)
+    seed: int = 0
+    # defaults of the thresholds in :class:`Limits`
     corner_tol_trans: float = 1e-4
     corner_tol_rot: float = 1e-3
-    traj_ik: IKSettings = IKSettings(max_iter=12, tol_trans=1e-9, tol_rot=1e-9)
     traj_fail_tol: float = 1e-3
     flip_rel: float = 0.5
     flip_ignore: float = 0.1
     cond_limit: float = 1e3
-    seed: int = 0
+
+
+class Limits(NamedTuple):
+    """Constraint thresholds of the ladder, passed as traced data (changing one does not
+    recompile).  Build with :func:`default_limits`."""
+    corner_tol_trans: float
+    corner_tol_rot: float
+    traj_fail_tol: float
+    range_revolute_active: float
+    range_revolute_passive: float
+    qd_max_revolute: float
+    qd_max_prismatic: float
+    flip_rel: float
+    flip_ignore: float
+    cond_limit: float
+    yield_strength: float
+
+
+def default_limits(scenario: Scenario | str = "paper", settings: "FitnessSettings" = None) -> Limits:
+    sc = get_scenario(scenario)
+    st = FitnessSettings() if settings is None else settings
+    return Limits(st.corner_tol_trans, st.corner_tol_rot, st.traj_fail_tol,
+                  sc.range_revolute_active, sc.range_revolute_passive, sc.qd_max_revolute,
+                  sc.qd_max_prismatic, st.flip_rel, st.flip_ignore, st.cond_limit,
+                  sc.mass_model.yield_strength)
 
 
 class Diagnostics(NamedTuple):
@@ -98,7 +125,7 @@ class Diagnostics(NamedTuple):
     stress_ratio: jax.Array
     mass: jax.Array
     first_failure: jax.Array  # first failing trajectory sample (n_t if none)
-    max_tilt: jax.Array
+    q_start: jax.Array  # (m, n) joint values at the first corner (for drawing the design)
 
 
 def leg_reach_max(robot):
@@ -118,12 +145,12 @@ def periodic_range(q, axis=0):
     return 2 * jnp.pi - jnp.maximum(jnp.max(gaps, axis=axis), wrap)
 
 
-def range_excess(robot, q, sc: Scenario):
+def range_excess(robot, q, lim: Limits):
     """Worst relative joint-range excess of q (N, m, n) over samples N; <= 0 when fine."""
     pris = jnp.asarray(robot.prismatic, dtype=q.dtype)
     act = jnp.asarray(robot.actuated_mask, dtype=q.dtype)
     rng_rev = periodic_range(q, axis=0)
-    lim_rev = act * sc.range_revolute_active + (1 - act) * sc.range_revolute_passive
+    lim_rev = act * lim.range_revolute_active + (1 - act) * lim.range_revolute_passive
     ex_rev = (rng_rev - lim_rev) / lim_rev
     span = jnp.maximum(robot.q_max - robot.q_min, 1e-12)
     ex_pris = jnp.maximum(jnp.max(q, 0) - robot.q_max, robot.q_min - jnp.min(q, 0)) / span
@@ -147,13 +174,13 @@ def _stage_value(i, frac):
     return lo + (hi - lo) * frac
 
 
-def _corner_failed(phi, st: FitnessSettings):
+def _corner_failed(phi, lim: Limits):
     et = jnp.max(jnp.abs(phi[..., :3]), -1)
     er = jnp.max(jnp.abs(phi[..., 3:]), -1)
-    return jnp.any((et > st.corner_tol_trans) | (er > st.corner_tol_rot))
+    return jnp.any((et > lim.corner_tol_trans) | (er > lim.corner_tol_rot))
 
 
-def corner_ik(robot, corners, key, st: FitnessSettings, hopeless=None):
+def corner_ik(robot, corners, key, st: FitnessSettings, lim: Limits, hopeless=None):
     """IK at the corners, from the last corner backwards, each warm-started from the previous
     solution with random restarts (reference procedure).  Returns (q (K, m, n), phi (K, m, 6)).
 
@@ -171,9 +198,9 @@ def corner_ik(robot, corners, key, st: FitnessSettings, hopeless=None):
         x, k = inp
         r = pose_ik(robot, x, q_prev, key=k, n_restarts=st.corner_restarts, settings=st.corner_ik,
                     frozen=failed)
-        return (r.q, failed | _corner_failed(r.phi, st)), (r.q, r.phi)
+        return (r.q, failed | _corner_failed(r.phi, lim)), (r.q, r.phi)
 
-    init = (first.q, hopeless | _corner_failed(first.phi, st))
+    init = (first.q, hopeless | _corner_failed(first.phi, lim))
     _, (qs, phis) = jax.lax.scan(step, init, (corners[:-1][::-1], keys[:-1][::-1]))
     q = jnp.concatenate([qs[::-1], first.q[None]], 0)
     phi = jnp.concatenate([phis[::-1], first.phi[None]], 0)
@@ -186,7 +213,7 @@ class CornerStage(NamedTuple):
     q: jax.Array  # (K, m, n) corner solutions
 
 
-def stage_corners(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_base, r_plf):
+def stage_corners(robot, task: Task, lim: Limits, st: FitnessSettings, key, r_base, r_plf):
     """Stages 1-4: leg length, coupling reach, IK at the corners, joint range at the corners."""
     l_max = jnp.maximum(jnp.min(leg_reach_max(robot)), 1e-12)
     rho1 = (jnp.abs(r_base - r_plf) - l_max) / l_max
@@ -194,17 +221,17 @@ def stage_corners(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_b
     plat = K.platform_pose_soa(pp, S.from_last(task.corners))
     dist = S.vnorm(S.vsub(plat.rB, lp.base_pos))  # (K, m)
     rho2 = jnp.max(dist - leg_reach_max(robot)[None, :]) / l_max
-    qc, phic = corner_ik(robot, task.corners, key, st, hopeless=(rho1 > 0) | (rho2 > 0))
-    v3 = _corner_failed(phic, st)
+    qc, phic = corner_ik(robot, task.corners, key, st, lim, hopeless=(rho1 > 0) | (rho2 > 0))
+    v3 = _corner_failed(phic, lim)
     rho3 = jnp.mean(jnp.abs(phic))
-    rho4 = range_excess(robot, qc, sc)
+    rho4 = range_excess(robot, qc, lim)
     return CornerStage((rho1, rho2, rho3, rho4), (rho1 > 0, rho2 > 0, v3, rho4 > 0), qc)
 
 
-def stage_trajectory(robot, task: Task, st: FitnessSettings, q_start):
+def stage_trajectory(robot, task: Task, st: FitnessSettings, lim: Limits, q_start):
     """Stage 5 input: IK along the trajectory from the first corner's solution (m, n)."""
     return trajectory_ik_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start), task.dt,
-                             st.traj_ik, st.traj_fail_tol)
+                             st.traj_ik, lim.traj_fail_tol)
 
 
 class KinematicStage(NamedTuple):
@@ -215,22 +242,24 @@ class KinematicStage(NamedTuple):
     flags: tuple
 
 
-def stage_kinematic_checks(robot, task: Task, sc: Scenario, st: FitnessSettings, sol):
+def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
     """Stages 5-8: trajectory IK failure, joint range, active joint velocity, configuration flip."""
     dtype = robot.dh_a.dtype
     n_t = task.x.shape[0]
     q, qd = S.to_last(sol.q), S.to_last(sol.qd)
     frac5 = 1.0 - sol.first_failure.astype(dtype) / n_t
-    rho6 = range_excess(robot, q, sc)
+    rho6 = range_excess(robot, q, lim)
     act = jnp.asarray(robot.actuated_mask, dtype=dtype)
-    rho7 = jnp.max(act * jnp.abs(qd) / robot.qd_max) - 1.0
+    pris = jnp.asarray(robot.prismatic, dtype=dtype)
+    qd_max = pris * lim.qd_max_prismatic + (1 - pris) * lim.qd_max_revolute
+    rho7 = jnp.max(act * jnp.abs(qd) / qd_max) - 1.0
     # configuration flip: finite-difference qd against J~^-1 xd (interior samples)
     qd_fd = (q[2:] - q[:-2]) / (2 * task.dt)
     qd_j = qd[1:-1]
     scale = jnp.max(jnp.abs(qd), axis=0)
-    considered = jnp.abs(qd_j) >= st.flip_ignore * scale
+    considered = jnp.abs(qd_j) >= lim.flip_ignore * scale
     rel = jnp.abs(qd_fd - qd_j) / jnp.maximum(jnp.abs(qd_j), 1e-12)
-    flip_t = jnp.any(considered & (rel > st.flip_rel), axis=(-2, -1))
+    flip_t = jnp.any(considered & (rel > lim.flip_rel), axis=(-2, -1))
     k_flip = jnp.where(jnp.any(flip_t), jnp.argmax(flip_t) + 1, n_t)
     frac8 = 1.0 - k_flip.astype(dtype) / n_t
     flags = (sol.first_failure < n_t, rho6 > 0, rho7 > 0, k_flip < n_t)
@@ -244,7 +273,7 @@ class DynamicStage(NamedTuple):
     energy_drives: jax.Array
 
 
-def stage_dynamics(robot, task: Task, sc: Scenario, sol):
+def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol):
     """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
     from the cut wrenches, grid energy (eq. 19-21)."""
     dtype = robot.dh_a.dtype
@@ -260,12 +289,12 @@ def stage_dynamics(robot, task: Task, sc: Scenario, sol):
     has_tube = (mass.tube_lengths(robot) > 0).astype(dtype)
     clean = lambda v: jnp.where(jnp.isfinite(v), v, 1e30)
     return DynamicStage(clean(jnp.max(dyn.cond_J)),
-                        clean(jnp.max(has_tube * sigma) / mm.yield_strength),
+                        clean(jnp.max(has_tube * sigma) / lim.yield_strength),
                         clean(D.grid_energy(dyn.power, task.dt)),
                         clean(D.drive_energy(dyn.drive_power, task.dt)))
 
 
-def combine_stages(robot, sc: Scenario, st: FitnessSettings, cs: CornerStage, ks: KinematicStage,
+def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: KinematicStage,
                    ds: DynamicStage, first_failure) -> Diagnostics:
     """Masked hierarchy: the fitness of the first violated stage, else the energy objective."""
     rho1, rho2, rho3, rho4 = cs.rho
@@ -277,45 +306,62 @@ def combine_stages(robot, sc: Scenario, st: FitnessSettings, cs: CornerStage, ks
         _stage_value(8, f_norm(jnp.log(ds.max_cond), 20.0)),
         _stage_value(9, f_norm(ds.stress_ratio - 1.0)),
     ]
-    flags = list(cs.flags) + list(ks.flags) + [ds.max_cond > st.cond_limit, ds.stress_ratio > 1.0]
+    flags = list(cs.flags) + list(ks.flags) + [ds.max_cond > lim.cond_limit, ds.stress_ratio > 1.0]
     objective = VALID_BELOW * f_norm(ds.energy, sc.energy_scale)
     fitness, stage = _ladder(flags, values, objective)
     return Diagnostics(fitness=fitness, stage=stage, energy=ds.energy,
                        energy_drives=ds.energy_drives, max_cond=ds.max_cond,
                        stress_ratio=ds.stress_ratio, mass=mass.total_moving_mass(robot),
-                       first_failure=first_failure, max_tilt=jnp.zeros((), robot.dh_a.dtype))
+                       first_failure=first_failure, q_start=cs.q[0])
 
 
-def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, key, r_base, r_plf):
+def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Limits, key,
+                   r_base, r_plf):
     """All stages for one design (vmap for a swarm).  Returns :class:`Diagnostics`."""
-    cs = stage_corners(robot, task, sc, st, key, r_base, r_plf)
-    sol = stage_trajectory(robot, task, st, cs.q[0])
-    ks = stage_kinematic_checks(robot, task, sc, st, sol)
-    ds = stage_dynamics(robot, task, sc, sol)
-    return combine_stages(robot, sc, st, cs, ks, ds, sol.first_failure)
+    cs = stage_corners(robot, task, lim, st, key, r_base, r_plf)
+    sol = stage_trajectory(robot, task, st, lim, cs.q[0])
+    ks = stage_kinematic_checks(robot, task, lim, sol)
+    ds = stage_dynamics(robot, task, sc, lim, sol)
+    return combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure)
 
 
-def make_fitness(robot_name: str, task: Task, scenario: Scenario | str = "paper",
+def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario | str = "paper",
                  settings: FitnessSettings = FitnessSettings()):
-    """Batched fitness of a paper robot: ``f(u (P, n)) -> (fitness (P,), Diagnostics)``.
+    """Batched fitness of a paper robot: ``f(u (P, n), task=None) -> (fitness (P,), Diagnostics)``.
 
-    The design's random IK restarts are seeded from ``settings.seed`` and the design vector's
-    index in the swarm, so a fitness value is a deterministic function of (u, position)."""
+    ``task`` may be passed per call (it is a pytree of arrays, so under ``jit`` one
+    compilation serves every task of the same shapes, e.g. all tilt angles); otherwise the
+    task given here is used; ``limits`` (:class:`Limits`, traced too) overrides the constraint
+    thresholds of the scenario.  Random IK restarts are seeded from ``settings.seed`` and the
+    design's index in the swarm, so a fitness value is a deterministic function of
+    (u, position, task)."""
     spec = paper.robot_spec(robot_name)
     sc = get_scenario(scenario)
+    default_task = task
 
-    def one(u, key):
+    def one(u, key, tk, lim):
         u = jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
         phys = paper.physical_parameters(spec, u, sc)
         robot = paper.build_robot(spec, phys, sc)
-        return evaluate_robot(robot, task, sc, settings, key, phys["r_base"], phys["r_plf"])
+        return evaluate_robot(robot, tk, sc, settings, lim, key, phys["r_base"], phys["r_plf"])
 
-    def fitness(pop):
+    base_limits = default_limits(sc, settings)
+
+    def fitness(pop, task=None, limits=None):
+        tk = default_task if task is None else task
+        lim = base_limits if limits is None else limits
+        if tk is None:
+            raise ValueError("no task: pass one to make_fitness or to the fitness call")
         pop = jnp.asarray(pop)
+        if pop.ndim != 2 or pop.shape[-1] != len(spec.variables):
+            raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
+                             f"{spec.key}, got {pop.shape}")
         keys = jax.random.split(jax.random.PRNGKey(settings.seed), pop.shape[0])
-        diag = jax.vmap(one)(pop, keys)
+        diag = jax.vmap(one, in_axes=(0, 0, None, None))(pop, keys, tk, lim)
         return diag.fitness, diag
 
     fitness.spec = spec
     fitness.n_dims = len(spec.variables)
+    fitness.scenario = sc
+    fitness.settings = settings
     return fitness

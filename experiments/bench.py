@@ -1,0 +1,187 @@
+"""Synthesis throughput benchmark.
+
+    python -m experiments.bench                  # default case, all rows (takes a while)
+    python -m experiments.bench --quick          # reduced smoke run
+    python -m experiments.bench --json out.json  # also write the figures as JSON
+
+Default case: robot III (6-RRRS), nominal tilt 30 deg, the full reference trajectory (Ts =
+0.01 s), 100 particles, PSO, float64, every fitness stage.  ``compile_s`` is the wall time of
+generation 0 (compilation included); ``generation_s`` the median of further generations
+(ask + batched fitness + tell, one jitted call each).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import statistics
+import sys
+import time
+
+import numpy as np
+
+
+def _peak_rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso"):
+    """(compile_s, median generation_s, n_samples) of a PSO on one robot."""
+    import jax
+    from pkmjax import fitness as F, optimise
+    task = F.make_task(tilt, ts=ts)
+    fit = F.make_fitness(robot)
+    cfg = optimise.OptimiserConfig(method=method, population_size=particles, generations=n_gen,
+                                   seed=seed)
+    init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
+    step = optimise.make_generation_step(fit, cfg, fit.n_dims, (task,))
+    t0 = time.perf_counter()
+    state, rec = init()
+    jax.block_until_ready(state)
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(n_gen):
+        t0 = time.perf_counter()
+        state, rec = step(state)
+        jax.block_until_ready(state)
+        times.append(time.perf_counter() - t0)
+    return compile_s, statistics.median(times), int(task.n_samples), fit, task, state
+
+
+def time_stages(fit, task, U, repeats=2):
+    """Wall time of each fitness stage on the swarm U (P, n), compiled separately."""
+    import jax
+    import jax.numpy as jnp
+    from pkmjax import fitness as F, paper
+    spec, sc, st = fit.spec, fit.scenario, fit.settings
+    lim = F.default_limits(sc, st)
+    keys = jax.random.split(jax.random.PRNGKey(st.seed), U.shape[0])
+
+    def build(u):
+        phys = paper.physical_parameters(spec, u, sc)
+        return paper.build_robot(spec, phys, sc), phys
+
+    def corners(U):
+        def one(u, k):
+            r, ph = build(u)
+            return F.stage_corners(r, task, lim, st, k, ph["r_base"], ph["r_plf"])
+        return jax.vmap(one)(U, keys)
+
+    def traj(U, q0):
+        return jax.vmap(lambda u, q: F.stage_trajectory(build(u)[0], task, st, lim, q))(U, q0)
+
+    def kin(U, sol):
+        return jax.vmap(lambda u, s: F.stage_kinematic_checks(build(u)[0], task, lim, s))(U, sol)
+
+    def dyn(U, sol):
+        return jax.vmap(lambda u, s: F.stage_dynamics(build(u)[0], task, sc, lim, s))(U, sol)
+
+    out = {}
+
+    def run(name, f, *args):
+        c = jax.jit(f).lower(*args).compile()
+        res = c(*args)
+        jax.block_until_ready(res)
+        best = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = c(*args)
+            jax.block_until_ready(res)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best
+        return res
+
+    cs = run("corner_ik", corners, U)
+    sol = run("trajectory_ik", traj, U, cs.q[:, 0])
+    run("kinematic_checks", kin, U, sol)
+    run("dynamics_cut_wrenches_stress", dyn, U, sol)
+    return out
+
+
+def baseline_one_at_a_time(fit, task, U):
+    """The same designs evaluated one at a time (batch of one in a Python loop)."""
+    import jax
+    f = jax.jit(fit)
+    jax.block_until_ready(f(U[:1], task))
+    t0 = time.perf_counter()
+    for i in range(U.shape[0]):
+        jax.block_until_ready(f(U[i:i + 1], task))
+    return time.perf_counter() - t0
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="reduced smoke run")
+    p.add_argument("--json", default=None, help="write the figures to this JSON file")
+    p.add_argument("--robot", default="III")
+    p.add_argument("--tilt", type=float, default=30.0)
+    p.add_argument("--particles", type=int, default=None)
+    p.add_argument("--ts", type=float, default=None)
+    p.add_argument("--generations", type=int, default=None, help="timed generations (>= 5)")
+    p.add_argument("--skip", nargs="*", default=[],
+                   help="rows to skip: stages robots scaling_particles scaling_samples baseline")
+    a = p.parse_args(argv)
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    quick = a.quick
+    P = a.particles or (8 if quick else 100)
+    ts = a.ts or (0.04 if quick else 0.01)
+    G = a.generations or (5 if quick else 6)
+    scale_P = [4, 8] if quick else [25, 50, 100, 200, 400]
+    scale_ts = [0.08, 0.04] if quick else [0.04, 0.02, 0.01]
+    others = [] if quick else [r for r in ("I", "II", "III", "IV") if r != a.robot]
+    say = lambda *m: print(*m, file=sys.stderr, flush=True)
+
+    say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations")
+    compile_s, gen_s, n_samples, fit, task, state = time_generations(a.robot, a.tilt, ts, P, G)
+    say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
+    res = dict(device=f"{jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
+                      f"{jax.local_device_count()} device(s))",
+               dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
+               compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s)
+    U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))
+    # the stage breakdown uses the current swarm (a realistic mix of stages)
+    U = state.es_state.population if hasattr(state.es_state, "population") else U
+    res["stages"] = {} if "stages" in a.skip else time_stages(fit, task, U)
+    say(f"  stages {res['stages']}")
+    res["robots"] = {a.robot: gen_s}
+    if "robots" not in a.skip:
+        for r in others:
+            res["robots"][r] = time_generations(r, a.tilt, ts, P, G)[1]
+            say(f"  robot {r}: {res['robots'][r]:.3f} s")
+    res["scaling_particles"] = {}
+    if "scaling_particles" not in a.skip:
+        for n in scale_P:
+            res["scaling_particles"][n] = gen_s if n == P else time_generations(a.robot, a.tilt, ts, n, G)[1]
+            say(f"  particles {n}: {res['scaling_particles'][n]:.3f} s")
+    res["scaling_samples"] = {}
+    if "scaling_samples" not in a.skip:
+        for t in scale_ts:
+            if t == ts:
+                res["scaling_samples"][n_samples] = gen_s
+            else:
+                c, g, ns, *_ = time_generations(a.robot, a.tilt, t, P, G)
+                res["scaling_samples"][ns] = g
+            say(f"  Ts {t}: {list(res['scaling_samples'].values())[-1]:.3f} s")
+    res["baseline_one_at_a_time_s"] = (None if "baseline" in a.skip
+                                       else baseline_one_at_a_time(fit, task, np.asarray(U)))
+    say(f"  baseline one at a time: {res['baseline_one_at_a_time_s']}")
+    res["peak_rss_mb"] = _peak_rss_mb()
+    keys = ["device", "dtype", "n_particles", "n_samples", "compile_s", "generation_s", "evals_per_s",
+            "peak_rss_mb", "stages", "robots", "scaling_particles", "scaling_samples",
+            "baseline_one_at_a_time_s"]
+    res = {k: res[k] for k in keys}
+    text = json.dumps(res, indent=1)
+    print(text)
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""Figures of the tilt study from a sweep's output directory (the paper's Fig. 5, 6, 8, 9, 10)."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+MARKERS = {"I": "o", "II": "s", "III": "^", "IV": "D"}
+COLORS = {"I": "C0", "II": "C1", "III": "C2", "IV": "C3"}
+
+
+def load(out: Path):
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k in ("nominal_tilt_deg", "max_tilt_deg", "best_fitness", "energy_J", "max_cond",
+                  "stress_ratio", "mass_kg", "valid_share", "wall_s"):
+            r[k] = float(r[k])
+        r["valid"] = r["valid"] in ("True", "true", "1")
+    return rows
+
+
+def _vs_tilt(rows, key, ylabel, path, log=True):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    robots = sorted({r["robot"] for r in rows}, key=["I", "II", "III", "IV"].index)
+    for i, rob in enumerate(robots):
+        pts = [(r["nominal_tilt_deg"], r[key]) for r in rows if r["robot"] == rob and r["valid"]]
+        label = next(r["label"] for r in rows if r["robot"] == rob)
+        shift = (i - (len(robots) - 1) / 2) * 1.0  # horizontal offsets as in the paper's Fig. 9
+        if pts:
+            t, v = np.array(pts).T
+            ax.scatter(t + shift, v, marker=MARKERS.get(rob, "o"), color=COLORS.get(rob),
+                       label=f"{rob} {label}")
+        else:
+            ax.scatter([], [], marker=MARKERS.get(rob, "o"), color=COLORS.get(rob),
+                       label=f"{rob} {label} (no valid run)")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("nominal tilt angle [deg]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fig8(rows, path):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for rob in sorted({r["robot"] for r in rows}):
+        pts = [(r["max_cond"], r["stress_ratio"]) for r in rows if r["robot"] == rob and r["valid"]]
+        if pts:
+            c, s = np.array(pts).T
+            ax.scatter(c, s, marker=MARKERS.get(rob, "o"), color=COLORS.get(rob), label=rob)
+    ax.set_xscale("log")
+    ax.set_xlabel("max condition number of J")
+    ax.set_ylabel("material stress / yield")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fig6(out: Path, rows, path):
+    """Histogram of log10 fitness: first vs last generation of one run (robot III if present)."""
+    prefer = [r for r in rows if r["robot"] == "III"] or rows
+    r = min(prefer, key=lambda r: r["best_fitness"])
+    key = f"{r['robot']}_{float(r['nominal_tilt_deg']):g}_{int(r['repetition'])}"
+    rec = json.loads((out / "runs" / f"{key}.json").read_text())
+    first = np.log10(np.maximum(np.asarray(rec["fitness_first"], float), 1e-3))
+    last = np.log10(np.maximum(np.asarray(rec["fitness_last"], float), 1e-3))
+    fig, ax = plt.subplots(figsize=(6, 4))
+    bins = np.arange(-1, 13.5, 0.5)
+    ax.hist([last, first], bins=bins, stacked=True, color=["C0", "C2"],
+            label=["last generation", "first generation"])
+    ax.set_xlabel("log10 fitness (valid < 3; each decade above is one constraint stage)")
+    ax.set_ylabel("particles")
+    ax.set_title(f"robot {r['robot']} ({r['label']}), tilt {r['nominal_tilt_deg']:g} deg", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fig5(out: Path, rows, settings, path):
+    """Each robot's best design (lowest fitness over the study) drawn at the trajectory start."""
+    from pkmjax import fitness as F, paper
+    from pkmjax.plot import draw_robot
+    robots = sorted({r["robot"] for r in rows}, key=["I", "II", "III", "IV"].index)
+    fig = plt.figure(figsize=(5 * min(len(robots), 2), 4.5 * ((len(robots) + 1) // 2)))
+    for i, rob in enumerate(robots):
+        r = min((r for r in rows if r["robot"] == rob), key=lambda r: r["best_fitness"])
+        key = f"{rob}_{float(r['nominal_tilt_deg']):g}_{int(r['repetition'])}"
+        rec = json.loads((out / "runs" / f"{key}.json").read_text())
+        robot = paper.robot_from_vector(rob, np.asarray(rec["u"]), settings["scenario"])
+        task = F.make_task(float(r["nominal_tilt_deg"]), settings["scenario"], ts=settings["ts"])
+        ax = fig.add_subplot((len(robots) + 1) // 2, min(len(robots), 2), i + 1, projection="3d")
+        state = "valid" if r["valid"] else f"stage {r['stage']}"
+        draw_robot(ax, robot, np.asarray(rec["q_start"]), np.asarray(task.x[0]), task.x,
+                   color=COLORS.get(rob, "C0"),
+                   title=f"{rob} {r['label']}: {state}, E = {r['energy_J']:.3g} J, tilt {r['nominal_tilt_deg']:g}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def make_all(out, settings):
+    out = Path(out)
+    rows = load(out)
+    return [
+        _vs_tilt(rows, "energy_J", "energy E_grid [J]", out / "fig9_energy_vs_tilt.png"),
+        _vs_tilt(rows, "max_cond", "max condition number of J", out / "fig10_condition_vs_tilt.png"),
+        fig8(rows, out / "fig8_stress_vs_condition.png"),
+        fig6(out, rows, out / "fig6_fitness_histogram.png"),
+        fig5(out, rows, settings, out / "fig5_best_designs.png"),
+    ]

@@ -1,0 +1,47 @@
+"""Matplotlib drawings: a robot in 3D on its trajectory, and the paper's study figures."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import kinematics as K
+from .robot import ParallelRobot, euler_xyz
+
+
+def robot_points(robot: ParallelRobot, q, x):
+    """World coordinates for drawing one pose: (legs (m, n+1, 3) from A_i through every joint
+    origin, base polygon (m, 3), platform polygon (m, 3)).  q (m, n), x (6,)."""
+    R0, r0 = np.asarray(robot.world_rot), np.asarray(robot.world_pos)
+    _, pos = K.leg_forward_kinematics(robot, q)
+    pos = np.asarray(pos) @ R0.T + r0
+    A = np.asarray(robot.base_pos) @ R0.T + r0
+    legs = np.concatenate([A[:, None], pos], axis=1)
+    x = np.asarray(x)
+    RE = np.asarray(euler_xyz(x[3:]))
+    RP = RE @ np.asarray(robot.ee_rot).T
+    rP = x[:3] - RP @ np.asarray(robot.ee_pos)
+    B = rP + np.asarray(robot.plf_pos) @ RP.T
+    return legs, A, B
+
+
+def draw_robot(ax, robot: ParallelRobot, q, x, trajectory=None, color="C0", title=None):
+    """Draw legs, base and platform on a 3D axis; optionally the trajectory (T, 6)."""
+    legs, A, B = robot_points(robot, q, x)
+    for leg in legs:
+        ax.plot(leg[:, 0], leg[:, 1], leg[:, 2], "-o", color=color, ms=2, lw=1.5)
+    for poly, c in ((A, "k"), (B, color)):
+        p = np.vstack([poly, poly[:1]])
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], "-", color=c, lw=1)
+    if trajectory is not None:
+        t = np.asarray(trajectory)
+        ax.plot(t[:, 0], t[:, 1], t[:, 2], "-", color="C3", lw=0.8)
+    pts = np.vstack([legs.reshape(-1, 3), B])
+    mid, span = (pts.max(0) + pts.min(0)) / 2, (pts.max(0) - pts.min(0)).max() / 2 + 1e-3
+    ax.set_xlim(mid[0] - span, mid[0] + span)
+    ax.set_ylim(mid[1] - span, mid[1] + span)
+    ax.set_zlim(mid[2] - span, mid[2] + span)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return ax

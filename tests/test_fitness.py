@@ -1,0 +1,141 @@
+"""The hierarchical fitness: stage ranges, designs that violate each stage in turn, finiteness,
+and a tiny deterministic PSO."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from pkmjax import fitness as F, optimise, paper
+from pkmjax.trajectory import cube_corners
+
+# a short task: the first three cube edges at Ts = 0.04 (keeps compile and run times small)
+CORNERS = cube_corners(0.0)[:4]
+
+
+@pytest.fixture(scope="module")
+def task():
+    return F.make_task(corners=CORNERS, ts=0.04)
+
+
+@pytest.fixture(scope="module")
+def fit3(task):
+    f = F.make_fitness("III", task)
+    return f, jax.jit(f)
+
+
+def test_f_norm_saturates_below_one():
+    rho = jnp.array([0.0, 1e-6, 1.0, 1e6, 1e300, jnp.inf, jnp.nan])
+    v = F.f_norm(rho)
+    assert bool(jnp.all((v >= 0) & (v < 1)))
+    assert float(v[0]) == 0.0 and np.all(np.diff(np.asarray(v[:6])) >= 0)
+
+
+@given(st.floats(min_value=0, max_value=1e308, allow_nan=False), st.floats(min_value=1e-6, max_value=1e6))
+@settings(max_examples=200, deadline=None)
+def test_f_norm_property(rho, scale):
+    v = float(F.f_norm(jnp.asarray(rho), scale))
+    assert 0.0 <= v < 1.0
+
+
+def test_stage_ranges_never_overlap():
+    ranges = list(F.STAGE_RANGES) + [(0.0, F.VALID_BELOW)]
+    for (lo1, hi1), (lo2, hi2) in zip(ranges[:-1], ranges[1:]):
+        assert lo1 < hi1 and lo2 < hi2
+        assert hi2 <= lo1  # the later stage lies entirely below the earlier one
+    # a stage value with f_norm < 1 never reaches the stage's upper end (except the linear
+    # stages 5 and 8, whose top is reached only for a failure at sample 0)
+    for i in range(10):
+        lo, hi = F.STAGE_RANGES[i]
+        top = float(F._stage_value(i, F.f_norm(jnp.asarray(1e300))))
+        assert lo < top < hi or (i in (4, 7) and top < hi)
+
+
+def _stage(fit, u, task, **limit_changes):
+    f, fj = fit
+    lim = F.default_limits().__replace__(**limit_changes) if limit_changes else F.default_limits()
+    val, d = fj(jnp.asarray(u)[None], task, lim)
+    return float(val[0]), int(d.stage[0]), jax.tree.map(lambda a: a[0], d)
+
+
+def _in_range(value, stage):
+    lo, hi = F.STAGE_RANGES[stage - 1]
+    return lo <= value <= hi
+
+
+def test_valid_design_and_its_objective(fit3, task):
+    u = paper.EXAMPLE_DESIGNS["III"]
+    val, stage, d = _stage(fit3, u, task)
+    assert stage == 0 and val < F.VALID_BELOW
+    np.testing.assert_allclose(val, 1e3 * 2 / np.pi * np.arctan(float(d.energy) / 100.0), rtol=1e-12)
+
+
+def test_geometric_stages_by_construction(fit3, task):
+    spec = paper.robot_spec("III")
+    lo, hi = paper.bounds(spec, paper.get_scenario("paper"))
+    norm = lambda phys: (np.asarray(phys) - lo) / (hi - lo)
+    # 1: tiny robot, legs cannot bridge |r_base - r_plf| = 1.7 m
+    u1 = norm([1e-3 * 0.52, 2.0, 0.3, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0])
+    val, stage, _ = _stage(fit3, u1, task)
+    assert stage == 1 and _in_range(val, 1)
+    # 2: legs (0.75 m) bridge the radii difference (0.7 m) but not the height to the task
+    u2 = norm([0.5, 1.0, 0.3, 1.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0])
+    val, stage, _ = _stage(fit3, u2, task)
+    assert stage == 2 and _in_range(val, 2)
+    # 3: long enough, but all joint axes parallel (alpha = 0): a planar chain cannot leave the
+    # base plane, so every corner IK fails
+    u3 = norm([1.0, 1.0, 0.3, 0.0, 0.0, 0.0, 0.7, 0.7, 0.7, 0.0, 0.0, 0.0])
+    val, stage, _ = _stage(fit3, u3, task)
+    assert stage == 3 and _in_range(val, 3)
+
+
+@pytest.mark.parametrize("stage,changes", [
+    (4, dict(range_revolute_active=1e-6)),     # any motion of the active joint exceeds it
+    (5, dict(traj_fail_tol=1e-300)),           # no residual is that small
+    (7, dict(qd_max_revolute=1e-6)),
+    (8, dict(flip_rel=1e-300)),                # any FD mismatch counts as a flip
+    (9, dict(cond_limit=1.0)),
+    (10, dict(yield_strength=1.0)),
+])
+def test_each_later_stage_by_construction(fit3, task, stage, changes):
+    val, got, _ = _stage(fit3, paper.EXAMPLE_DESIGNS["III"], task, **changes)
+    assert got == stage and _in_range(val, stage)
+
+
+def test_trajectory_range_stage(fit3, task):
+    # limit between the active joint's range over the corners and over the whole trajectory
+    u = paper.EXAMPLE_DESIGNS["III"]
+    robot = paper.robot_from_vector("III", u)
+    f, _ = fit3
+    lim = F.default_limits()
+    cs = jax.jit(lambda r: F.stage_corners(r, task, lim, f.settings, jax.random.PRNGKey(0), 1.0, 0.5))(robot)
+    sol = jax.jit(lambda r, q: F.stage_trajectory(r, task, f.settings, lim, q))(robot, cs.q[0])
+    q = jnp.stack(sol.q, -1)
+    r_corner = float(jnp.max(F.periodic_range(cs.q, 0)[:, 0]))
+    r_traj = float(jnp.max(F.periodic_range(q, 0)[:, 0]))
+    assert r_traj > r_corner
+    val, got, _ = _stage(fit3, u, task, range_revolute_active=(r_corner + r_traj) / 2)
+    assert got == 6 and _in_range(val, 6)
+
+
+def test_fitness_finite_for_random_vectors_and_box_corners(fit3, task):
+    rng = np.random.default_rng(0)
+    n = 12
+    corners = np.array([np.zeros(n), np.ones(n), np.arange(n) % 2, 1 - np.arange(n) % 2]
+                       + [rng.integers(0, 2, n) for _ in range(4)], float)
+    U = np.concatenate([corners, rng.uniform(size=(8, n))])
+    _, fj = fit3
+    val, d = fj(jnp.asarray(U), task)
+    for leaf in jax.tree.leaves(d):
+        assert bool(jnp.all(jnp.isfinite(leaf)))
+    assert bool(jnp.all(val > 0))
+
+
+def test_tiny_pso_finds_a_valid_design_deterministically(fit3, task):
+    f, _ = fit3
+    cfg = optimise.OptimiserConfig(population_size=16, generations=6, seed=3)
+    r1 = optimise.run(f, f.n_dims, cfg, fitness_args=(task,))
+    r2 = optimise.run(f, f.n_dims, cfg, fitness_args=(task,))
+    assert float(r1.best_fitness) < F.VALID_BELOW
+    np.testing.assert_array_equal(np.asarray(r1.best_x), np.asarray(r2.best_x))
+    assert float(r1.best_fitness) == float(r2.best_fitness)
