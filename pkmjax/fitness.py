@@ -126,6 +126,8 @@ class Diagnostics(NamedTuple):
     mass: jax.Array
     first_failure: jax.Array  # first failing trajectory sample (n_t if none)
     q_start: jax.Array  # (m, n) joint values at the first corner (for drawing the design)
+    range_corners: jax.Array  # (m, n) joint ranges over the corners (periodic for R joints)
+    range_trajectory: jax.Array  # (m, n) joint ranges along the trajectory
 
 
 def leg_reach_max(robot):
@@ -143,6 +145,13 @@ def periodic_range(q, axis=0):
     gaps = jnp.diff(s, axis=axis)
     wrap = 2 * jnp.pi - (jnp.take(s, -1, axis=axis) - jnp.take(s, 0, axis=axis))
     return 2 * jnp.pi - jnp.maximum(jnp.max(gaps, axis=axis), wrap)
+
+
+def joint_ranges(robot, q):
+    """(m, n) range of every joint over the samples of q (N, m, n): periodic for revolute
+    joints, max - min for prismatic ones."""
+    pris = jnp.asarray(robot.prismatic, dtype=q.dtype)
+    return jnp.where(pris > 0, jnp.max(q, 0) - jnp.min(q, 0), periodic_range(q, axis=0))
 
 
 def range_excess(robot, q, lim: Limits):
@@ -235,6 +244,7 @@ def stage_trajectory(robot, task: Task, st: FitnessSettings, lim: Limits, q_star
 
 
 class KinematicStage(NamedTuple):
+    ranges: jax.Array  # (m, n) joint ranges along the trajectory
     frac5: jax.Array
     rho6: jax.Array
     rho7: jax.Array
@@ -263,7 +273,7 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
     k_flip = jnp.where(jnp.any(flip_t), jnp.argmax(flip_t) + 1, n_t)
     frac8 = 1.0 - k_flip.astype(dtype) / n_t
     flags = (sol.first_failure < n_t, rho6 > 0, rho7 > 0, k_flip < n_t)
-    return KinematicStage(frac5, rho6, rho7, frac8, flags)
+    return KinematicStage(joint_ranges(robot, q), frac5, rho6, rho7, frac8, flags)
 
 
 class DynamicStage(NamedTuple):
@@ -312,7 +322,8 @@ def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: Kinema
     return Diagnostics(fitness=fitness, stage=stage, energy=ds.energy,
                        energy_drives=ds.energy_drives, max_cond=ds.max_cond,
                        stress_ratio=ds.stress_ratio, mass=mass.total_moving_mass(robot),
-                       first_failure=first_failure, q_start=cs.q[0])
+                       first_failure=first_failure, q_start=cs.q[0],
+                       range_corners=joint_ranges(robot, cs.q), range_trajectory=ks.ranges)
 
 
 def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Limits, key,
@@ -325,16 +336,35 @@ def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Li
     return combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure)
 
 
+def design_hash(u):
+    """uint32 hash of a design vector (its values quantised to 1e-12), for seeding its IK
+    restarts: equal designs get equal keys wherever they sit in a swarm."""
+    q = jnp.round(jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0) * 1e12)
+    lo = jnp.mod(q, 2.0**31).astype(jnp.uint32)
+    hi = jnp.floor(q / 2.0**31).astype(jnp.uint32)
+    primes = jnp.asarray([2654435761, 2246822519, 3266489917, 668265263, 374761393],
+                         jnp.uint32)
+    w = primes[jnp.arange(u.shape[-1]) % primes.shape[0]]
+    h = jnp.sum(lo * w + hi * (w ^ jnp.uint32(0x9E3779B9)), dtype=jnp.uint32)
+    return h ^ (h >> 15)
+
+
+def design_key(u, seed: int = 0):
+    """The PRNG key the fitness uses for design u's IK restarts."""
+    return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
+
+
 def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario | str = "paper",
                  settings: FitnessSettings = FitnessSettings()):
-    """Batched fitness of a paper robot: ``f(u (P, n), task=None) -> (fitness (P,), Diagnostics)``.
+    """Batched fitness of a paper robot: ``f(u (P, n), task=None, limits=None) -> (fitness (P,),
+    Diagnostics)``.
 
     ``task`` may be passed per call (it is a pytree of arrays, so under ``jit`` one
     compilation serves every task of the same shapes, e.g. all tilt angles); otherwise the
     task given here is used; ``limits`` (:class:`Limits`, traced too) overrides the constraint
-    thresholds of the scenario.  Random IK restarts are seeded from ``settings.seed`` and the
-    design's index in the swarm, so a fitness value is a deterministic function of
-    (u, position, task)."""
+    thresholds of the scenario.  The random IK restarts of a design are seeded from
+    ``settings.seed`` and a hash of its vector u, so the fitness is a pure function of
+    (u, task, limits), whatever the design's position in the swarm."""
     spec = paper.robot_spec(robot_name)
     sc = get_scenario(scenario)
     default_task = task
@@ -356,7 +386,7 @@ def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario |
         if pop.ndim != 2 or pop.shape[-1] != len(spec.variables):
             raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
                              f"{spec.key}, got {pop.shape}")
-        keys = jax.random.split(jax.random.PRNGKey(settings.seed), pop.shape[0])
+        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
         diag = jax.vmap(one, in_axes=(0, 0, None, None))(pop, keys, tk, lim)
         return diag.fitness, diag
 

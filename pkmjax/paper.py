@@ -142,7 +142,7 @@ def build_robot(spec: RobotSpec, phys: dict, scenario: Scenario | str = "paper")
     q_min = (1 - pris) * (-PI) + pris * lo_p * Lref * ps
     q_max = (1 - pris) * PI + pris * hi_p * Lref * ps
     qd_max = (1 - pris) * scenario.qd_max_revolute + pris * scenario.qd_max_prismatic
-    robot = R.make_robot(leg, base, plf, actuated=0, name=spec.name,
+    robot = R.make_robot(leg, base, plf, actuated=0,
                          world_pos=base_position(scenario), gravity=scenario.gravity)
     m = robot.n_legs
     tile = lambda v: jnp.broadcast_to(v, (m, 6))
@@ -155,3 +155,29 @@ def robot_from_vector(name: str, u, scenario: Scenario | str = "paper") -> R.Par
     """Convenience: paper robot ``name`` at normalised design ``u`` (n,)."""
     spec = robot_spec(name)
     return build_robot(spec, physical_parameters(spec, u, scenario), scenario)
+
+
+# Example designs (normalised vectors) found by pkmjax's own PSO on the "paper" scenario at
+# nominal tilt 0 (``experiments.tilt_sweep``; see the notes in each entry).  They are starting
+# points for demos, notebooks and tests -- inputs, not reference results.
+EXAMPLE_DESIGNS = {
+    # quick sweep (16 x 4, Ts 0.04, before restart keys were hashed from u): valid then, E ~ 111 J
+    "I": [0.6379675040083271, 0.7892360753167883, 0.0553862509221192, 0.10976616007444567,
+          0.33134396119317167, 0.8981548185412909, 0.4583707357069436, 0.5253199303653916,
+          0.4588198153936245, 0.7625350502827055, 0.753087902129251, 0.8395920141099795,
+          0.42824514926865254, 0.9031421993258969, 0.40494490019550033, 0.8370778410512042],
+    # quick sweep: kinematically feasible along the trajectory, stress above yield (stage 10)
+    "II": [0.9368322688478778, 0.16249194845498882, 0.7069501537650151, 0.5865041773547158,
+           0.8621134301941186, 0.9122924039757161, 0.06412982857218139, 0.9850241490973328,
+           0.0, 1.0, 0.6794956094318102, 0.0, 0.19898610961001578, 0.8882458021960289,
+           0.79951177075485, 1.0, 0.05511680228049187, 0.7199727353820938, 0.1436520219343817],
+    # PSO 48 x 20, Ts 0.04, seed 1: valid, E ~ 210 J, max cond ~ 10, stress ratio ~ 0.69
+    "III": [0.7426744399547895, 0.5087950790983011, 0.4580444576644468, 0.11277858508594368,
+            0.5663687212803058, 0.7721983549986293, 0.0, 0.06438539093156906,
+            0.02026994805706195, 0.7778738205964683, 0.39289243329323775, 0.2843273206988736],
+    # PSO 48 x 20, Ts 0.02, seed 2: valid, E ~ 137 J, max cond ~ 60, stress ratio ~ 0.64
+    "IV": [0.6606113315426307, 0.8861969322396238, 0.12911859968100595, 0.4007691102682024,
+           0.41377914847101965, 0.7732428195536782, 0.0, 1.0, 0.36651062464404693,
+           0.23953399058617797, 0.4914020901216005, 0.0, 0.3752641239525782,
+           0.6333015595919054, 0.33276109591119857],
+}

@@ -1,7 +1,7 @@
 """Parallel-robot model: leg chains of modified-DH links, base and platform couplings.
 
 A :class:`ParallelRobot` is a pytree.  Its *static* part (joint types per leg, the actuated
-joint of every leg, a name) decides the shape of the computation; its *array* part
+joint of every leg) decides the shape of the computation; its *array* part
 (DH parameters, coupling frames, limits, inertial parameters) may carry leading batch
 axes, so a whole swarm of designs is one pytree that ``jax.vmap`` maps over.
 
@@ -89,7 +89,6 @@ class ParallelRobot:
     gravity (3,): in the world frame
     """
 
-    name: str = _static()
     joint_types: tuple[tuple[str, ...], ...] = _static()
     actuated: tuple[int, ...] = _static()
     dh_alpha: jax.Array = None
@@ -303,7 +302,6 @@ def make_robot(
     platform,
     *,
     actuated=0,
-    name="robot",
     ee_pos=(0.0, 0.0, 0.0),
     ee_rot=None,
     world_pos=(0.0, 0.0, 0.0),
@@ -353,7 +351,7 @@ def make_robot(
     qmax = jnp.asarray(q_max) if q_max is not None else jnp.asarray(np.where(pris > 0, 10.0, np.pi))
     qdm = jnp.asarray(qd_max) if qd_max is not None else jnp.full((m, n), 10.0)
     robot = ParallelRobot(
-        name=name, joint_types=types, actuated=act,
+        joint_types=types, actuated=act,
         dh_alpha=f("alpha"), dh_a=f("a"), dh_theta=f("theta"), dh_d=f("d"), dh_offset=f("offset"),
         base_pos=base_pos, base_rot=base_rot, plf_pos=plf_pos, plf_rot=plf_rot,
         ee_pos=jnp.asarray(ee_pos, dtype=float),

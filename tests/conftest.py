@@ -31,12 +31,18 @@ def random_inertia(rng, m, n):
 
 
 def ups_robot(r_base=1.0, r_plf=0.5, inertia=True, seed=0):
-    """A Gough-Stewart 6-UPS with pairwise couplings and random link inertias."""
+    """A Gough-Stewart 6-UPS with pairwise couplings and random link inertias.
+
+    The platform pairs sit 60 deg from the base pairs and each leg goes to the nearest point of
+    the neighbouring pair (base and platform hexagons similar and equally oriented would make
+    the platform architecturally singular)."""
     base = R.base_pairwise_pyramid(r_base, 0.3 * r_base, 0.0)
-    plf = R.platform_pairwise(r_plf, 0.3 * r_plf)
+    ppos, prot = R.platform_pairwise(r_plf, 0.3 * r_plf)
+    ppos = np.roll(np.asarray(ppos) @ np.asarray(R.rotz(np.pi / 3)).T, 1, axis=0)
+    plf = (ppos, prot)
     qmin = np.tile([-np.pi, -np.pi, 0.3, -np.pi, -np.pi, -np.pi], (6, 1))
     qmax = np.tile([np.pi, np.pi, 3.0, np.pi, np.pi, np.pi], (6, 1))
-    rob = pk.make_robot(R.leg_UPS(), base, plf, actuated=2, name="6-UPS", q_min=qmin, q_max=qmax)
+    rob = pk.make_robot(R.leg_UPS(), base, plf, actuated=2, q_min=qmin, q_max=qmax)
     if inertia:
         rng = np.random.default_rng(seed)
         lm, lc, li = random_inertia(rng, 6, 6)

@@ -81,14 +81,22 @@ def _ups_on_reference(max_angle=10.0, ts=0.01):
 @pytest.fixture(scope="module")
 def ups_case():
     robot, task, tr = _ups_on_reference()
-    dyn = jax.jit(D.inverse_dynamics)(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
+    dyn = _inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
     return robot, task, tr, dyn
 
 
-def power_balance_error(robot, task, tr, dyn):
+_inverse_dynamics = jax.jit(D.inverse_dynamics)
+
+
+@jax.jit
+def _energy_rate(robot, q, qd, qdd, x, xd, xdd):
     E = energy_oracle(robot)
-    dE = jax.jit(jax.vmap(lambda q, qd, qdd, x, xd, xdd: jax.jvp(E, (q, qd, x, xd), (qd, qdd, xd, xdd))[1]))(
-        tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
+    return jax.vmap(lambda *a: jax.jvp(E, (a[0], a[1], a[3], a[4]), (a[1], a[2], a[4], a[5]))[1])(
+        q, qd, qdd, x, xd, xdd)
+
+
+def power_balance_error(robot, task, tr, dyn):
+    dE = _energy_rate(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
     return float(jnp.max(jnp.abs(dE - dyn.power)) / jnp.max(jnp.abs(dyn.power)))
 
 
@@ -142,7 +150,11 @@ def test_every_body_satisfies_newton_euler(ups_case):
 
 
 def test_statics_coupling_wrenches_carry_the_platform():
+    # the bodies inside and after the spherical joint (joints 4-6) massless: the S joint is then
+    # a pure ball joint and carries no moment
     robot = ups_robot(seed=3)
+    robot = robot.replace(link_mass=robot.link_mass.at[:, 3:].set(0.0),
+                          link_inertia=robot.link_inertia.at[:, 3:].set(0.0))
     x = jnp.array([0.02, -0.03, 1.0, 0.1, -0.05, 0.2])
     q = pk.pose_ik(robot, x, UPS_HOME).q
     z = jnp.zeros_like(q)
@@ -175,3 +187,22 @@ def test_energy_integration_against_numpy():
     dp = np.stack([p, -p], -1)
     np.testing.assert_allclose(float(D.drive_energy(jnp.asarray(dp), dt)),
                                np.trapezoid(np.maximum(p, 0), dx=dt) + np.trapezoid(np.maximum(-p, 0), dx=dt))
+
+
+_corner_ik = jax.jit(lambda r, c, k: F.corner_ik(r, c, k, F.FitnessSettings(), F.default_limits()))
+_traj_ik = jax.jit(pk.trajectory_ik, static_argnums=(5,))
+
+
+@pytest.mark.parametrize("name", ["I", "II", "III", "IV"])
+def test_power_balance_paper_robots_on_reference_trajectory(name):
+    """sum tau_a qd_a = d/dt (kinetic + potential energy) along the reference trajectory."""
+    robot = paper.robot_from_vector(name, np.asarray(paper.EXAMPLE_DESIGNS[name]))
+    task = F.make_task(0.0, ts=0.01)
+    # the corner solutions the fitness finds for this design (same restart key)
+    qc, _ = _corner_ik(robot, task.corners, F.design_key(jnp.asarray(paper.EXAMPLE_DESIGNS[name])))
+    tr = _traj_ik(robot, task.x, task.xd, task.xdd, qc[0], task.dt)
+    assert int(tr.first_failure) == task.n_samples, f"trajectory IK failed at {int(tr.first_failure)}"
+    dyn = _inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
+    err = power_balance_error(robot, task, tr, dyn)
+    print(f"robot {name}: power balance relative error {err:.2e}")
+    assert err <= 1e-6

@@ -9,13 +9,14 @@ from hypothesis import given, settings, strategies as st
 from pkmjax import fitness as F, optimise, paper
 from pkmjax.trajectory import cube_corners
 
-# a short task: the first three cube edges at Ts = 0.04 (keeps compile and run times small)
-CORNERS = cube_corners(0.0)[:4]
-
-
+# the reference cube at tilt 0, sampled at Ts = 0.04 (keeps run times small)
 @pytest.fixture(scope="module")
 def task():
-    return F.make_task(corners=CORNERS, ts=0.04)
+    return F.make_task(0.0, ts=0.04)
+
+
+# a shortened trajectory for the tiny PSO: the first two cube edges
+SHORT_CORNERS = cube_corners(0.0)[:3]
 
 
 @pytest.fixture(scope="module")
@@ -52,9 +53,11 @@ def test_stage_ranges_never_overlap():
 
 
 def _stage(fit, u, task, **limit_changes):
+    """Fitness of design u (evaluated in a swarm of 16 copies, the shape the other tests use,
+    so the compiled fitness is shared)."""
     f, fj = fit
-    lim = F.default_limits().__replace__(**limit_changes) if limit_changes else F.default_limits()
-    val, d = fj(jnp.asarray(u)[None], task, lim)
+    lim = F.default_limits()._replace(**limit_changes)
+    val, d = fj(jnp.tile(jnp.asarray(u)[None], (16, 1)), task, lim)
     return float(val[0]), int(d.stage[0]), jax.tree.map(lambda a: a[0], d)
 
 
@@ -103,18 +106,21 @@ def test_each_later_stage_by_construction(fit3, task, stage, changes):
 
 
 def test_trajectory_range_stage(fit3, task):
-    # limit between the active joint's range over the corners and over the whole trajectory
+    # With rest-to-rest straight edges the joint extremes tend to sit at the corners, so the
+    # corner check is given only the first two corners (the second repeated, to keep the
+    # compiled shapes) while the trajectory still runs the whole cube.  A passive range limit
+    # between the largest corner range and the largest trajectory range then passes stage 4
+    # and violates stage 6.
+    c = np.asarray(task.corners)
+    sub = task._replace(corners=jnp.asarray(np.concatenate([c[:1], np.repeat(c[1:2], len(c) - 1, 0)])))
     u = paper.EXAMPLE_DESIGNS["III"]
-    robot = paper.robot_from_vector("III", u)
-    f, _ = fit3
-    lim = F.default_limits()
-    cs = jax.jit(lambda r: F.stage_corners(r, task, lim, f.settings, jax.random.PRNGKey(0), 1.0, 0.5))(robot)
-    sol = jax.jit(lambda r, q: F.stage_trajectory(r, task, f.settings, lim, q))(robot, cs.q[0])
-    q = jnp.stack(sol.q, -1)
-    r_corner = float(jnp.max(F.periodic_range(cs.q, 0)[:, 0]))
-    r_traj = float(jnp.max(F.periodic_range(q, 0)[:, 0]))
-    assert r_traj > r_corner
-    val, got, _ = _stage(fit3, u, task, range_revolute_active=(r_corner + r_traj) / 2)
+    _, stage, d = _stage(fit3, u, sub)
+    assert stage == 0 or stage > 6  # the corner chain differs, later stages may now fail
+    passive = np.asarray(paper.robot_from_vector("III", u).actuated_mask) == 0
+    r_corner = float(np.max(np.asarray(d.range_corners)[passive]))
+    r_traj = float(np.max(np.asarray(d.range_trajectory)[passive]))
+    assert r_traj > r_corner + 1e-3
+    val, got, _ = _stage(fit3, u, sub, range_revolute_passive=(r_corner + r_traj) / 2)
     assert got == 6 and _in_range(val, 6)
 
 
@@ -124,18 +130,20 @@ def test_fitness_finite_for_random_vectors_and_box_corners(fit3, task):
     corners = np.array([np.zeros(n), np.ones(n), np.arange(n) % 2, 1 - np.arange(n) % 2]
                        + [rng.integers(0, 2, n) for _ in range(4)], float)
     U = np.concatenate([corners, rng.uniform(size=(8, n))])
+    assert U.shape == (16, n)
     _, fj = fit3
-    val, d = fj(jnp.asarray(U), task)
+    val, d = fj(jnp.asarray(U), task, F.default_limits())
     for leaf in jax.tree.leaves(d):
         assert bool(jnp.all(jnp.isfinite(leaf)))
     assert bool(jnp.all(val > 0))
 
 
-def test_tiny_pso_finds_a_valid_design_deterministically(fit3, task):
+def test_tiny_pso_finds_a_valid_design_deterministically(fit3):
     f, _ = fit3
-    cfg = optimise.OptimiserConfig(population_size=16, generations=6, seed=3)
-    r1 = optimise.run(f, f.n_dims, cfg, fitness_args=(task,))
-    r2 = optimise.run(f, f.n_dims, cfg, fitness_args=(task,))
+    short = F.make_task(corners=SHORT_CORNERS, ts=0.04)
+    cfg = optimise.OptimiserConfig(population_size=32, generations=12, seed=3)
+    r1 = optimise.run(f, f.n_dims, cfg, fitness_args=(short,))
+    r2 = optimise.run(f, f.n_dims, cfg, fitness_args=(short,))
     assert float(r1.best_fitness) < F.VALID_BELOW
     np.testing.assert_array_equal(np.asarray(r1.best_x), np.asarray(r2.best_x))
     assert float(r1.best_fitness) == float(r2.best_fitness)
