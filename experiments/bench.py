@@ -120,6 +120,10 @@ def main(argv=None):
     p.add_argument("--particles", type=int, default=None)
     p.add_argument("--ts", type=float, default=None)
     p.add_argument("--generations", type=int, default=None, help="timed generations (>= 5)")
+    p.add_argument("--scale-particles", nargs="*", type=int, default=None,
+                   help="swarm sizes of the scaling rows (default 25 50 100 200 400)")
+    p.add_argument("--scale-ts", nargs="*", type=float, default=None,
+                   help="sample times of the scaling rows (default 0.04 0.02 0.01)")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: stages robots scaling_particles scaling_samples baseline")
     a = p.parse_args(argv)
@@ -131,8 +135,8 @@ def main(argv=None):
     P = a.particles or (8 if quick else 100)
     ts = a.ts or (0.04 if quick else 0.01)
     G = a.generations or (5 if quick else 6)
-    scale_P = [4, 8] if quick else [25, 50, 100, 200, 400]
-    scale_ts = [0.08, 0.04] if quick else [0.04, 0.02, 0.01]
+    scale_P = a.scale_particles or ([4, 8] if quick else [25, 50, 100, 200, 400])
+    scale_ts = a.scale_ts or ([0.08, 0.04] if quick else [0.04, 0.02, 0.01])
     others = [] if quick else [r for r in ("I", "II", "III", "IV") if r != a.robot]
     say = lambda *m: print(*m, file=sys.stderr, flush=True)
 
