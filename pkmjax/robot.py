@@ -178,17 +178,23 @@ def base_circular(r_base, m: int = 6):
     return pos, rotz(jnp.pi / 2 + beta)
 
 
+def _pairwise_points(r, d_pair, n_pairs):
+    """Pair midpoints on a circle of radius r at 2 pi (k-1)/n_pairs, the two points of pair k at
+    -d_pair/2 (leg 2k-1) and +d_pair/2 (leg 2k) tangentially.  Returns (pos, gamma)."""
+    gamma = jnp.repeat(2 * jnp.pi * jnp.arange(n_pairs) / n_pairs, 2)
+    sign = jnp.tile(jnp.array([-1.0, 1.0]), n_pairs)
+    r, dp = jnp.asarray(r), jnp.asarray(d_pair)
+    radial = jnp.stack([jnp.cos(gamma), jnp.sin(gamma), 0 * gamma], -1)
+    tangent = jnp.stack([-jnp.sin(gamma), jnp.cos(gamma), 0 * gamma], -1)
+    return r * radial + (sign * dp / 2)[:, None] * tangent, gamma
+
+
 def base_pairwise_pyramid(r_base, d_pair, alpha_pyr, n_pairs: int = 3):
     """G8: pair midpoints on the circle at 2 pi (k-1)/n_pairs, legs at -+d_pair/2 tangentially,
     orientation rotz(pi/2 + gamma_k) rotx(-alpha_pyr) (first joint axes tilted).
 
     ``d_pair`` is the absolute pair distance.  Returns (pos (2 n_pairs, 3), rot)."""
-    gamma = jnp.repeat(2 * jnp.pi * jnp.arange(n_pairs) / n_pairs, 2)
-    sign = jnp.tile(jnp.array([-1.0, 1.0]), n_pairs)
-    r, dp = jnp.asarray(r_base), jnp.asarray(d_pair)
-    radial = jnp.stack([jnp.cos(gamma), jnp.sin(gamma), 0 * gamma], -1)
-    tangent = jnp.stack([-jnp.sin(gamma), jnp.cos(gamma), 0 * gamma], -1)
-    pos = r * radial + (sign * dp / 2)[:, None] * tangent
+    pos, gamma = _pairwise_points(r_base, d_pair, n_pairs)
     rot = rotz(jnp.pi / 2 + gamma) @ rotx(-jnp.asarray(alpha_pyr) * jnp.ones_like(gamma))
     return pos, rot
 
@@ -202,15 +208,10 @@ def platform_circular(r_plf, m: int = 6):
 
 
 def platform_pairwise(r_plf, d_pair, n_pairs: int = 3):
-    """P3: pair midpoints on radius r_plf at 2 pi (k-1)/n_pairs, points at -+d_pair/2 tangentially.
-    ``d_pair`` is absolute."""
-    gamma = jnp.repeat(2 * jnp.pi * jnp.arange(n_pairs) / n_pairs, 2)
-    sign = jnp.tile(jnp.array([-1.0, 1.0]), n_pairs)
-    r, dp = jnp.asarray(r_plf), jnp.asarray(d_pair)
-    radial = jnp.stack([jnp.cos(gamma), jnp.sin(gamma), 0 * gamma], -1)
-    tangent = jnp.stack([-jnp.sin(gamma), jnp.cos(gamma), 0 * gamma], -1)
-    pos = r * radial + (sign * dp / 2)[:, None] * tangent
-    return pos, jnp.broadcast_to(jnp.eye(3), (2 * n_pairs, 3, 3)) + 0 * r
+    """P3: pair midpoints on radius r_plf at 2 pi (k-1)/n_pairs (the angles of the G8 base pairs),
+    points at -+d_pair/2 tangentially.  ``d_pair`` is absolute."""
+    pos, _ = _pairwise_points(r_plf, d_pair, n_pairs)
+    return pos, jnp.broadcast_to(jnp.eye(3), (2 * n_pairs, 3, 3)) + 0 * jnp.asarray(r_plf)
 
 
 def frames_from_list(positions, rotations=None):

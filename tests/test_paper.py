@@ -51,3 +51,21 @@ def test_sweep_rejects_bad_input(tmp_path):
     ts.check_study(tmp_path, {"robots": ["III"]})
     with pytest.raises(ValueError, match="different study"):
         ts.check_study(tmp_path, {"robots": ["I"]})
+
+
+def test_coupling_geometry():
+    from pkmjax import robot as R
+    pos, rot = R.base_pairwise_pyramid(1.5, 0.4, 0.9)
+    pos, rot = np.asarray(pos), np.asarray(rot)
+    for k in range(3):
+        a, b = pos[2 * k], pos[2 * k + 1]
+        np.testing.assert_allclose(np.linalg.norm(b - a), 0.4)
+        np.testing.assert_allclose(np.linalg.norm((a + b) / 2), 1.5)
+        g = 2 * np.pi * k / 3
+        np.testing.assert_allclose((a + b) / 2, 1.5 * np.array([np.cos(g), np.sin(g), 0]), atol=1e-12)
+        # first joint axis tilted by the pyramid elevation from the vertical
+        np.testing.assert_allclose(rot[2 * k][:, 2] @ [0, 0, 1], np.cos(0.9))
+    p1, _ = R.platform_circular(0.5)
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(p1), axis=1), 0.5)
+    p3, _ = R.platform_pairwise(0.5, 0.2)
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(p3)[1] - np.asarray(p3)[0]), 0.2)
