@@ -8,7 +8,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from . import soa, linalg  # noqa: E402
+from . import soa, linalg, kinematics, ik, mass, dynamics  # noqa: E402
 from .robot import (  # noqa: E402
     LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
     base_circular, base_pairwise_pyramid, platform_circular, platform_pairwise, frames_from_list,
