@@ -220,7 +220,6 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
     point (the J~^-1-dot term is dropped there, as in the reference).  Then one vectorised pass
     over all samples evaluates the constraints at the solutions, flags failures and computes
     the exact qd (eq. 5) and qdd (eq. 7)."""
-    dtype = robot.dh_a.dtype
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     step_lim, lo, hi = limits = _step_limits(robot, settings)
     xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
