@@ -3,6 +3,9 @@
     python -m experiments.tilt_sweep                 # the published study (4 x 8 x 10 runs)
     python -m experiments.tilt_sweep --quick         # a few minutes, every output file
     python -m experiments.tilt_sweep --robots III --angles 0 30 --repetitions 1
+    python -m experiments.tilt_sweep --quick --refine 20      # + gradient refinement
+    python -m experiments.tilt_sweep --shard 0/4 ...          # part 0 of 4 (e.g. a Slurm array)
+    python -m experiments.tilt_sweep --merge ...              # combine the parts (same options)
 
 Writes into ``--out``: ``study.json`` (the settings), ``results.csv`` (one row per run),
 ``runs/<robot>_<tilt>_<rep>.json`` (best design, diagnostics, first/last generation
@@ -10,6 +13,11 @@ fitness) and the figures ``fig9_energy_vs_tilt.png``, ``fig10_condition_vs_tilt.
 ``fig8_stress_vs_condition.png``, ``fig6_fitness_histogram.png``, ``fig5_best_designs.png``.
 Every finished run is written atomically before the next starts, so an interrupted sweep
 continues where it stopped when started again with the same output directory.
+
+``--shard I/N`` runs every N-th run of the study starting at run I (runs are ordered robot,
+angle, repetition) into ``--out/shard_I_of_N``; ``--merge`` with the same study options
+checks that the N parts hold every run exactly once and writes the combined ``results.csv``,
+``runs/`` and figures into ``--out``.
 """
 from __future__ import annotations
 
@@ -27,7 +35,8 @@ DEFAULT_ANGLES = (0, 10, 20, 30, 45, 60, 75, 90)
 ROBOT_KEYS = ("I", "II", "III", "IV")
 FIELDS = ["robot", "label", "nominal_tilt_deg", "max_tilt_deg", "repetition", "seed", "optimiser",
           "best_fitness", "valid", "stage", "energy_J", "energy_drives_J", "max_cond",
-          "stress_ratio", "mass_kg", "valid_share", "evaluations", "wall_s"]
+          "stress_ratio", "mass_kg", "valid_share", "evaluations", "wall_s",
+          "energy_refined_J", "valid_refined", "refine_s"]
 QUICK = dict(robots=list(ROBOT_KEYS), angles=[0.0, 30.0], repetitions=1, particles=16,
              generations=4, ts=0.04)
 
@@ -49,6 +58,12 @@ def parse_args(argv=None):
     p.add_argument("--out", default=None, help="output directory (default results/tilt_sweep[_quick])")
     p.add_argument("--quick", action="store_true",
                    help="small study for a smoke run: " + ", ".join(f"{k}={v}" for k, v in QUICK.items()))
+    p.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="refine each run's best design with STEPS gradient steps (pkmjax.refine)")
+    p.add_argument("--shard", default=None, metavar="I/N",
+                   help="run only part I of N (0 <= I < N) into OUT/shard_I_of_N")
+    p.add_argument("--merge", action="store_true",
+                   help="combine the parts OUT/shard_*_of_N of this study into OUT")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"),
                    help="JAX persistent compilation cache ('' to disable)")
@@ -75,15 +90,37 @@ def validate(a):
         raise ValueError(f"--repetitions must be >= 1, got {a.repetitions}")
     if a.ts <= 0:
         raise ValueError(f"--ts must be positive, got {a.ts}")
+    if a.refine < 0:
+        raise ValueError(f"--refine must be >= 0 steps, got {a.refine}")
+    a.shard_index = None
+    if a.shard is not None:
+        a.shard_index, a.shard_count = parse_shard(a.shard)
+        if a.merge:
+            raise ValueError("--shard and --merge exclude each other: run the parts with "
+                             "--shard I/N, then merge them once with --merge")
     # raises for unknown optimisers and too small swarms, with the method's minimum
     optimise.OptimiserConfig(method=a.optimiser, population_size=a.particles,
                              generations=a.generations, seed=0)
 
 
+def parse_shard(text: str):
+    """'I/N' -> (I, N) with 0 <= I < N."""
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--shard must look like I/N, e.g. 0/4, got {text!r}") from None
+    if n < 1 or not 0 <= i < n:
+        raise ValueError(f"--shard {text}: need N >= 1 and 0 <= I < N")
+    return i, n
+
+
 def study_settings(a) -> dict:
-    return dict(robots=a.robots, angles=[float(x) for x in a.angles], repetitions=a.repetitions,
-                optimiser=a.optimiser, particles=a.particles, generations=a.generations,
-                ts=a.ts, scenario=a.scenario, seed=a.seed)
+    s = dict(robots=a.robots, angles=[float(x) for x in a.angles], repetitions=a.repetitions,
+             optimiser=a.optimiser, particles=a.particles, generations=a.generations,
+             ts=a.ts, scenario=a.scenario, seed=a.seed)
+    if a.refine:  # only when used, so that studies written before --refine existed still match
+        s["refine"] = a.refine
+    return s
 
 
 def atomic_write(path: Path, text: str):
@@ -123,7 +160,7 @@ def write_results(path: Path, rows: list[dict]):
     w = csv.DictWriter(buf, fieldnames=FIELDS)
     w.writeheader()
     for r in rows:
-        w.writerow({k: r[k] for k in FIELDS})
+        w.writerow({k: r.get(k, "") for k in FIELDS})
     atomic_write(path, buf.getvalue())
 
 
@@ -139,6 +176,21 @@ def run_seed(base, robot, angle, rep):
 def all_runs(settings):
     return [(r, float(a), k) for r in settings["robots"] for a in settings["angles"]
             for k in range(settings["repetitions"])]
+
+
+def refine_run(refiner, task, row, record, steps):
+    """Polish the run's best design with gradient steps; adds the refined columns."""
+    if not row["valid"]:
+        row.update(energy_refined_J=row["energy_J"], valid_refined=False, refine_s=0.0)
+        return row, record
+    res = refiner(np.asarray(record["u"])[None], task, steps)
+    row.update(energy_refined_J=float(res.energy[0]), valid_refined=bool(res.valid[0]),
+               refine_s=round(res.wall_s, 3))
+    record.update(u_refined=res.u[0].tolist(), refine_accepted=int(res.accepted[0]),
+                  refine_history_energy=res.history_energy[:, 0].tolist())
+    print(f"  refined: E {res.energy_start[0]:.4g} -> {res.energy[0]:.4g} J "
+          f"({int(res.accepted[0])}/{steps} steps accepted, {res.wall_s:.1f} s)", flush=True)
+    return row, record
 
 
 def one_run(fitness, task, robot, angle, rep, settings, log=print):
@@ -175,6 +227,49 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
     return row, record
 
 
+def merge(out: Path, settings: dict):
+    """Combine the parts out/shard_I_of_N into out: every run exactly once."""
+    import shutil
+    parts = sorted(out.glob("shard_*_of_*"))
+    if not parts:
+        raise ValueError(f"--merge: no parts shard_I_of_N in {out}; run them with --shard I/N first")
+    counts = {int(p.name.split("_of_")[1]) for p in parts}
+    if len(counts) != 1:
+        raise ValueError(f"--merge: parts of different splits in {out}: "
+                         + ", ".join(p.name for p in parts))
+    n = counts.pop()
+    have = {int(p.name.split("_")[1]) for p in parts}
+    if have != set(range(n)):
+        raise ValueError(f"--merge: parts {sorted(set(range(n)) - have)} of {n} are missing in {out}")
+    rows, source = {}, {}
+    for p in parts:
+        meta = json.loads((p / "study.json").read_text())
+        meta.pop("shard", None)
+        if meta != settings:
+            raise ValueError(f"--merge: {p} holds a different study than the options given")
+        for r in read_results(p / "results.csv"):
+            key = run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"])
+            if key in rows:
+                raise ValueError(f"--merge: run {key} appears in both {source[key]} and {p}")
+            rows[key], source[key] = r, p
+    keys = [run_key(*r) for r in all_runs(settings)]
+    missing = [k for k in keys if k not in rows]
+    if missing:
+        raise ValueError(f"--merge: {len(missing)} runs not finished yet: {', '.join(missing[:10])}"
+                         + (" ..." if len(missing) > 10 else "") + "; rerun those parts")
+    extra = sorted(set(rows) - set(keys))
+    if extra:
+        raise ValueError(f"--merge: runs that are not part of this study: {', '.join(extra)}")
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    for k in keys:
+        src = source[k] / "runs" / f"{k}.json"
+        atomic_write(out / "runs" / f"{k}.json", src.read_text())
+    check_study(out, settings)
+    write_results(out / "results.csv", [rows[k] for k in keys])
+    print(f"merged {len(keys)} runs from {n} parts into {out}", flush=True)
+    return out
+
+
 def main(argv=None):
     a = parse_args(argv)
     validate(a)
@@ -185,15 +280,29 @@ def main(argv=None):
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
     from pkmjax import fitness as F
 
-    out = Path(a.out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
     settings = study_settings(a)
-    check_study(out, settings)
+    study_out = Path(a.out)
+    if a.merge:
+        merge(study_out, settings)
+        if not a.no_figures:
+            from experiments import figures
+            paths = figures.make_all(study_out, settings)
+            print("figures:", ", ".join(str(p) for p in paths), flush=True)
+        return 0
+    runs = all_runs(settings)
+    out = study_out
+    meta = settings
+    if a.shard_index is not None:
+        runs = runs[a.shard_index::a.shard_count]
+        out = study_out / f"shard_{a.shard_index}_of_{a.shard_count}"
+        meta = dict(settings, shard=[a.shard_index, a.shard_count])
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    check_study(out, meta)
     results_path = out / "results.csv"
     rows = read_results(results_path)
     done = {run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"]) for r in rows}
-    todo = [r for r in all_runs(settings) if run_key(*r) not in done]
-    total = len(all_runs(settings))
+    todo = [r for r in runs if run_key(*r) not in done]
+    total = len(runs)
     print(f"tilt sweep: {total} runs ({total - len(todo)} already done) -> {out}", flush=True)
     t_start = time.perf_counter()
     n_new = 0
@@ -203,11 +312,17 @@ def main(argv=None):
         if not mine:
             continue
         fitness = F.make_fitness(robot, None, settings["scenario"])
+        refiner = None
+        if a.refine:
+            from pkmjax.refine import make_refiner
+            refiner = make_refiner(robot, settings["scenario"])
         tasks = {}
         for (_, angle, rep) in mine:
             if angle not in tasks:
                 tasks[angle] = F.make_task(angle, settings["scenario"], ts=settings["ts"])
             row, record = one_run(fitness, tasks[angle], robot, angle, rep, settings)
+            if refiner is not None:
+                row, record = refine_run(refiner, tasks[angle], row, record, a.refine)
             key = run_key(robot, angle, rep)
             atomic_write(out / "runs" / f"{key}.json", json.dumps(record))
             rows.append({k: str(v) for k, v in row.items()})
@@ -224,7 +339,7 @@ def main(argv=None):
                   f"E {row['energy_J']:.4g} J, {row['wall_s']:.1f} s | best valid E so far "
                   f"{best.get(robot, float('nan')):.4g} J | elapsed {el:.0f} s, left ~{eta:.0f} s",
                   flush=True)
-    if not a.no_figures:
+    if not a.no_figures and a.shard_index is None:
         from experiments import figures
         paths = figures.make_all(out, settings)
         print("figures:", ", ".join(str(p) for p in paths), flush=True)

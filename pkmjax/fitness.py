@@ -327,13 +327,15 @@ def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: Kinema
 
 
 def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Limits, key,
-                   r_base, r_plf):
-    """All stages for one design (vmap for a swarm).  Returns :class:`Diagnostics`."""
+                   r_base, r_plf, with_solution: bool = False):
+    """All stages for one design (vmap for a swarm).  Returns :class:`Diagnostics`, and with
+    ``with_solution`` also the joint trajectory (T, m, n) of the trajectory IK."""
     cs = stage_corners(robot, task, lim, st, key, r_base, r_plf)
     sol = stage_trajectory(robot, task, st, lim, cs.q[0])
     ks = stage_kinematic_checks(robot, task, lim, sol)
     ds = stage_dynamics(robot, task, sc, lim, sol)
-    return combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure)
+    diag = combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure)
+    return (diag, S.to_last(sol.q)) if with_solution else diag
 
 
 def design_hash(u):
@@ -354,6 +356,37 @@ def design_key(u, seed: int = 0):
     return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
 
 
+def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
+                          settings: FitnessSettings = FitnessSettings()):
+    """Batched evaluation of paper-robot designs with the trajectory IK solution:
+    ``evaluate(pop (P, n), task, limits) -> (Diagnostics, q (P, T, m, n))``.
+
+    The core of :func:`make_fitness`; the joint trajectories are what gradient refinement
+    (:mod:`pkmjax.refine`) differentiates around."""
+    spec = paper.robot_spec(robot_name)
+    sc = get_scenario(scenario)
+
+    def one(u, key, tk, lim):
+        u = jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
+        phys = paper.physical_parameters(spec, u, sc)
+        robot = paper.build_robot(spec, phys, sc)
+        return evaluate_robot(robot, tk, sc, settings, lim, key, phys["r_base"], phys["r_plf"],
+                              with_solution=True)
+
+    def evaluate(pop, task: Task, limits: Limits):
+        pop = jnp.asarray(pop)
+        if pop.ndim != 2 or pop.shape[-1] != len(spec.variables):
+            raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
+                             f"{spec.key} ({spec.label}), got {pop.shape}")
+        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
+        return jax.vmap(one, in_axes=(0, 0, None, None))(pop, keys, task, limits)
+
+    evaluate.spec = spec
+    evaluate.scenario = sc
+    evaluate.settings = settings
+    return evaluate
+
+
 def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario | str = "paper",
                  settings: FitnessSettings = FitnessSettings()):
     """Batched fitness of a paper robot: ``f(u (P, n), task=None, limits=None) -> (fitness (P,),
@@ -365,16 +398,9 @@ def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario |
     thresholds of the scenario.  The random IK restarts of a design are seeded from
     ``settings.seed`` and a hash of its vector u, so the fitness is a pure function of
     (u, task, limits), whatever the design's position in the swarm."""
-    spec = paper.robot_spec(robot_name)
-    sc = get_scenario(scenario)
+    evaluate = make_design_evaluator(robot_name, scenario, settings)
+    sc = evaluate.scenario
     default_task = task
-
-    def one(u, key, tk, lim):
-        u = jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
-        phys = paper.physical_parameters(spec, u, sc)
-        robot = paper.build_robot(spec, phys, sc)
-        return evaluate_robot(robot, tk, sc, settings, lim, key, phys["r_base"], phys["r_plf"])
-
     base_limits = default_limits(sc, settings)
 
     def fitness(pop, task=None, limits=None):
@@ -382,16 +408,11 @@ def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario |
         lim = base_limits if limits is None else limits
         if tk is None:
             raise ValueError("no task: pass one to make_fitness or to the fitness call")
-        pop = jnp.asarray(pop)
-        if pop.ndim != 2 or pop.shape[-1] != len(spec.variables):
-            raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
-                             f"{spec.key}, got {pop.shape}")
-        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
-        diag = jax.vmap(one, in_axes=(0, 0, None, None))(pop, keys, tk, lim)
+        diag, _ = evaluate(pop, tk, lim)
         return diag.fitness, diag
 
-    fitness.spec = spec
-    fitness.n_dims = len(spec.variables)
+    fitness.spec = evaluate.spec
+    fitness.n_dims = len(evaluate.spec.variables)
     fitness.scenario = sc
     fitness.settings = settings
     return fitness

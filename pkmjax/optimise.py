@@ -34,7 +34,7 @@ from evosax.algorithms import CMA_ES, PSO
 __all__ = [
     "OptimiserConfig", "OptimiserState", "GenerationRecord", "OptimiserResult",
     "make_init", "make_generation_step", "run", "run_scan", "progress_printer",
-    "FAILED_FITNESS", "METHODS", "MIN_POPULATION",
+    "FAILED_FITNESS", "METHODS", "MIN_POPULATION", "swarm_mesh", "sharded_fitness",
 ]
 
 #: Value that replaces non-finite fitness before it reaches evosax. Finite (so rank-based and
@@ -67,6 +67,13 @@ class OptimiserConfig:
             at a bound becomes ``-pso_wall_reflection * v`` (0: absorbing wall, 1: elastic).
             Plain clipping with kept or zeroed velocity lets whole coordinates of the swarm
             collapse exactly onto a bound and stall there; a damped reflection avoids that.
+        devices: ``None`` (default) evaluates the swarm on the default device; an int k
+            shards the swarm axis of every fitness evaluation over the first k devices of
+            ``jax.devices()`` (a 1-D ``Mesh`` with axis ``"swarm"``, ``shard_map`` with
+            ``NamedSharding`` inputs; use ``len(jax.devices())`` for all).  A population that
+            k does not divide is padded with copies of its first particle, and the padding is
+            dropped before ``tell``, so results equal the unsharded ones.  Under
+            ``jax.distributed.initialize`` the devices are those of every process.
     """
 
     method: str = "pso"
@@ -79,6 +86,7 @@ class OptimiserConfig:
     init_std: float = 0.3
     init_mean: float = 0.5
     pso_wall_reflection: float = 0.5
+    devices: int | None = None
 
     def __post_init__(self):
         if not isinstance(self.method, str) or self.method not in MIN_POPULATION:
@@ -116,6 +124,8 @@ class OptimiserConfig:
                 and 0.0 <= self.pso_wall_reflection <= 1.0):
             raise ValueError(f"pso_wall_reflection must lie in [0, 1], "
                              f"got {self.pso_wall_reflection!r}")
+        if self.devices is not None and not (_is_int(self.devices) and self.devices >= 1):
+            raise ValueError(f"devices must be None or an int >= 1, got {self.devices!r}")
 
 
 def _is_int(v) -> bool:
@@ -233,8 +243,45 @@ def _make_algorithm(config: OptimiserConfig, n_dims: int):
     return algo, params
 
 
-def _evaluate(fitness_fn: FitnessFn, population: jax.Array, fitness_args=()):
+def swarm_mesh(n_devices: int):
+    """1-D device mesh with axis ``"swarm"`` over the first ``n_devices`` of ``jax.devices()``."""
+    devs = jax.devices()
+    if n_devices > len(devs):
+        raise ValueError(f"devices={n_devices} but only {len(devs)} devices are visible "
+                         f"({devs[0].platform}); on CPU, XLA_FLAGS="
+                         f"--xla_force_host_platform_device_count={n_devices} fakes more")
+    return jax.sharding.Mesh(np.array(devs[:n_devices]), ("swarm",))
+
+
+def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
+    """``fitness_fn`` evaluated with its population axis split over ``n_devices`` devices.
+
+    Each device evaluates its block of the (padded) swarm independently (``shard_map``: no
+    communication inside the fitness, so per-design ``while_loop``s do not synchronise across
+    devices); the padding rows (copies of particle 0) are removed from the outputs."""
+    from jax.sharding import NamedSharding, PartitionSpec as PS
+    mesh = swarm_mesh(n_devices)
+
+    def f(population, *args):
+        P = population.shape[0]
+        pad = (-P) % n_devices
+        if pad:
+            population = jnp.concatenate(
+                [population, jnp.broadcast_to(population[:1], (pad,) + population.shape[1:])])
+        population = jax.lax.with_sharding_constraint(population, NamedSharding(mesh, PS("swarm")))
+        args = jax.lax.with_sharding_constraint(args, NamedSharding(mesh, PS()))
+        body = jax.shard_map(lambda pop, a: fitness_fn(pop, *a), mesh=mesh,
+                             in_specs=(PS("swarm"), PS()), out_specs=PS("swarm"), check_vma=False)
+        raw, aux = body(population, args)
+        return jax.tree.map(lambda v: v[:P], (raw, aux))
+
+    return f
+
+
+def _evaluate(fitness_fn: FitnessFn, population: jax.Array, fitness_args=(), devices=None):
     """Evaluate and sanitise: returns (raw (P,), safe (P,), aux)."""
+    if devices is not None:
+        fitness_fn = sharded_fitness(fitness_fn, devices)
     out = fitness_fn(population, *fitness_args)
     if not (isinstance(out, tuple) and len(out) == 2):
         raise TypeError("fitness_fn must return a tuple (fitness (P,), aux)")
@@ -304,7 +351,8 @@ def _static_args(fitness_fn, config: OptimiserConfig, n_dims) -> dict:
 def _aux_template(fitness_fn, config, n_dims, fitness_args):
     """Shapes of the aux pytree of one particle (no evaluation: abstract tracing only)."""
     pop = jax.ShapeDtypeStruct((config.population_size, n_dims), _dtype())
-    out = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a), pop, fitness_args)
+    out = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a, config.devices), pop,
+                         fitness_args)
     return jax.tree.map(lambda leaf: jnp.zeros(leaf.shape[1:], leaf.dtype), out[2])
 
 
@@ -350,7 +398,7 @@ def _step_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_
         # only reachable with divergent user coefficients: keep inf/NaN out of the state
         velocity = jnp.where(jnp.isfinite(velocity) & ~fresh, velocity, 0.0)
         es_asked = es_asked.replace(velocity=velocity)
-    raw, safe, aux = _evaluate(fitness_fn, population, fitness_args)
+    raw, safe, aux = _evaluate(fitness_fn, population, fitness_args, config.devices)
     es_told, _ = algo.tell(k_tell, population, safe, es_asked, params)
     if config.method != "pso":
         # generation 0 of CMA-ES only seeds the best-so-far; the distribution stays at its init

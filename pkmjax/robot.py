@@ -297,6 +297,34 @@ def suggest(name: str, choices) -> str:
 
 # ----------------------------------------------------------------------------- assembly
 
+def _check_limits(qmin, qmax, qdm, m, n):
+    """Joint limits: broadcastable to (m, n), finite, q_min < q_max, qd_max > 0 (skipped for
+    traced values, e.g. inside a vmapped design mapping)."""
+    vals = {"q_min": qmin, "q_max": qmax, "qd_max": qdm}
+    if any(isinstance(v, jax.core.Tracer) for v in vals.values()):
+        return
+    arr = {}
+    for k, v in vals.items():
+        try:
+            arr[k] = np.broadcast_to(np.asarray(v, dtype=float), (m, n))
+        except ValueError:
+            raise ValueError(f"{k} must be a scalar or broadcast to (m, n) = ({m}, {n}) "
+                             f"(legs, joints), got shape {np.shape(v)}") from None
+        bad = ~np.isfinite(arr[k])
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise ValueError(f"{k} must be finite, got {arr[k][i, j]} at leg {i}, joint {j}; "
+                             "revolute joints without limits use -pi / pi")
+    inv = arr["q_min"] >= arr["q_max"]
+    if inv.any():
+        i, j = np.argwhere(inv)[0]
+        raise ValueError(f"joint limits are inverted or empty at leg {i}, joint {j}: q_min "
+                         f"{arr['q_min'][i, j]} >= q_max {arr['q_max'][i, j]}; swap them")
+    if (arr["qd_max"] <= 0).any():
+        i, j = np.argwhere(arr["qd_max"] <= 0)[0]
+        raise ValueError(f"qd_max must be positive, got {arr['qd_max'][i, j]} at leg {i}, joint {j}")
+
+
 def make_robot(
     legs,
     base,
@@ -351,6 +379,7 @@ def make_robot(
     qmin = jnp.asarray(q_min) if q_min is not None else jnp.asarray(np.where(pris > 0, -1.0, -np.pi))
     qmax = jnp.asarray(q_max) if q_max is not None else jnp.asarray(np.where(pris > 0, 10.0, np.pi))
     qdm = jnp.asarray(qd_max) if qd_max is not None else jnp.full((m, n), 10.0)
+    _check_limits(qmin, qmax, qdm, m, n)
     robot = ParallelRobot(
         joint_types=types, actuated=act,
         dh_alpha=f("alpha"), dh_a=f("a"), dh_theta=f("theta"), dh_d=f("d"), dh_offset=f("offset"),

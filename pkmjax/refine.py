@@ -1,0 +1,174 @@
+"""Gradient refinement of valid designs (swarm optima) with optax, keeping them valid.
+
+Each step, for a batch of B designs at once (one jitted call for the gradients, one for the
+check):
+
+1. gradient of the barrier objective at the current (valid) design u, through the IK by
+   implicit differentiation (:mod:`pkmjax.sensitivity`)::
+
+       J(u) = E_grid(u) / E_scale - mu * sum_i ln(-g_i(u))
+
+   with the constraint margins g_i < 0 (joint range, active joint velocity, condition
+   number, stress);
+2. an optax update (Adam by default) scaled by a per-design trust factor, projected onto the
+   box [0, 1]^n;
+3. the full hierarchical fitness of the proposal (corner IK with restarts, trajectory IK,
+   every stage): the step is accepted only if the proposal is valid and has a lower fitness
+   (= lower energy); otherwise the design, its IK branch and its optimiser state stay, and
+   its trust factor halves (so the next try is a shorter step along the same direction).
+
+Designs that are invalid at the start are returned unchanged.
+"""
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from . import paper
+from .fitness import (VALID_BELOW, Diagnostics, FitnessSettings, Limits, Task, default_limits,
+                      make_design_evaluator)
+from .scenario import Scenario, get_scenario
+from .sensitivity import DesignMetrics, design_metrics, margins
+
+__all__ = ["RefineState", "RefineResult", "barrier_objective", "make_refiner", "refine"]
+
+
+class RefineState(NamedTuple):
+    """Batch state (leading axis B)."""
+    u: jax.Array  # (B, n)
+    q: jax.Array  # (B, T, m, n) trajectory IK solution of u (its branch)
+    fitness: jax.Array  # (B,)
+    diag: Diagnostics
+    opt_state: optax.OptState
+    trust: jax.Array  # (B,) step scale in (0, 1]
+    accepted: jax.Array  # (B,) accepted steps so far
+
+
+class RefineResult(NamedTuple):
+    u: np.ndarray  # (B, n) refined designs
+    u_start: np.ndarray
+    energy_start: np.ndarray  # (B,) E_grid of the start designs, J
+    energy: np.ndarray  # (B,) after refinement
+    valid_start: np.ndarray
+    valid: np.ndarray
+    fitness_start: np.ndarray
+    fitness: np.ndarray
+    diag: Diagnostics  # full diagnostics of the refined designs
+    accepted: np.ndarray  # (B,) accepted steps
+    history_energy: np.ndarray  # (steps + 1, B) energy of the current design after each step
+    wall_s: float
+
+
+def barrier_objective(metrics: DesignMetrics, energy_scale: float, mu: float):
+    """E / E_scale - mu sum ln(-g) (the objective whose gradient the refiner follows): finite
+    for feasible designs; an infeasible margin (which an accepted design never has) is
+    floored so that its gradient still pushes back."""
+    g = margins(metrics)
+    return metrics.energy / energy_scale - mu * jnp.sum(jnp.log(jnp.maximum(-g, 1e-12)))
+
+
+def make_refiner(robot_name: str, scenario: Scenario | str = "paper",
+                 settings: FitnessSettings = FitnessSettings(),
+                 optimizer: optax.GradientTransformation | None = None,
+                 mu: float = 1e-3, newton_steps: int = 3):
+    """Build ``refine(u0 (B, n), task, steps, limits=None, callback=None) -> RefineResult``
+    for a paper robot.  The jitted pieces live in the returned closure, so calling it again
+    (other designs, other tasks of the same shapes) does not recompile.
+
+    optimizer: an optax transformation in the normalised design space (default
+    ``optax.adam(0.01)``: about 1 % of each variable's range per step); mu: barrier weight."""
+    spec = paper.robot_spec(robot_name)
+    sc = get_scenario(scenario)
+    opt = optax.adam(0.01) if optimizer is None else optimizer
+    evaluate = jax.jit(make_design_evaluator(spec.key, sc, settings))
+
+    def metrics_vector(u, q, task, lim):
+        m, _ = design_metrics(spec, u, task, q, lim, sc, newton_steps)
+        return jnp.concatenate([m.energy[None], margins(m)]), m
+
+    # forward mode: n <= 19 tangents are cheaper to compile and run than reverse mode here
+    jac_one = jax.jacfwd(metrics_vector, has_aux=True)
+
+    @jax.jit
+    def metrics_jacobian(u, q, task, lim):
+        """(DesignMetrics (B,), d[energy, margins]/du (B, 5, n)) at designs u (B, n) with
+        joint trajectories q (B, T, m, n) on their branches."""
+        jac, m = jax.vmap(jac_one, in_axes=(0, 0, None, None))(u, q, task, lim)
+        return m, jac
+
+    @jax.jit
+    def propose(state: RefineState, task, lim):
+        m, jac = metrics_jacobian(state.u, state.q, task, lim)
+        g_m = margins(m)  # (4, B)
+        # gradient of the barrier objective by the chain rule: d(-mu ln(-g))/du = -mu g'/g
+        w = -mu / jnp.minimum(g_m, -1e-12)
+        g = jac[:, 0, :] / sc.energy_scale + jnp.einsum("kb,bkn->bn", w, jac[:, 1:, :])
+        g = jnp.where(jnp.isfinite(g), g, 0.0)
+        updates, opt_new = jax.vmap(opt.update)(g, state.opt_state, state.u)
+        u_new = jnp.clip(state.u + state.trust[:, None] * updates, 0.0, 1.0)
+        return u_new, opt_new, m
+
+    @jax.jit
+    def decide(state: RefineState, u_new, opt_new, diag_new: Diagnostics, q_new):
+        ok = (state.diag.stage == 0) & (diag_new.stage == 0) & (diag_new.fitness < state.fitness)
+        sel = lambda a, b: jnp.where(ok.reshape(ok.shape + (1,) * (a.ndim - 1)), a, b)
+        return RefineState(
+            u=sel(u_new, state.u), q=sel(q_new, state.q),
+            fitness=sel(diag_new.fitness, state.fitness),
+            diag=jax.tree.map(sel, diag_new, state.diag),
+            opt_state=jax.tree.map(sel, opt_new, state.opt_state),
+            trust=jnp.where(ok, jnp.minimum(1.0, state.trust * 1.5), state.trust * 0.5),
+            accepted=state.accepted + ok.astype(jnp.int32))
+
+    def refine(u0, task: Task, steps: int, limits: Limits | None = None,
+               callback: Callable[[int, RefineState], None] | None = None) -> RefineResult:
+        import time
+        u0 = jnp.asarray(u0, dtype=jnp.result_type(float))
+        if u0.ndim == 1:
+            u0 = u0[None]
+        if u0.ndim != 2 or u0.shape[-1] != len(spec.variables):
+            raise ValueError(f"designs must have shape (B, {len(spec.variables)}) for robot "
+                             f"{spec.key} ({spec.label}), got {tuple(u0.shape)}")
+        if not bool(jnp.all(jnp.isfinite(u0))):
+            raise ValueError("designs contain non-finite values")
+        if int(steps) < 0:
+            raise ValueError(f"steps must be >= 0, got {steps}")
+        lim = default_limits(sc, settings) if limits is None else limits
+        t0 = time.perf_counter()
+        u0 = jnp.clip(u0, 0.0, 1.0)
+        diag0, q0 = evaluate(u0, task, lim)
+        state = RefineState(u0, q0, diag0.fitness, diag0, jax.vmap(opt.init)(u0),
+                            jnp.ones(u0.shape[0], u0.dtype), jnp.zeros(u0.shape[0], jnp.int32))
+        hist = [np.asarray(diag0.energy)]
+        for k in range(int(steps)):
+            u_new, opt_new, _ = propose(state, task, lim)
+            diag_new, q_new = evaluate(u_new, task, lim)
+            state = decide(state, u_new, opt_new, diag_new, q_new)
+            hist.append(np.asarray(state.diag.energy))
+            if callback is not None:
+                callback(k + 1, state)
+        d = jax.tree.map(np.asarray, state.diag)
+        return RefineResult(
+            u=np.asarray(state.u), u_start=np.asarray(u0), energy_start=np.asarray(diag0.energy),
+            energy=d.energy, valid_start=np.asarray(diag0.fitness) < VALID_BELOW,
+            valid=d.fitness < VALID_BELOW, fitness_start=np.asarray(diag0.fitness),
+            fitness=d.fitness, diag=d, accepted=np.asarray(state.accepted),
+            history_energy=np.stack(hist), wall_s=time.perf_counter() - t0)
+
+    refine.spec = spec
+    refine.scenario = sc
+    refine.evaluate = evaluate
+    refine.metrics_jacobian = metrics_jacobian
+    return refine
+
+
+def refine(robot_name: str, u0, task: Task, steps: int = 20, scenario: Scenario | str = "paper",
+           settings: FitnessSettings = FitnessSettings(), optimizer=None, mu: float = 1e-3,
+           limits: Limits | None = None) -> RefineResult:
+    """One-shot convenience around :func:`make_refiner` (compiles on every call; build a
+    refiner once for repeated use)."""
+    return make_refiner(robot_name, scenario, settings, optimizer, mu)(u0, task, steps, limits)

@@ -1,0 +1,155 @@
+"""Design sensitivities: exact gradients of a design's energy and constraint margins.
+
+The joint trajectory q(t; p) of a design is defined implicitly by the full kinematic
+constraints Phi(q, x; p) = 0 (eq. 2-4) at every sample.  Differentiating the Newton / LM
+iterations that find it would be wrong (they stop at a tolerance) and expensive; instead
+:func:`solved_joints` carries the implicit function theorem
+
+    dq = -Phi_q^-1 (Phi_p dp + Phi_x dx)                               (IFT on eq. 4)
+
+as a custom JVP rule (reverse mode transposes it), with Phi_q factorised per leg and sample
+as everywhere else (the blocks are 6 x n per leg).  Everything downstream of q (qd from
+eq. 5, qdd from eq. 7, the unified inverse dynamics, energy, stress, condition number) is
+plain differentiable jnp code.
+
+:func:`design_metrics` evaluates, for a paper robot at a normalised design u, the objective
+E_grid and the margins of the constraints a valid design must keep (negative = satisfied):
+
+  range_excess      worst relative joint-range excess along the trajectory (stage 6)
+  velocity_excess   max |qd_a| / qd_max - 1 of the active joints (stage 7)
+  log_cond_excess   ln(max cond J^-1) - ln(cond_limit) (stage 9)
+  stress_excess     max sigma / sigma_yield - 1 (stage 10)
+
+It needs a joint trajectory on the design's branch (e.g. from the fitness evaluation,
+:func:`pkmjax.fitness.make_design_evaluator`); it polishes it with a few Newton steps at u,
+so a guess from a nearby design also works (``residual`` reports how well it converged).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import dynamics as D
+from . import kinematics as K
+from . import linalg, mass, paper
+from . import soa as S
+from .scenario import Scenario, get_scenario
+
+__all__ = ["solved_joints", "newton_polish", "condition_number_smooth", "DesignMetrics",
+           "design_metrics", "margins"]
+
+
+@jax.custom_jvp
+def solved_joints(lp: K.LegParams, pp: K.PlatformParams, x, q):
+    """Identity on q (a root of Phi(., x) for the parameters lp, pp), whose derivative is the
+    implicit function theorem's: q is treated as a function of (lp, pp, x), not as an input.
+
+    q: tuple over joints of (..., m); x: 6-tuple of (...)."""
+    return q
+
+
+@solved_joints.defjvp
+def _solved_joints_jvp(primals, tangents):
+    lp, pp, x, q = primals
+    dlp, dpp, dx, _ = tangents  # the tangent of q is ignored on purpose: q is the root
+    ev = K.evaluate_constraints_soa(lp, pp, q, x)
+    fac = linalg.lu_factor(ev.phi_q)
+    _, dphi = jax.jvp(lambda a, b, c: K.constraint_residual_soa(a, b, q, c),
+                      (lp, pp, x), (dlp, dpp, dx))
+    dq = linalg.lu_solve(fac, tuple(-d for d in dphi))
+    return q, dq
+
+
+def newton_polish(lp, pp, q, x, steps: int = 3):
+    """``steps`` plain Newton steps q <- q - Phi_q^-1 Phi (no damping: q must already be in
+    the quadratic basin, e.g. a trajectory IK solution at a nearby design).  Non-finite
+    steps are dropped.  Returns (q, max |Phi| after the last step per sample (...))."""
+    for _ in range(steps):
+        ev = K.evaluate_constraints_soa(lp, pp, q, x)
+        dq = linalg.lu_solve(linalg.lu_factor(ev.phi_q), tuple(-p for p in ev.phi))
+        q = tuple(a + jnp.where(jnp.isfinite(d), d, 0.0) for a, d in zip(q, dq))
+    phi = K.constraint_residual_soa(lp, pp, q, x)
+    res = jnp.max(jnp.stack([jnp.abs(p) for p in phi], -1), axis=(-2, -1))
+    return q, jnp.where(jnp.isfinite(res), res, 1e6)
+
+
+def condition_number_smooth(A, tiny=1e-300):
+    """cond_2 of (..., k, k) matrices with a gradient that stays finite when singular values
+    repeat (symmetric robots at symmetric poses have pairs of them).
+
+    The extreme eigenvalues of A^T A are Rayleigh quotients v^T A^T A v at the eigenvectors of
+    a stopped-gradient eigendecomposition: their derivative is exact for simple extreme
+    eigenvalues (Hellmann-Feynman) and a valid one-sided derivative for repeated ones, and no
+    1/(s_i^2 - s_j^2) term of the SVD's derivative appears."""
+    AtA = jnp.einsum("...ki,...kj->...ij", A, A)
+    _, V = jnp.linalg.eigh(jax.lax.stop_gradient(AtA))
+    vmin, vmax = V[..., :, 0], V[..., :, -1]
+    rq = lambda v: jnp.einsum("...i,...ij,...j->...", v, AtA, v)
+    lmax, lmin = rq(vmax), rq(vmin)
+    return jnp.sqrt(jnp.maximum(lmax, tiny) / jnp.maximum(lmin, tiny * 1e-8 + lmax * 1e-300))
+
+
+class DesignMetrics(NamedTuple):
+    """Differentiable quantities of one design (scalars); margins <= 0 are satisfied."""
+    energy: jax.Array  # E_grid, J (eq. 19-21)
+    range_excess: jax.Array
+    velocity_excess: jax.Array
+    log_cond_excess: jax.Array
+    stress_excess: jax.Array
+    max_cond: jax.Array
+    stress_ratio: jax.Array
+    residual: jax.Array  # max |Phi| over the trajectory after polishing (not differentiated)
+
+
+def margins(m: DesignMetrics) -> jax.Array:
+    """(4,) constraint margins of :class:`DesignMetrics` (negative = satisfied)."""
+    return jnp.stack([m.range_excess, m.velocity_excess, m.log_cond_excess, m.stress_excess])
+
+
+def design_metrics(spec: paper.RobotSpec, u, task, q_guess, limits,
+                   scenario: Scenario | str = "paper", newton_steps: int = 3):
+    """Energy and constraint margins of paper robot ``spec`` at normalised design u (n,).
+
+    task: :class:`pkmjax.fitness.Task` (x, xd, xdd (T, 6), dt); q_guess (T, m, n): a joint
+    trajectory on the design's branch; limits: :class:`pkmjax.fitness.Limits`.
+    Returns (:class:`DesignMetrics`, q (T, m, n) polished).  Differentiable in u (and in the
+    task's poses) with gradients through the IK by implicit differentiation."""
+    from .fitness import range_excess  # fitness imports this module's users; avoid a cycle
+
+    sc = get_scenario(scenario)
+    phys = paper.physical_parameters(spec, u, sc)
+    robot = paper.build_robot(spec, phys, sc)
+    lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
+    xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
+    stop = jax.lax.stop_gradient
+    q0, residual = newton_polish(stop(lp), stop(pp), S.from_last(stop(q_guess)), stop(xs),
+                                 newton_steps)
+    q = solved_joints(lp, pp, xs, q0)
+    ev = K.evaluate_constraints_soa(lp, pp, q, xs)
+    fac = linalg.lu_factor(ev.phi_q)
+    qd = K.joint_velocities_soa(fac, ev.phi_x, xds)
+    h = K.constraint_second_derivative_soa(lp, pp, q, qd, xs, xds)
+    qdd = K.joint_accelerations_soa(fac, ev.phi_x, xdds, h)
+    dyn, Jinv = D.inverse_dynamics_soa(robot, lp, pp, li, q, qd, qdd, xs, xds, xdds, ev=ev, fac=fac)
+    energy = D.grid_energy(dyn.power, task.dt)
+
+    dtype = robot.dh_a.dtype
+    q_l, qd_l = S.to_last(q), S.to_last(qd)
+    rho6 = range_excess(robot, q_l, limits)
+    act = jnp.asarray(robot.actuated_mask, dtype=dtype)
+    pris = jnp.asarray(robot.prismatic, dtype=dtype)
+    qd_max = pris * limits.qd_max_prismatic + (1 - pris) * limits.qd_max_revolute
+    # |qd| smoothed at 0 so that passive joints at rest do not produce a 0/0 subgradient
+    rho7 = jnp.max(act * jnp.sqrt(qd_l**2 + 1e-30) / qd_max) - 1.0
+    max_cond = jnp.max(condition_number_smooth(S.mat_to_last(Jinv)))
+    A0, W = mass.tube_section(sc.mass_model)
+    jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)
+    jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
+    sigma = jnp.max(D.link_stress(jf, jm, A0, W), axis=0)
+    has_tube = (mass.tube_lengths(robot) > 0).astype(dtype)
+    stress_ratio = jnp.max(has_tube * sigma) / limits.yield_strength
+    out = DesignMetrics(energy, rho6, rho7, jnp.log(max_cond) - jnp.log(limits.cond_limit),
+                        stress_ratio - 1.0, max_cond, stress_ratio, jnp.max(residual))
+    return out, S.to_last(q0)

@@ -1,0 +1,52 @@
+"""Run by tests/test_sharding.py in a subprocess with 4 forced host devices: one generation
+sharded over the devices vs unsharded, for swarm sizes 8 (divisible) and 6 (padded).
+
+The fitness is a real pkmjax kernel that compiles quickly: robot III built from the design
+vector, the IK at the first cube corner (a while_loop whose trip count differs per design,
+so each device iterating its own block is exercised).  Prints one JSON line."""
+import json
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import pkmjax as pk
+from pkmjax import optimise, paper
+from pkmjax.trajectory import cube_corners
+
+assert len(jax.devices()) == 4, jax.devices()
+spec = paper.robot_spec("III")
+x0 = jnp.asarray(cube_corners(0.0, paper.get_scenario("paper").cube_start,
+                              paper.get_scenario("paper").cube_edge)[0])
+
+
+def fitness(pop):
+    def one(u):
+        robot = paper.robot_from_vector("III", u)
+        r = pk.pose_ik(robot, x0, settings=pk.IKSettings(max_iter=30))
+        return jnp.mean(jnp.abs(r.phi)) + 1e-3 * jnp.sum(u), r.iterations
+
+    f, its = jax.vmap(one)(pop)
+    return f, {"iterations": its}
+
+
+out = {}
+for P in (8, 6):
+    res = {}
+    for devices in (None, 4):
+        cfg = optimise.OptimiserConfig("pso", population_size=P, generations=1, seed=5,
+                                       devices=devices)
+        state, rec0 = optimise.make_init(fitness, cfg, len(spec.variables))()
+        state, rec1 = optimise.make_generation_step(fitness, cfg, len(spec.variables))(state)
+        res[str(devices)] = dict(
+            fitness0=np.asarray(rec0.fitness).tolist(), fitness1=np.asarray(rec1.fitness).tolist(),
+            population1=np.asarray(rec1.population).tolist(),
+            next_position=np.asarray(state.es_state.population).tolist(),
+            next_velocity=np.asarray(state.es_state.velocity).tolist(),
+            iterations=np.asarray(rec1.aux["iterations"]).tolist(),
+            best=float(state.best_fitness),
+            sharding=str(getattr(rec1.fitness, "sharding", None)))
+    out[str(P)] = res
+print("RESULT " + json.dumps(out))
