@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test bench clean
+.PHONY: run test test-slow bench clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -22,6 +22,10 @@ run: $(VENV)/.installed-run
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q
+
+# the checks too slow for CI (gradients of robots I, II, IV, ...)
+test-slow: $(VENV)/.installed-test
+	RUN_SLOW=1 $(BIN)/python -m pytest -q -m slow
 
 bench: $(VENV)/.installed-run
 	$(BIN)/python -m experiments.bench

@@ -26,14 +26,15 @@ def _peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso"):
-    """(compile_s, median generation_s, n_samples) of a PSO on one robot."""
+def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None):
+    """(compile_s, median generation_s, n_samples) of a PSO on one robot (``devices``: shard
+    the swarm over that many devices, see OptimiserConfig)."""
     import jax
     from pkmjax import fitness as F, optimise
     task = F.make_task(tilt, ts=ts)
     fit = F.make_fitness(robot)
     cfg = optimise.OptimiserConfig(method=method, population_size=particles, generations=n_gen,
-                                   seed=seed)
+                                   seed=seed, devices=devices)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
     step = optimise.make_generation_step(fit, cfg, fit.n_dims, (task,))
     t0 = time.perf_counter()
@@ -124,6 +125,9 @@ def main(argv=None):
                    help="swarm sizes of the scaling rows (default 25 50 100 200 400)")
     p.add_argument("--scale-ts", nargs="*", type=float, default=None,
                    help="sample times of the scaling rows (default 0.04 0.02 0.01)")
+    p.add_argument("--devices", type=int, default=None,
+                   help="shard the swarm over this many devices (main row only); on CPU use "
+                        "XLA_FLAGS=--xla_force_host_platform_device_count=N")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: stages robots scaling_particles scaling_samples baseline")
     a = p.parse_args(argv)
@@ -141,10 +145,12 @@ def main(argv=None):
     say = lambda *m: print(*m, file=sys.stderr, flush=True)
 
     say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations")
-    compile_s, gen_s, n_samples, fit, task, state = time_generations(a.robot, a.tilt, ts, P, G)
+    compile_s, gen_s, n_samples, fit, task, state = time_generations(a.robot, a.tilt, ts, P, G,
+                                                                     devices=a.devices)
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
     res = dict(device=f"{jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
-                      f"{jax.local_device_count()} device(s))",
+                      f"{jax.local_device_count()} device(s), swarm sharded over "
+                      f"{a.devices or 1})",
                dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
                compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))

@@ -32,7 +32,7 @@ from . import paper
 from .fitness import (VALID_BELOW, Diagnostics, FitnessSettings, Limits, Task, default_limits,
                       make_design_evaluator)
 from .scenario import Scenario, get_scenario
-from .sensitivity import DesignMetrics, design_metrics, margins
+from .sensitivity import DesignMetrics, design_motion, margins, motion_metrics
 
 __all__ = ["RefineState", "RefineResult", "barrier_objective", "make_refiner", "refine"]
 
@@ -86,23 +86,38 @@ def make_refiner(robot_name: str, scenario: Scenario | str = "paper",
     opt = optax.adam(0.01) if optimizer is None else optimizer
     evaluate = jax.jit(make_design_evaluator(spec.key, sc, settings))
 
-    def metrics_vector(u, q, task, lim):
-        m, _ = design_metrics(spec, u, task, q, lim, sc, newton_steps)
-        return jnp.concatenate([m.energy[None], margins(m)]), m
-
-    # forward mode: n <= 19 tangents are cheaper to compile and run than reverse mode here
-    jac_one = jax.jacfwd(metrics_vector, has_aux=True)
+    # Forward mode (n <= 19 tangents), compiled as two programs: kinematics (implicit IK,
+    # qd, qdd) and dynamics + metrics.  One program for both made XLA's CPU compiler use
+    # more than 17 GB; the halves compile separately in a fraction of that.
+    basis = lambda u: jnp.eye(u.shape[-1], dtype=u.dtype)
 
     @jax.jit
+    def _motion_jvp(u, q, task):
+        def one(ub, qb):
+            f = lambda uu: design_motion(spec, uu, task, qb, sc, newton_steps)
+            return jax.vmap(lambda v: jax.jvp(f, (ub,), (v,)), out_axes=(None, 0))(basis(ub))
+        return jax.vmap(one)(u, q)
+
+    @jax.jit
+    def _metrics_jvp(motion, dmotion, task, lim):
+        def one(mo, dmo):
+            f = lambda m_: motion_metrics(m_, task, lim, sc)
+            return jax.vmap(lambda t: jax.jvp(f, (mo,), (t,)), out_axes=(None, 0))(dmo)
+        return jax.vmap(one)(motion, dmotion)
+
     def metrics_jacobian(u, q, task, lim):
         """(DesignMetrics (B,), d[energy, margins]/du (B, 5, n)) at designs u (B, n) with
-        joint trajectories q (B, T, m, n) on their branches."""
-        jac, m = jax.vmap(jac_one, in_axes=(0, 0, None, None))(u, q, task, lim)
-        return m, jac
+        joint trajectories q (B, T, m, n) on their branches.  Non-finite derivative entries
+        (possible only at degenerate, invalid designs) are returned as 0."""
+        motion, dmotion = _motion_jvp(u, q, task)
+        dmotion = dmotion._replace(residual=jnp.zeros_like(dmotion.residual))
+        m, dm = _metrics_jvp(motion, dmotion, task, lim)
+        vec = lambda mm: jnp.concatenate([mm.energy[..., None], jnp.moveaxis(margins(mm), 0, -1)], -1)
+        jac = jnp.swapaxes(vec(dm), -1, -2)  # (B, n, 5) -> (B, 5, n)
+        return m, jnp.where(jnp.isfinite(jac), jac, 0.0)
 
     @jax.jit
-    def propose(state: RefineState, task, lim):
-        m, jac = metrics_jacobian(state.u, state.q, task, lim)
+    def _step_direction(state: RefineState, m, jac):
         g_m = margins(m)  # (4, B)
         # gradient of the barrier objective by the chain rule: d(-mu ln(-g))/du = -mu g'/g
         w = -mu / jnp.minimum(g_m, -1e-12)
@@ -110,6 +125,11 @@ def make_refiner(robot_name: str, scenario: Scenario | str = "paper",
         g = jnp.where(jnp.isfinite(g), g, 0.0)
         updates, opt_new = jax.vmap(opt.update)(g, state.opt_state, state.u)
         u_new = jnp.clip(state.u + state.trust[:, None] * updates, 0.0, 1.0)
+        return u_new, opt_new
+
+    def propose(state: RefineState, task, lim):
+        m, jac = metrics_jacobian(state.u, state.q, task, lim)
+        u_new, opt_new = _step_direction(state, m, jac)
         return u_new, opt_new, m
 
     @jax.jit

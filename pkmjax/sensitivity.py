@@ -38,7 +38,7 @@ from . import soa as S
 from .scenario import Scenario, get_scenario
 
 __all__ = ["solved_joints", "newton_polish", "condition_number_smooth", "DesignMetrics",
-           "design_metrics", "margins"]
+           "DesignMotion", "design_motion", "motion_metrics", "design_metrics", "margins"]
 
 
 @jax.custom_jvp
@@ -108,20 +108,24 @@ def margins(m: DesignMetrics) -> jax.Array:
     return jnp.stack([m.range_excess, m.velocity_excess, m.log_cond_excess, m.stress_excess])
 
 
-def design_metrics(spec: paper.RobotSpec, u, task, q_guess, limits,
-                   scenario: Scenario | str = "paper", newton_steps: int = 3):
-    """Energy and constraint margins of paper robot ``spec`` at normalised design u (n,).
+class DesignMotion(NamedTuple):
+    """The robot of a design and its joint motion along the task, SoA (tuples over joints of
+    (T, m) arrays): the interface between the two halves of :func:`design_metrics`."""
+    robot: object
+    q: tuple
+    qd: tuple
+    qdd: tuple
+    residual: jax.Array  # max |Phi| after polishing (not differentiated)
 
-    task: :class:`pkmjax.fitness.Task` (x, xd, xdd (T, 6), dt); q_guess (T, m, n): a joint
-    trajectory on the design's branch; limits: :class:`pkmjax.fitness.Limits`.
-    Returns (:class:`DesignMetrics`, q (T, m, n) polished).  Differentiable in u (and in the
-    task's poses) with gradients through the IK by implicit differentiation."""
-    from .fitness import range_excess  # fitness imports this module's users; avoid a cycle
 
+def design_motion(spec: paper.RobotSpec, u, task, q_guess, scenario: Scenario | str = "paper",
+                  newton_steps: int = 3) -> DesignMotion:
+    """Robot of design u and its joint motion: q by polishing ``q_guess`` (T, m, n) and the
+    implicit function theorem (:func:`solved_joints`), qd (eq. 5), qdd (eq. 7, exact)."""
     sc = get_scenario(scenario)
     phys = paper.physical_parameters(spec, u, sc)
     robot = paper.build_robot(spec, phys, sc)
-    lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
     xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
     stop = jax.lax.stop_gradient
     q0, residual = newton_polish(stop(lp), stop(pp), S.from_last(stop(q_guess)), stop(xs),
@@ -132,9 +136,20 @@ def design_metrics(spec: paper.RobotSpec, u, task, q_guess, limits,
     qd = K.joint_velocities_soa(fac, ev.phi_x, xds)
     h = K.constraint_second_derivative_soa(lp, pp, q, qd, xs, xds)
     qdd = K.joint_accelerations_soa(fac, ev.phi_x, xdds, h)
-    dyn, Jinv = D.inverse_dynamics_soa(robot, lp, pp, li, q, qd, qdd, xs, xds, xdds, ev=ev, fac=fac)
-    energy = D.grid_energy(dyn.power, task.dt)
+    return DesignMotion(robot, q, qd, qdd, jnp.max(residual))
 
+
+def motion_metrics(motion: DesignMotion, task, limits, scenario: Scenario | str = "paper"):
+    """:class:`DesignMetrics` of a design's motion: unified inverse dynamics (eq. 9-18),
+    E_grid (eq. 19-21), stress (eq. 29-30), condition number, joint ranges and velocities."""
+    from .fitness import range_excess  # fitness imports this module's users; avoid a cycle
+
+    sc = get_scenario(scenario)
+    robot, q, qd, qdd = motion.robot, motion.q, motion.qd, motion.qdd
+    lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
+    xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
+    dyn, Jinv = D.inverse_dynamics_soa(robot, lp, pp, li, q, qd, qdd, xs, xds, xdds)
+    energy = D.grid_energy(dyn.power, task.dt)
     dtype = robot.dh_a.dtype
     q_l, qd_l = S.to_last(q), S.to_last(qd)
     rho6 = range_excess(robot, q_l, limits)
@@ -150,6 +165,17 @@ def design_metrics(spec: paper.RobotSpec, u, task, q_guess, limits,
     sigma = jnp.max(D.link_stress(jf, jm, A0, W), axis=0)
     has_tube = (mass.tube_lengths(robot) > 0).astype(dtype)
     stress_ratio = jnp.max(has_tube * sigma) / limits.yield_strength
-    out = DesignMetrics(energy, rho6, rho7, jnp.log(max_cond) - jnp.log(limits.cond_limit),
-                        stress_ratio - 1.0, max_cond, stress_ratio, jnp.max(residual))
-    return out, S.to_last(q0)
+    return DesignMetrics(energy, rho6, rho7, jnp.log(max_cond) - jnp.log(limits.cond_limit),
+                         stress_ratio - 1.0, max_cond, stress_ratio, motion.residual)
+
+
+def design_metrics(spec: paper.RobotSpec, u, task, q_guess, limits,
+                   scenario: Scenario | str = "paper", newton_steps: int = 3):
+    """Energy and constraint margins of paper robot ``spec`` at normalised design u (n,).
+
+    task: :class:`pkmjax.fitness.Task` (x, xd, xdd (T, 6), dt); q_guess (T, m, n): a joint
+    trajectory on the design's branch; limits: :class:`pkmjax.fitness.Limits`.
+    Returns (:class:`DesignMetrics`, q (T, m, n) polished).  Differentiable in u (and in the
+    task's poses) with gradients through the IK by implicit differentiation."""
+    motion = design_motion(spec, u, task, q_guess, scenario, newton_steps)
+    return motion_metrics(motion, task, limits, scenario), S.to_last(motion.q)

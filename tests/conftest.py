@@ -6,6 +6,14 @@ import os
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+# A persistent compilation cache: tests that build the same program (same shapes) in other
+# functions, processes or notebooks load it instead of compiling again (keyed by the program,
+# so it cannot go stale).  PKMJAX_TEST_CACHE='' disables it.
+_cache = os.environ.get("PKMJAX_TEST_CACHE",
+                        os.path.join(os.path.dirname(__file__), "..", ".pytest_cache", "jax"))
+if _cache:
+    jax.config.update("jax_compilation_cache_dir", os.path.abspath(_cache))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
@@ -121,3 +129,13 @@ def energy_oracle(robot):
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(12345)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` run only with RUN_SLOW=1 (``make test-slow``)."""
+    if os.environ.get("RUN_SLOW") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow; run with RUN_SLOW=1 (make test-slow)")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -1,12 +1,11 @@
 """Run by tests/test_sharding.py in a subprocess with 4 forced host devices: one generation
 sharded over the devices vs unsharded, for swarm sizes 8 (divisible) and 6 (padded).
 
-The fitness is a real pkmjax kernel that compiles quickly: robot III built from the design
-vector, the IK at the first cube corner (a while_loop whose trip count differs per design,
-so each device iterating its own block is exercised).  Prints one JSON line."""
+The fitness uses real pkmjax kernels but compiles in seconds: robot III built from the
+design vector, its full constraint residual at the first cube corner for a design-dependent
+joint guess, and a fixed-point iteration in a while_loop whose trip count differs per design
+(so each device iterating its own block of the swarm is exercised).  Prints one JSON line."""
 import json
-import os
-import sys
 
 import jax
 import jax.numpy as jnp
@@ -18,15 +17,22 @@ from pkmjax.trajectory import cube_corners
 
 assert len(jax.devices()) == 4, jax.devices()
 spec = paper.robot_spec("III")
-x0 = jnp.asarray(cube_corners(0.0, paper.get_scenario("paper").cube_start,
-                              paper.get_scenario("paper").cube_edge)[0])
+x0 = jnp.asarray(cube_corners(0.0)[0])
 
 
 def fitness(pop):
     def one(u):
         robot = paper.robot_from_vector("III", u)
-        r = pk.pose_ik(robot, x0, settings=pk.IKSettings(max_iter=30))
-        return jnp.mean(jnp.abs(r.phi)) + 1e-3 * jnp.sum(u), r.iterations
+        q = jnp.broadcast_to(jnp.pi * (u[:6] - 0.5), (6, 6))
+        phi = pk.constraints(robot, q, x0)
+
+        def body(c):
+            z, k = c
+            return jnp.cos(z) * u[0] + 0.5 * u[1], k + 1
+
+        z, k = jax.lax.while_loop(lambda c: (jnp.abs(jnp.cos(c[0]) * u[0] + 0.5 * u[1] - c[0]) > 1e-13)
+                                  & (c[1] < 200), body, (jnp.zeros(()), jnp.int32(0)))
+        return jnp.mean(jnp.abs(phi)) + z, k
 
     f, its = jax.vmap(one)(pop)
     return f, {"iterations": its}

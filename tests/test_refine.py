@@ -1,0 +1,97 @@
+"""Design gradients through the IK (implicit differentiation) against central finite
+differences, and gradient refinement of a PSO optimum under the full hierarchical fitness.
+
+All marked ``slow`` (``make test-slow``): the forward-mode derivative programs of the whole
+kinematics + dynamics take well over 10 minutes to compile per robot on this 2-core machine
+(BENCHMARKS.md), more than CI's whole test budget.  The implicit-differentiation core runs
+in the default suite (test_sensitivity.py)."""
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pkmjax import fitness as F, paper
+from pkmjax.refine import make_refiner
+
+pytestmark = pytest.mark.slow
+
+_REFINERS = {}
+
+
+def refiner(name):
+    if name not in _REFINERS:
+        _REFINERS[name] = make_refiner(name)
+    return _REFINERS[name]
+
+
+@pytest.fixture(scope="module")
+def task():
+    return F.make_task(0.0, ts=0.04)
+
+
+@pytest.fixture(scope="module")
+def lim():
+    return F.default_limits()
+
+
+def _vec(m):
+    return np.array([m.energy[0], m.range_excess[0], m.velocity_excess[0], m.log_cond_excess[0],
+                     m.stress_excess[0]])
+
+
+NAMES = ["III", "I", "II", "IV"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_gradients_match_central_differences(name, task, lim):
+    ref = refiner(name)
+    u = jnp.asarray(paper.EXAMPLE_DESIGNS[name])[None]
+    diag, q = ref.evaluate(u, task, lim)
+    assert int(diag.stage[0]) == 0, f"design of robot {name} is not valid (stage {diag.stage})"
+    m, J = ref.metrics_jacobian(u, q, task, lim)
+    # the differentiable path computes the same quantities as the fitness (different code for
+    # the condition number: Rayleigh quotients vs SVD)
+    np.testing.assert_allclose(float(m.energy[0]), float(diag.energy[0]), rtol=1e-8)
+    np.testing.assert_allclose(float(m.max_cond[0]), float(diag.max_cond[0]), rtol=1e-7)
+    np.testing.assert_allclose(float(m.stress_ratio[0]), float(diag.stress_ratio[0]), rtol=1e-8)
+    assert float(m.residual[0]) < 1e-12
+    J = np.asarray(J[0])
+    n = u.shape[1]
+    h = 1e-6
+    fd = np.zeros((5, n))
+    for i in range(n):
+        e = jnp.zeros_like(u).at[0, i].set(h)
+        fp = _vec(ref.metrics_jacobian(u + e, q, task, lim)[0])
+        fm = _vec(ref.metrics_jacobian(u - e, q, task, lim)[0])
+        fd[:, i] = (fp - fm) / (2 * h)
+    for k, label in enumerate(("energy", "range", "velocity", "log cond", "stress")):
+        err = np.linalg.norm(J[k] - fd[k]) / np.linalg.norm(fd[k])
+        assert err <= 1e-5, f"{label}: relative gradient error {err:.2e}"
+
+
+def test_refinement_lowers_energy_of_pso_optimum_and_stays_valid(task, lim):
+    """EXAMPLE_DESIGNS['III'] is a PSO optimum (pkmjax PSO, 48 x 20, this task)."""
+    ref = refiner("III")
+    u0 = jnp.asarray(paper.EXAMPLE_DESIGNS["III"])[None]
+    r = ref(u0, task, steps=6)
+    assert bool(r.valid_start[0]) and bool(r.valid[0])
+    assert r.accepted[0] >= 1
+    assert r.energy[0] < r.energy_start[0] * (1 - 1e-4), (r.energy_start, r.energy)
+    # energy never increases along accepted steps
+    assert np.all(np.diff(r.history_energy[:, 0]) <= 0)
+    # an independent re-evaluation of the refined design with the full fitness agrees
+    diag, _ = ref.evaluate(jnp.asarray(r.u), task, lim)
+    assert int(diag.stage[0]) == 0
+    np.testing.assert_allclose(float(diag.energy[0]), r.energy[0], rtol=1e-12)
+    assert np.all((r.u >= 0) & (r.u <= 1))
+
+
+def test_invalid_designs_are_returned_unchanged(task):
+    ref = refiner("III")
+    u0 = np.zeros((1, 12))  # p_scale at its lower bound: legs far too short (stage 1)
+    r = ref(u0, task, steps=1)
+    assert not r.valid_start[0] and r.accepted[0] == 0
+    np.testing.assert_array_equal(r.u[0], u0[0])
+    with pytest.raises(ValueError, match=r"designs must have shape \(B, 12\)"):
+        ref(np.zeros((1, 5)), task, 1)
+    with pytest.raises(ValueError, match="non-finite"):
+        ref(np.full((1, 12), np.nan), task, 1)

@@ -1,0 +1,124 @@
+"""The tilt sweep as a study: shards merged equal the unsharded study, and a sweep killed with
+SIGKILL at a random moment and restarted finishes with every run exactly once and the same
+results as an uninterrupted one (same seed, same machine: identical numbers).
+
+All runs share one tiny study (robot III, tilt 0, 3 repetitions, 4 particles x 1 generation,
+Ts 0.08) and one persistent compilation cache, so only the first sweep compiles."""
+import csv
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from experiments import tilt_sweep as ts
+
+STUDY = ["--robots", "III", "--angles", "0", "--repetitions", "3", "--particles", "4",
+         "--generations", "1", "--ts", "0.08", "--no-figures"]
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("jax_cache"))
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def _comparable(rows):
+    """Rows keyed by run, without the wall-clock columns."""
+    out = {}
+    for r in rows:
+        key = ts.run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"])
+        assert key not in out, f"run {key} appears twice"
+        out[key] = {k: v for k, v in r.items() if k not in ("wall_s", "refine_s")}
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, cache_dir):
+    out = tmp_path_factory.mktemp("reference")
+    assert ts.main(STUDY + ["--out", str(out), "--cache-dir", cache_dir]) == 0
+    return out
+
+
+def test_reference_study_complete(reference):
+    rows = _rows(reference / "results.csv")
+    assert len(rows) == 3 and len(_comparable(rows)) == 3
+    for r in rows:
+        assert (reference / "runs" / f"{ts.run_key(r['robot'], r['nominal_tilt_deg'], r['repetition'])}.json").exists()
+
+
+def test_two_shards_merged_equal_unsharded(reference, tmp_path, cache_dir):
+    out = tmp_path / "study"
+    for part in ("0/2", "1/2"):
+        assert ts.main(STUDY + ["--out", str(out), "--shard", part, "--cache-dir", cache_dir]) == 0
+    parts = [_rows(out / f"shard_{i}_of_2" / "results.csv") for i in range(2)]
+    assert sorted(len(p) for p in parts) == [1, 2]  # disjoint parts: runs 0, 2 and run 1
+    assert ts.main(STUDY + ["--out", str(out), "--merge"]) == 0
+    assert _comparable(_rows(out / "results.csv")) == _comparable(_rows(reference / "results.csv"))
+    for key in _comparable(_rows(reference / "results.csv")):
+        a = json.loads((out / "runs" / f"{key}.json").read_text())
+        b = json.loads((reference / "runs" / f"{key}.json").read_text())
+        assert a["u"] == b["u"]
+
+
+def test_merge_refuses_incomplete_or_foreign_parts(tmp_path, cache_dir):
+    out = tmp_path / "study"
+    with pytest.raises(ValueError, match="no parts shard_I_of_N"):
+        ts.main(STUDY + ["--out", str(out), "--merge"])
+    assert ts.main(STUDY + ["--out", str(out), "--shard", "0/2", "--cache-dir", cache_dir]) == 0
+    with pytest.raises(ValueError, match=r"parts \[1\] of 2 are missing"):
+        ts.main(STUDY + ["--out", str(out), "--merge"])
+    other = [a if a != "4" else "6" for a in STUDY]  # another swarm size: a different study
+    (out / "shard_1_of_2").mkdir()
+    (out / "shard_1_of_2" / "study.json").write_text(
+        json.dumps(dict(json.loads((out / "shard_0_of_2" / "study.json").read_text()),
+                        particles=6, shard=[1, 2])))
+    with pytest.raises(ValueError, match="holds a different study"):
+        ts.main(STUDY + ["--out", str(out), "--merge"])
+    assert other != STUDY
+
+
+def test_sigkill_at_random_moment_then_resume(reference, tmp_path, cache_dir):
+    """Kill the sweep process (SIGKILL) at a random moment inside the study, restart it with
+    the same output directory, and compare with the uninterrupted reference."""
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "experiments.tilt_sweep"] + STUDY + ["--out", str(out),
+                                                                        "--cache-dir", cache_dir]
+    ref_rows = _rows(reference / "results.csv")
+    per_run = min(float(r["wall_s"]) for r in ref_rows)  # run 0 includes compilation
+    rng = random.Random(int(os.environ.get("PKMJAX_KILL_SEED", time.time_ns() % 2**32)))
+    after_rows = rng.randrange(0, len(ref_rows))  # kill during run after_rows + 1 ...
+    extra = rng.uniform(0.0, 1.2 * per_run)  # ... at a random time into it
+    print(f"kill after {after_rows} finished runs + {extra:.2f} s")
+    p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         text=True)
+    deadline = time.time() + 900
+    while time.time() < deadline and p.poll() is None:
+        n = len(_rows(out / "results.csv")) if (out / "results.csv").exists() else 0
+        if n >= after_rows:
+            break
+        time.sleep(0.05)
+    time.sleep(extra)
+    killed = p.poll() is None
+    if killed:
+        os.kill(p.pid, signal.SIGKILL)
+    p.wait(timeout=60)
+    n_before = len(_rows(out / "results.csv")) if (out / "results.csv").exists() else 0
+    assert n_before <= len(ref_rows)
+    # the interrupted state is intact: a parseable csv, no temporary file left as results
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert f"({n_before} already done)" in r.stdout
+    rows = _rows(out / "results.csv")
+    assert _comparable(rows) == _comparable(ref_rows)
+    assert killed or n_before == len(ref_rows)
