@@ -40,8 +40,11 @@ def _vs_tilt(rows, key, ylabel, path, log=True):
         else:
             ax.scatter([], [], marker=MARKERS.get(rob, "o"), color=COLORS.get(rob),
                        label=f"{rob} {label} (no valid run)")
-    if log:
+    any_valid = any(r["valid"] and r[key] > 0 for r in rows)
+    if log and any_valid:  # a log axis with no data point cannot be drawn
         ax.set_yscale("log")
+    if not any_valid:
+        ax.text(0.5, 0.5, "no valid run yet", transform=ax.transAxes, ha="center")
     ax.set_xlabel("nominal tilt angle [deg]")
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)

@@ -291,8 +291,8 @@ def full_inverse_jacobian(robot: ParallelRobot, q, x):
 def inverse_jacobian(robot: ParallelRobot, q, x):
     """Analytic inverse Jacobian J^-1 = P_a J~^-1 (eq. 6): (..., m, 6), qd_a = J^-1 xd."""
     Jt = full_inverse_jacobian(robot, q, x)
-    idx = jnp.asarray(robot.actuated)
-    return jnp.take_along_axis(Jt, idx[:, None, None], axis=-2)[..., 0, :]
+    m = robot.n_legs
+    return Jt[..., jnp.arange(m), jnp.asarray(robot.actuated), :]  # any batch shape (...)
 
 
 def joint_velocities(robot: ParallelRobot, q, x, xd):

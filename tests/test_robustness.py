@@ -171,3 +171,23 @@ def test_ik_outputs_finite_and_flags_honest(seed, types, scale):
     success = np.asarray(r.success)
     assert np.all(err[success] <= tol * 1.001 + 1e-15)
     assert np.all(err[~success] > tol * 0.999)
+
+
+def test_figures_without_any_valid_run(tmp_path):
+    """Fig. 9/10 of a study in which no run is valid yet: drawn, not a crash of the sweep."""
+    from experiments import figures
+    rows = [dict(robot="III", label="6-RRRS", nominal_tilt_deg=0.0, energy_J=0.0, valid=False)]
+    path = figures._vs_tilt(rows, "energy_J", "E [J]", tmp_path / "fig9.png")
+    assert path.exists()
+
+
+def test_inverse_jacobian_of_a_batch_of_samples():
+    robot = paper.robot_from_vector("III", paper.EXAMPLE_DESIGNS["III"])
+    rng = np.random.default_rng(0)
+    q = jnp.asarray(rng.uniform(-1, 1, (3, 6, 6)))
+    x = jnp.asarray(rng.uniform(-0.1, 0.1, (3, 6)))
+    batch = pk.inverse_jacobian(robot, q, x)
+    assert batch.shape == (3, 6, 6)
+    for t in range(3):
+        Jt = pk.full_inverse_jacobian(robot, q[t], x[t])
+        np.testing.assert_allclose(np.asarray(batch[t]), np.asarray(Jt[np.arange(6), 0, :]), rtol=1e-12, atol=1e-14)
