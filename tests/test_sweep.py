@@ -78,14 +78,13 @@ def test_merge_refuses_incomplete_or_foreign_parts(tmp_path, cache_dir):
     assert ts.main(STUDY + ["--out", str(out), "--shard", "0/2", "--cache-dir", cache_dir]) == 0
     with pytest.raises(ValueError, match=r"parts \[1\] of 2 are missing"):
         ts.main(STUDY + ["--out", str(out), "--merge"])
-    other = [a if a != "4" else "6" for a in STUDY]  # another swarm size: a different study
+    # a part that claims to be shard 1 of another study (another swarm size)
     (out / "shard_1_of_2").mkdir()
     (out / "shard_1_of_2" / "study.json").write_text(
         json.dumps(dict(json.loads((out / "shard_0_of_2" / "study.json").read_text()),
                         particles=6, shard=[1, 2])))
     with pytest.raises(ValueError, match="holds a different study"):
         ts.main(STUDY + ["--out", str(out), "--merge"])
-    assert other != STUDY
 
 
 def test_sigkill_at_random_moment_then_resume(reference, tmp_path, cache_dir):
