@@ -20,8 +20,12 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 run: $(VENV)/.installed-run
 	$(BIN)/python -m experiments.tilt_sweep --quick
 
+# The suite is dominated by single-threaded XLA compilation, so two pytest workers (one file
+# each at a time: module fixtures are built once) use both cores.  TEST_WORKERS=0 runs serially.
+TEST_WORKERS ?= 2
+
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile)
 
 # the checks too slow for CI (gradients of robots I, II, IV, ...)
 test-slow: $(VENV)/.installed-test
