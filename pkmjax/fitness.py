@@ -1,8 +1,9 @@
 """Fitness with masked hierarchical constraints (paper Sec. 3.1-3.4, SCENARIO "Fitness ladder").
 
-Every design runs every stage (no early abort, so a whole swarm is one batched call); masks
-pick the fitness of the first violated stage.  Each stage maps its degree of violation rho
-into its own range with f_norm(rho) = 2/pi atan(rho / rho_scale) (eq. 23):
+No early abort: a whole swarm is one batched call, and masks pick the fitness of the first
+violated stage (designs that fail stages 1-4 skip the trajectory stages inside that call, see
+:func:`evaluate_swarm`: their fitness is decided by then).  Each stage maps its degree of
+violation rho into its own range with f_norm(rho) = 2/pi atan(rho / rho_scale) (eq. 23):
 
   stage                                  range          rho (scale)
   1  legs too short                      1e11 - 1e12    (|r_base - r_plf| - l_max)/l_max (1)
@@ -88,6 +89,9 @@ class FitnessSettings(NamedTuple):
     flip_rel: float = 0.5
     flip_ignore: float = 0.1
     cond_limit: float = 1e3
+    # designs per batched call of the trajectory stages (see :func:`evaluate_swarm`); None:
+    # ceil(P / 10) on the CPU, P elsewhere
+    trajectory_chunk: int | None = None
 
 
 class Limits(NamedTuple):
@@ -356,22 +360,101 @@ def design_key(u, seed: int = 0):
     return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
 
 
-def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
-                          settings: FitnessSettings = FitnessSettings()):
-    """Batched evaluation of paper-robot designs with the trajectory IK solution:
-    ``evaluate(pop (P, n), task, limits) -> (Diagnostics, q (P, T, m, n))``.
+def _sanitise_design(u):
+    return jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
 
-    The core of :func:`make_fitness`; the joint trajectories are what gradient refinement
-    (:mod:`pkmjax.refine`) differentiates around."""
+
+def trajectory_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
+    """Designs per batched call of the trajectory stages: ``settings.trajectory_chunk``, or
+    ceil(P / 10) on the CPU (a chunk costs about as much per design as the whole swarm does,
+    so small chunks waste little) and P on other backends (parallel hardware wants width)."""
+    k = settings.trajectory_chunk
+    if k is None:
+        k = -(-n_designs // 10) if jax.default_backend() == "cpu" else n_designs
+    if not (isinstance(k, (int, np.integer)) and k >= 1):
+        raise ValueError(f"trajectory_chunk must be None or an int >= 1, got {k!r}")
+    return int(min(k, n_designs))
+
+
+def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Task, lim: Limits,
+                   with_solution: bool = False):
+    """All stages for a swarm of paper-robot designs pop (P, n) with IK keys (P, 2).
+
+    Stages 1-4 run for every design.  The trajectory stages (IK along the trajectory,
+    kinematic checks, dynamics: ~90 % of the cost) run only for the designs that passed
+    stages 1-4 -- in the paper's swarms 70-98 % fail there, and their fitness is already
+    decided by the masked ladder.  Those designs are packed (alive first, stable order) into
+    chunks of :func:`trajectory_chunk_size` and evaluated chunk by chunk in a
+    ``lax.while_loop`` whose trip count is the number of chunks needed, so the whole swarm is
+    still one batched, jittable call.  Results equal those of :func:`evaluate_robot` per design;
+    for designs that failed stages 1-4 the trajectory diagnostics are not computed and read 0
+    (energy, max_cond, stress_ratio, first_failure, range_trajectory).
+
+    Returns Diagnostics (P,), and with ``with_solution`` the joint trajectories q (P, T, m, n)
+    (zeros for designs not run)."""
+    P = pop.shape[0]
+    n_t = task.x.shape[0]
+
+    def build(u):
+        phys = paper.physical_parameters(spec, _sanitise_design(u), sc)
+        return paper.build_robot(spec, phys, sc), phys
+
+    def corners(u, key):
+        robot, phys = build(u)
+        return robot, stage_corners(robot, task, lim, st, key, phys["r_base"], phys["r_plf"])
+
+    robots, cs = jax.vmap(corners)(pop, keys)
+    alive = ~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3])  # (P,)
+
+    def trajectory_stages(robot, q_start):
+        sol = stage_trajectory(robot, task, st, lim, q_start)
+        ks = stage_kinematic_checks(robot, task, lim, sol)
+        ds = stage_dynamics(robot, task, sc, lim, sol)
+        out = (ks, ds, sol.first_failure)
+        return out + (S.to_last(sol.q),) if with_solution else out
+
+    def run_chunk(idx):
+        pick = lambda v: v[idx]
+        return jax.vmap(trajectory_stages)(jax.tree.map(pick, robots), cs.q[idx, 0])
+
+    Kc = trajectory_chunk_size(P, st)
+    n_alive = jnp.sum(alive.astype(jnp.int32))
+    n_chunks = (n_alive + Kc - 1) // Kc
+    order = jnp.argsort(~alive, stable=True)  # alive designs first
+    template = jax.eval_shape(run_chunk, jnp.zeros((Kc,), jnp.int32))
+    buffers = jax.tree.map(lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
+
+    def body(carry):
+        i, buf = carry
+        slot = i * Kc + jnp.arange(Kc)
+        idx = order[jnp.minimum(slot, P - 1)]
+        # slots past the last alive design repeat one; their results are dropped (index P)
+        target = jnp.where(slot < n_alive, idx, P)
+        out = run_chunk(idx)
+        buf = jax.tree.map(lambda b, o: b.at[target].set(o, mode="drop"), buf, out)
+        return i + 1, buf
+
+    _, buffers = jax.lax.while_loop(lambda c: c[0] < n_chunks, body, (jnp.int32(0), buffers))
+    ks, ds, first_failure = buffers[:3]
+    # designs not run: no trajectory sample solved (their fitness comes from stages 1-4)
+    first_failure = jnp.where(alive, first_failure, 0)
+    ks = ks._replace(flags=tuple(f & alive for f in ks.flags))
+    diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
+        robots, cs, ks, ds, first_failure)
+    return (diag, buffers[3]) if with_solution else diag
+
+
+def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
+                          settings: FitnessSettings = FitnessSettings(),
+                          with_solution: bool = True):
+    """Batched evaluation of paper-robot designs: ``evaluate(pop (P, n), task, limits) ->
+    (Diagnostics, q (P, T, m, n))`` (only Diagnostics with ``with_solution=False``).
+
+    The core of :func:`make_fitness` (see :func:`evaluate_swarm`); the joint trajectories are
+    what gradient refinement (:mod:`pkmjax.refine`) differentiates around."""
     spec = paper.robot_spec(robot_name)
     sc = get_scenario(scenario)
-
-    def one(u, key, tk, lim):
-        u = jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
-        phys = paper.physical_parameters(spec, u, sc)
-        robot = paper.build_robot(spec, phys, sc)
-        return evaluate_robot(robot, tk, sc, settings, lim, key, phys["r_base"], phys["r_plf"],
-                              with_solution=True)
+    trajectory_chunk_size(1, settings)  # validate early
 
     def evaluate(pop, task: Task, limits: Limits):
         pop = jnp.asarray(pop)
@@ -379,7 +462,7 @@ def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
             raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
                              f"{spec.key} ({spec.label}), got {pop.shape}")
         keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
-        return jax.vmap(one, in_axes=(0, 0, None, None))(pop, keys, task, limits)
+        return evaluate_swarm(spec, sc, settings, pop, keys, task, limits, with_solution)
 
     evaluate.spec = spec
     evaluate.scenario = sc
@@ -398,7 +481,7 @@ def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario |
     thresholds of the scenario.  The random IK restarts of a design are seeded from
     ``settings.seed`` and a hash of its vector u, so the fitness is a pure function of
     (u, task, limits), whatever the design's position in the swarm."""
-    evaluate = make_design_evaluator(robot_name, scenario, settings)
+    evaluate = make_design_evaluator(robot_name, scenario, settings, with_solution=False)
     sc = evaluate.scenario
     default_task = task
     base_limits = default_limits(sc, settings)
@@ -408,7 +491,7 @@ def make_fitness(robot_name: str, task: Task | None = None, scenario: Scenario |
         lim = base_limits if limits is None else limits
         if tk is None:
             raise ValueError("no task: pass one to make_fitness or to the fitness call")
-        diag, _ = evaluate(pop, tk, lim)
+        diag = evaluate(pop, tk, lim)
         return diag.fitness, diag
 
     fitness.spec = evaluate.spec
