@@ -151,32 +151,32 @@ def test_tiny_pso_finds_a_valid_design_deterministically(fit3):
     assert float(r1.best_fitness) == float(r2.best_fitness)
 
 
-def test_packed_trajectory_stages_equal_every_design_running_every_stage():
-    """evaluate_swarm runs the trajectory stages only for designs that passed stages 1-4, in
-    packed chunks; the reference here is the plain per-design pipeline (evaluate_robot, every
-    stage for every design) vmapped over the same swarm.  Chunks of 2 over 4 surviving designs
-    of 9 exercise several chunks, and a padded last chunk when 3 survive."""
-    spec, sc = paper.robot_spec("III"), F.get_scenario("paper")
-    st = F.FitnessSettings(trajectory_chunk=2)
+def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, task):
+    """The fitness runs the trajectory stages only for designs that passed stages 1-4, packed
+    into chunks (ceil(16 / 10) = 2 designs per chunk here, so several chunks); the reference is
+    the plain per-design pipeline (evaluate_robot: every stage for every design) vmapped over
+    the same swarm."""
+    f, fj = fit3
+    spec, sc, st = f.spec, f.scenario, f.settings
+    assert F.trajectory_chunk_size(16, st) == 2
     lim = F.default_limits(sc, st)
-    task = F.make_task(corners=SHORT_CORNERS, ts=0.08)
     rng = np.random.default_rng(0)
     u0 = np.asarray(paper.EXAMPLE_DESIGNS["III"])
-    pop = np.clip(u0 + rng.normal(0, 0.05, (9, u0.size)), 0, 1)
+    pop = np.clip(u0 + rng.normal(0, 0.05, (16, u0.size)), 0, 1)
     pop[0], pop[-1] = u0, rng.uniform(size=u0.size)
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(jnp.asarray(pop))
 
-    def every_stage(pop, keys):
+    def every_stage(pop, keys, task, lim):
         def one(u, k):
             phys = paper.physical_parameters(spec, F._sanitise_design(u), sc)
             robot = paper.build_robot(spec, phys, sc)
             return F.evaluate_robot(robot, task, sc, st, lim, k, phys["r_base"], phys["r_plf"])
         return jax.vmap(one)(pop, keys)
 
-    dense = pk.jit(every_stage)(pop, keys)
-    packed = pk.jit(lambda p, k: F.evaluate_swarm(spec, sc, st, p, k, task, lim))(pop, keys)
+    dense = pk.jit(every_stage)(pop, keys, task, lim)
+    _, packed = fj(jnp.asarray(pop), task, lim)
     ran = ~np.isin(np.asarray(dense.stage), [1, 2, 3, 4])
-    assert 2 < ran.sum() < 9, f"the swarm should mix surviving and failing designs: {dense.stage}"
+    assert 4 < ran.sum() < 16, f"the swarm should mix surviving and failing designs: {dense.stage}"
     np.testing.assert_array_equal(np.asarray(packed.stage), np.asarray(dense.stage))
     np.testing.assert_allclose(np.asarray(packed.fitness), np.asarray(dense.fitness), rtol=1e-12)
     for name in ("energy", "max_cond", "stress_ratio", "first_failure", "range_trajectory"):
