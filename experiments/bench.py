@@ -26,15 +26,17 @@ def _peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None):
+def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
+                     xla_fusion=True, trajectory_chunk=None):
     """(compile_s, median generation_s, n_samples) of a PSO on one robot (``devices``: shard
-    the swarm over that many devices, see OptimiserConfig)."""
+    the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
+    ``trajectory_chunk``: see FitnessSettings)."""
     import jax
     from pkmjax import fitness as F, optimise
     task = F.make_task(tilt, ts=ts)
-    fit = F.make_fitness(robot)
+    fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk))
     cfg = optimise.OptimiserConfig(method=method, population_size=particles, generations=n_gen,
-                                   seed=seed, devices=devices)
+                                   seed=seed, devices=devices, xla_fusion=xla_fusion)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
     step = optimise.make_generation_step(fit, cfg, fit.n_dims, (task,))
     t0 = time.perf_counter()
@@ -47,6 +49,10 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
         state, rec = step(state)
         jax.block_until_ready(state)
         times.append(time.perf_counter() - t0)
+    stages = np.bincount(np.asarray(rec.aux.stage), minlength=11)
+    print(f"  last generation: {int(stages[1:5].sum())} of {particles} designs failed stages 1-4 "
+          f"(trajectory stages skipped), stage counts 0..10: {stages.tolist()}",
+          file=sys.stderr, flush=True)
     return compile_s, statistics.median(times), int(task.n_samples), fit, task, state
 
 
@@ -130,6 +136,12 @@ def main(argv=None):
     p.add_argument("--devices", type=int, default=None,
                    help="shard the swarm over this many devices (main row only); on CPU use "
                         "XLA_FLAGS=--xla_force_host_platform_device_count=N")
+    p.add_argument("--xla-fusion", choices=("on", "off"), default="on",
+                   help="compile the generation step with XLA's fusion pass (default on; see "
+                        "OptimiserConfig.xla_fusion)")
+    p.add_argument("--trajectory-chunk", type=int, default=None,
+                   help="designs per batched call of the trajectory stages (default: "
+                        "FitnessSettings' choice, ceil(P / 10) on the CPU)")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: stages robots scaling_particles scaling_samples baseline")
     a = p.parse_args(argv)
@@ -148,15 +160,19 @@ def main(argv=None):
     say = lambda *m: print(*m, file=sys.stderr, flush=True)
 
     say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations")
-    compile_s, gen_s, n_samples, fit, task, state = time_generations(a.robot, a.tilt, ts, P, G,
-                                                                     devices=a.devices)
+    fusion = a.xla_fusion == "on"
+    opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk)
+    compile_s, gen_s, n_samples, fit, task, state = time_generations(
+        a.robot, a.tilt, ts, P, G, devices=a.devices, xla_fusion=fusion,
+        trajectory_chunk=a.trajectory_chunk)
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
-    from pkmjax.optimise import OptimiserConfig
-    fusion_on = OptimiserConfig().xla_fusion or not compiler_options()
+    from pkmjax.fitness import trajectory_chunk_size
+    fusion_on = fusion or not compiler_options()
+    chunk = trajectory_chunk_size(P, fit.settings)
     res = dict(device=f"{jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
                       f"{jax.local_device_count()} device(s), swarm sharded over "
                       f"{a.devices or 1}, generation step compiled with XLA fusion "
-                      f"{'on' if fusion_on else 'off'})",
+                      f"{'on' if fusion_on else 'off'}, trajectory chunk {chunk})",
                dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
                compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))
@@ -167,12 +183,12 @@ def main(argv=None):
     res["robots"] = {a.robot: gen_s}
     if "robots" not in a.skip:
         for r in others:
-            res["robots"][r] = time_generations(r, a.tilt, ts, P, G)[1]
+            res["robots"][r] = time_generations(r, a.tilt, ts, P, G, **opts)[1]
             say(f"  robot {r}: {res['robots'][r]:.3f} s")
     res["scaling_particles"] = {}
     if "scaling_particles" not in a.skip:
         for n in scale_P:
-            res["scaling_particles"][n] = gen_s if n == P else time_generations(a.robot, a.tilt, ts, n, G)[1]
+            res["scaling_particles"][n] = gen_s if n == P else time_generations(a.robot, a.tilt, ts, n, G, **opts)[1]
             say(f"  particles {n}: {res['scaling_particles'][n]:.3f} s")
     res["scaling_samples"] = {}
     if "scaling_samples" not in a.skip:
@@ -180,7 +196,7 @@ def main(argv=None):
             if t == ts:
                 res["scaling_samples"][n_samples] = gen_s
             else:
-                c, g, ns, *_ = time_generations(a.robot, a.tilt, t, P, G)
+                c, g, ns, *_ = time_generations(a.robot, a.tilt, t, P, G, **opts)
                 res["scaling_samples"][ns] = g
             say(f"  Ts {t}: {list(res['scaling_samples'].values())[-1]:.3f} s")
     res["baseline_one_at_a_time_s"] = (None if "baseline" in a.skip
