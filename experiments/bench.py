@@ -27,7 +27,7 @@ def _peak_rss_mb():
 
 
 def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
-                     xla_fusion=True, trajectory_chunk=None):
+                     xla_fusion=False, trajectory_chunk=None):
     """(compile_s, median generation_s, n_samples) of a PSO on one robot (``devices``: shard
     the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
     ``trajectory_chunk``: see FitnessSettings)."""
@@ -136,8 +136,8 @@ def main(argv=None):
     p.add_argument("--devices", type=int, default=None,
                    help="shard the swarm over this many devices (main row only); on CPU use "
                         "XLA_FLAGS=--xla_force_host_platform_device_count=N")
-    p.add_argument("--xla-fusion", choices=("on", "off"), default="on",
-                   help="compile the generation step with XLA's fusion pass (default on; see "
+    p.add_argument("--xla-fusion", choices=("on", "off"), default="off",
+                   help="compile the generation step with XLA's fusion pass (default off, as "
                         "OptimiserConfig.xla_fusion)")
     p.add_argument("--trajectory-chunk", type=int, default=None,
                    help="designs per batched call of the trajectory stages (default: "

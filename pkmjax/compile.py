@@ -6,12 +6,13 @@ into a few enormous loop fusions, duplicating shared subexpressions into each, a
 spends minutes and gigabytes optimising them.  Measured on the project's 2-core CPU
 (BENCHMARKS.md, "XLA fusion on the CPU"): without the fusion pass the design-derivative
 programs of :mod:`pkmjax.refine` compile in about two minutes instead of running out of
-memory after 18, and the batched fitness compiles 40-55 % faster; at run time the unfused
-fitness is about as fast on small batches and ~6 % slower with more memory (every
-intermediate is materialised) on the full 100-particle x 1216-sample generation.  So on the
-CPU pkmjax compiles one-off and derivative programs with ``xla_disable_hlo_passes=fusion``,
-while the optimiser's generation step keeps XLA's fusion unless asked otherwise; on GPUs/TPUs,
-where fusion is what makes elementwise code fast, XLA's defaults always stay.
+memory after 18, and the batched fitness compiles 40-55 % faster.  At run time the unfused
+programs are as fast or faster: the full 100-particle x 1216-sample generation of the
+optimiser (with the packed trajectory stages of :func:`pkmjax.fitness.evaluate_swarm`) ran
+11.2 s instead of 14.5 s, compiled in 107 s instead of 204 s and peaked at 2.5 GB instead of
+3.3 GB.  So on the CPU pkmjax compiles with ``xla_disable_hlo_passes=fusion`` (the optimiser
+too, unless ``OptimiserConfig(xla_fusion=True)``); on GPUs/TPUs, where fusion is what makes
+elementwise code fast, XLA's defaults always stay.
 
 ``PKMJAX_XLA_FUSION=1`` in the environment keeps XLA's default pipeline on every backend (for
 A/B comparisons: run ``python -m experiments.bench`` with and without it).
@@ -72,9 +73,8 @@ def jit(fun=None, *, fusion: bool = False, **kwargs):
     """``jax.jit`` with pkmjax's compiler options (see the module doc); use it like
     ``jax.jit``, also as a decorator (``@jit`` or ``@partial(jit, static_argnames=...)``).
 
-    fusion: keep XLA's fusion pass on the CPU too (``jax.jit`` behaviour).  Worth it for a
-    program that runs many times on large batches: the optimiser's generation step keeps it
-    by default (:class:`pkmjax.optimise.OptimiserConfig` ``xla_fusion``).
+    fusion: keep XLA's fusion pass on the CPU too (``jax.jit`` behaviour; for the
+    optimiser's generation step see :class:`pkmjax.optimise.OptimiserConfig` ``xla_fusion``).
     The returned callable supports ``__call__``, ``lower`` and ``eval_shape``."""
     if "compiler_options" in kwargs:
         raise TypeError("pkmjax.jit chooses compiler_options itself; use jax.jit to set them")

@@ -76,9 +76,10 @@ class OptimiserConfig:
             k does not divide is padded with copies of its first particle, and the padding is
             dropped before ``tell``, so results equal the unsharded ones.  Under
             ``jax.distributed.initialize`` the devices are those of every process.
-        xla_fusion: compile the generation step with XLA's fusion pass (default; on the CPU
-            the full-size generation then runs ~6 % faster with ~30 % less memory).  ``False``
-            compiles ~40 % faster (:func:`pkmjax.jit`), worth it for short runs.
+        xla_fusion: compile the generation step with XLA's fusion pass.  Default ``False``
+            (:func:`pkmjax.jit`): on the CPU the full-size generation (robot III, 100 x 1216
+            samples) then compiles in about half the time, runs ~20 % faster and needs ~25 %
+            less memory (BENCHMARKS.md); ``True`` is plain ``jax.jit``.
     """
 
     method: str = "pso"
@@ -92,7 +93,7 @@ class OptimiserConfig:
     init_mean: float = 0.5
     pso_wall_reflection: float = 0.5
     devices: int | None = None
-    xla_fusion: bool = True
+    xla_fusion: bool = False
 
     def __post_init__(self):
         if not isinstance(self.method, str) or self.method not in MIN_POPULATION:
