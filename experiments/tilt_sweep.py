@@ -193,6 +193,65 @@ def refine_run(refiner, task, row, record, steps):
     return row, record
 
 
+def optimiser_config(settings, seed):
+    from pkmjax import optimise
+    return optimise.OptimiserConfig(method=settings["optimiser"],
+                                    population_size=settings["particles"],
+                                    generations=settings["generations"], seed=seed)
+
+
+class BackgroundCompiler:
+    """Compiles the generation programs of the robots after the first in a worker thread,
+    into JAX's persistent compilation cache, while the main thread compiles and runs the first
+    robot: XLA compiles on one core, so on a 2-core machine this hides most of the compile time
+    of a study with several robots.  The main thread waits for a robot's compile before its
+    first run (which then loads the program from the cache).  Off without a cache directory
+    or with a single robot; a failed background compile only costs the time it took."""
+
+    def __init__(self, fitnesses, tasks, todo, settings, cache_on: bool):
+        self.futures = {}
+        robots = list(fitnesses)
+        self.pool = None
+        if not cache_on or len(robots) < 2:
+            return
+        from concurrent.futures import ThreadPoolExecutor
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pkmjax-compile")
+        for rob in robots[1:]:
+            shapes = {}  # one compile per distinct trajectory length
+            for (r, angle, _) in todo:
+                if r == rob:
+                    shapes.setdefault(tasks[angle].n_samples, tasks[angle])
+            self.futures[rob] = self.pool.submit(self._compile, fitnesses[rob], list(shapes.values()),
+                                                 settings)
+        print(f"compiling the programs of robots {', '.join(robots[1:])} in the background",
+              flush=True)
+
+    @staticmethod
+    def _compile(fitness, tasks, settings):
+        from pkmjax import optimise
+        t0 = time.perf_counter()
+        for task in tasks:
+            optimise.compile_generation(fitness, optimiser_config(settings, 0), fitness.n_dims,
+                                        (task,))
+        return time.perf_counter() - t0
+
+    def wait(self, robot):
+        fut = self.futures.pop(robot, None)
+        if fut is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            took = fut.result()
+            print(f"robot {robot}: program compiled in the background ({took:.0f} s, waited "
+                  f"{time.perf_counter() - t0:.0f} s)", flush=True)
+        except Exception as e:  # the run compiles it itself
+            print(f"robot {robot}: background compile failed ({e!r}); compiling now", flush=True)
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=False, cancel_futures=True)
+
+
 def one_run(fitness, task, robot, angle, rep, settings, log=print):
     """Optimise one (robot, tilt, repetition); returns (csv row, run record)."""
     import jax
@@ -200,8 +259,7 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
     from pkmjax.fitness import VALID_BELOW
     from pkmjax.trajectory import max_tilt_deg
     seed = run_seed(settings["seed"], robot, angle, rep)
-    cfg = optimise.OptimiserConfig(method=settings["optimiser"], population_size=settings["particles"],
-                                   generations=settings["generations"], seed=seed)
+    cfg = optimiser_config(settings, seed)
     t0 = time.perf_counter()
     every = max(1, settings["generations"] // 5)
     res = optimise.run(fitness, fitness.n_dims, cfg, fitness_args=(task,),
@@ -307,38 +365,44 @@ def main(argv=None):
     t_start = time.perf_counter()
     n_new = 0
     best = {}
-    for robot in settings["robots"]:
-        mine = [r for r in todo if r[0] == robot]
-        if not mine:
-            continue
-        fitness = F.make_fitness(robot, None, settings["scenario"])
-        refiner = None
-        if a.refine:
-            from pkmjax.refine import make_refiner
-            refiner = make_refiner(robot, settings["scenario"])
-        tasks = {}
-        for (_, angle, rep) in mine:
-            if angle not in tasks:
-                tasks[angle] = F.make_task(angle, settings["scenario"], ts=settings["ts"])
-            row, record = one_run(fitness, tasks[angle], robot, angle, rep, settings)
-            if refiner is not None:
-                row, record = refine_run(refiner, tasks[angle], row, record, a.refine)
-            key = run_key(robot, angle, rep)
-            atomic_write(out / "runs" / f"{key}.json", json.dumps(record))
-            rows.append({k: str(v) for k, v in row.items()})
-            write_results(results_path, rows)
-            n_new += 1
-            el = time.perf_counter() - t_start
-            left = len(todo) - n_new
-            eta = el / n_new * left
-            b = best.get(robot)
-            if row["valid"] and (b is None or row["energy_J"] < b):
-                best[robot] = row["energy_J"]
-            print(f"[{total - left}/{total}] robot {robot} tilt {angle:g} rep {rep}: "
-                  f"fitness {row['best_fitness']:.4g} ({'valid' if row['valid'] else 'stage ' + str(row['stage'])}), "
-                  f"E {row['energy_J']:.4g} J, {row['wall_s']:.1f} s | best valid E so far "
-                  f"{best.get(robot, float('nan')):.4g} J | elapsed {el:.0f} s, left ~{eta:.0f} s",
-                  flush=True)
+    order = [rob for rob in settings["robots"] if any(r[0] == rob for r in todo)]
+    fitnesses = {rob: F.make_fitness(rob, None, settings["scenario"]) for rob in order}
+    tasks = {}
+    for (rob, angle, _) in todo:
+        if angle not in tasks:
+            tasks[angle] = F.make_task(angle, settings["scenario"], ts=settings["ts"])
+    background = BackgroundCompiler(fitnesses, tasks, todo, settings, bool(a.cache_dir))
+    try:
+        for robot in order:
+            mine = [r for r in todo if r[0] == robot]
+            background.wait(robot)
+            fitness = fitnesses[robot]
+            refiner = None
+            if a.refine:
+                from pkmjax.refine import make_refiner
+                refiner = make_refiner(robot, settings["scenario"])
+            for (_, angle, rep) in mine:
+                row, record = one_run(fitness, tasks[angle], robot, angle, rep, settings)
+                if refiner is not None:
+                    row, record = refine_run(refiner, tasks[angle], row, record, a.refine)
+                key = run_key(robot, angle, rep)
+                atomic_write(out / "runs" / f"{key}.json", json.dumps(record))
+                rows.append({k: str(v) for k, v in row.items()})
+                write_results(results_path, rows)
+                n_new += 1
+                el = time.perf_counter() - t_start
+                left = len(todo) - n_new
+                eta = el / n_new * left
+                b = best.get(robot)
+                if row["valid"] and (b is None or row["energy_J"] < b):
+                    best[robot] = row["energy_J"]
+                print(f"[{total - left}/{total}] robot {robot} tilt {angle:g} rep {rep}: "
+                      f"fitness {row['best_fitness']:.4g} ({'valid' if row['valid'] else 'stage ' + str(row['stage'])}), "
+                      f"E {row['energy_J']:.4g} J, {row['wall_s']:.1f} s | best valid E so far "
+                      f"{best.get(robot, float('nan')):.4g} J | elapsed {el:.0f} s, left ~{eta:.0f} s",
+                      flush=True)
+    finally:
+        background.close()
     if not a.no_figures and a.shard_index is None:
         from experiments import figures
         paths = figures.make_all(out, settings)

@@ -35,7 +35,8 @@ from .compile import jit
 
 __all__ = [
     "OptimiserConfig", "OptimiserState", "GenerationRecord", "OptimiserResult",
-    "make_init", "make_generation_step", "run", "run_scan", "progress_printer",
+    "make_init", "make_generation_step", "compile_generation", "run", "run_scan",
+    "progress_printer",
     "FAILED_FITNESS", "METHODS", "MIN_POPULATION", "swarm_mesh", "sharded_fitness",
 ]
 
@@ -477,6 +478,23 @@ def make_generation_step(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims:
     """
     static = _static_args(fitness_fn, config, n_dims)
     return lambda state: _STEP[config.xla_fusion](state, fitness_args, **static)
+
+
+def compile_generation(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int,
+                       fitness_args=()):
+    """Compile the program of one generation (the step :func:`make_init`,
+    :func:`make_generation_step` and :func:`run` call) for these shapes, without running it.
+
+    Returns the compiled executable, ``compiled(state, fitness_args) -> (state, record)``.  Its
+    use is the side effect: with JAX's persistent compilation cache on
+    (``jax_compilation_cache_dir``), a later :func:`run` with the same shapes loads the program
+    instead of compiling it.  XLA compiles on one core and releases the GIL, so a study can
+    compile the next robot's program in a background thread while the current one runs
+    (``experiments.tilt_sweep`` does)."""
+    static = _static_args(fitness_fn, config, n_dims)
+    seed = jnp.asarray(config.seed, jnp.uint32)
+    state = jax.eval_shape(lambda s, a: _fresh_state(s, a, **static), seed, fitness_args)
+    return _STEP[config.xla_fusion].lower(state, fitness_args, **static).compile()
 
 
 def _stack(records):

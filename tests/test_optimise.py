@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from pkmjax.optimise import (
-    FAILED_FITNESS, OptimiserConfig, make_generation_step, make_init, progress_printer, run,
-    run_scan,
+    FAILED_FITNESS, OptimiserConfig, compile_generation, make_generation_step, make_init,
+    progress_printer, run, run_scan,
 )
-from pkmjax.optimise import _make_algorithm
+from pkmjax.optimise import _fresh_state, _make_algorithm, _static_args
 
 
 N = 5
@@ -247,3 +247,14 @@ def test_pso_coefficients_are_passed():
     assert (p.inertia_coeff, p.cognitive_coeff, p.social_coeff) == (0.1, 1.5, 0.2)
     _, p = _make_algorithm(OptimiserConfig(method="cmaes", init_std=0.05), N)
     assert float(p.std_init) == 0.05
+
+
+def test_compile_generation_builds_the_program_generation_zero_runs():
+    """compile_generation (ahead of time, no evaluation) gives the executable that make_init's
+    generation 0 and every later step run: same outputs from the same state."""
+    cfg = OptimiserConfig(method="pso", population_size=6, generations=2, seed=4)
+    compiled = compile_generation(sphere, cfg, N)
+    fresh = _fresh_state(jnp.asarray(cfg.seed, jnp.uint32), (), **_static_args(sphere, cfg, N))
+    _assert_same(compiled(fresh, ()), make_init(sphere, cfg, N)())
+    with pytest.raises(TypeError):  # shapes other than the compiled ones
+        compiled(fresh, (jnp.zeros(3),))
