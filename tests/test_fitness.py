@@ -1,10 +1,11 @@
-"""The hierarchical fitness: stage ranges, designs that violate each stage in turn, finiteness,
-and a tiny deterministic PSO."""
+"""The hierarchical fitness: stage ranges, designs that violate each stage in turn, finiteness
+(also property-based, for any vector), packed vs every-stage evaluation, and a tiny
+deterministic PSO."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 import pkmjax as pk
 
@@ -186,3 +187,28 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
         assert np.all(np.asarray(getattr(packed, name))[~ran] == 0), name
     with pytest.raises(ValueError, match="trajectory_chunk"):
         F.make_fitness("III", settings=F.FitnessSettings(trajectory_chunk=0))
+
+
+unit = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1.0),
+                 st.sampled_from([np.nan, np.inf, -np.inf, -3.0, 7.0]))
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fitness_and_diagnostics_finite_for_any_vector(fit3, task, data):
+    """Any swarm, with NaN, inf and out-of-box entries too: finite fitness and diagnostics,
+    stage and fitness consistent (same program as the other fitness tests)."""
+    _, fj = fit3
+    U = np.array(data.draw(st.lists(st.lists(unit, min_size=12, max_size=12), min_size=16,
+                                    max_size=16)), float)
+    val, d = fj(jnp.asarray(U), task, F.default_limits())
+    for name, leaf in d._asdict().items():
+        assert bool(jnp.all(jnp.isfinite(leaf))), name
+    assert bool(jnp.all(val > 0)) and bool(jnp.all(val < 1e12))
+    # stage and fitness agree: valid designs below 1e3, stage k inside its range
+    for v, s in zip(np.asarray(val), np.asarray(d.stage)):
+        if s == 0:
+            assert v < F.VALID_BELOW
+        else:
+            lo, hi = F.STAGE_RANGES[s - 1]
+            assert lo <= v < hi

@@ -1,10 +1,10 @@
-"""Robustness: one test per validation message, property-based finiteness of the fitness and
-of the IK (with honest success flags)."""
+"""Robustness: one test per validation message, property-based finiteness of the IK (with
+honest success flags); the fitness's finiteness property is in test_fitness.py."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import given, settings, strategies as st
 
 import pkmjax as pk
 from pkmjax import fitness as F, optimise, paper, robot as R
@@ -115,35 +115,8 @@ def test_shard_option_and_refine_steps(tmp_path):
 
 # ----------------------------------------------------------------------------- properties
 
-@pytest.fixture(scope="module")
-def fitness_iii():
-    """Robot III's fitness on the tilt-0 cube at Ts 0.04 with a swarm of 16 (the shapes the
-    fitness tests compile, so a shared compilation cache serves both)."""
-    f = F.make_fitness("III")
-    return pk.jit(f), F.make_task(0.0, ts=0.04), F.default_limits()
-
-
-unit = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1.0),
-                 st.sampled_from([np.nan, np.inf, -np.inf, -3.0, 7.0]))
-
-
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.data())
-def test_fitness_and_diagnostics_finite_for_any_vector(fitness_iii, data):
-    fj, task, lim = fitness_iii
-    U = np.array(data.draw(st.lists(st.lists(unit, min_size=12, max_size=12), min_size=16,
-                                    max_size=16)), float)
-    val, d = fj(jnp.asarray(U), task, lim)
-    for name, leaf in d._asdict().items():
-        assert bool(jnp.all(jnp.isfinite(leaf))), name
-    assert bool(jnp.all(val > 0)) and bool(jnp.all(val < 1e12))
-    # stage and fitness agree: valid designs below 1e3, stage k inside its range
-    for v, s in zip(np.asarray(val), np.asarray(d.stage)):
-        if s == 0:
-            assert v < F.VALID_BELOW
-        else:
-            lo, hi = F.STAGE_RANGES[s - 1]
-            assert lo <= v < hi
+# (the finiteness property of the fitness for any vector lives in test_fitness.py, next to
+# the fitness program it shares)
 
 
 _ik_jit = pk.jit(lambda robot, x, q0: pk.pose_ik(robot, x, q0, settings=pk.IKSettings(max_iter=25)))
