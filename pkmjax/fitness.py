@@ -342,10 +342,15 @@ def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Li
     return (diag, S.to_last(sol.q)) if with_solution else diag
 
 
+def _sanitise_design(u):
+    """Non-finite entries -> 0.5, then clipped into the box [0, 1]."""
+    return jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
+
+
 def design_hash(u):
     """uint32 hash of a design vector (its values quantised to 1e-12), for seeding its IK
     restarts: equal designs get equal keys wherever they sit in a swarm."""
-    q = jnp.round(jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0) * 1e12)
+    q = jnp.round(_sanitise_design(u) * 1e12)
     lo = jnp.mod(q, 2.0**31).astype(jnp.uint32)
     hi = jnp.floor(q / 2.0**31).astype(jnp.uint32)
     primes = jnp.asarray([2654435761, 2246822519, 3266489917, 668265263, 374761393],
@@ -358,10 +363,6 @@ def design_hash(u):
 def design_key(u, seed: int = 0):
     """The PRNG key the fitness uses for design u's IK restarts."""
     return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
-
-
-def _sanitise_design(u):
-    return jnp.clip(jnp.where(jnp.isfinite(u), u, 0.5), 0.0, 1.0)
 
 
 def trajectory_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
@@ -393,7 +394,6 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     Returns Diagnostics (P,), and with ``with_solution`` the joint trajectories q (P, T, m, n)
     (zeros for designs not run)."""
     P = pop.shape[0]
-    n_t = task.x.shape[0]
 
     def build(u):
         phys = paper.physical_parameters(spec, _sanitise_design(u), sc)
@@ -434,11 +434,10 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
         buf = jax.tree.map(lambda b, o: b.at[target].set(o, mode="drop"), buf, out)
         return i + 1, buf
 
+    # designs not run keep the zero buffers: no violated trajectory stage flag, first_failure 0
+    # (no sample solved); their fitness comes from stages 1-4
     _, buffers = jax.lax.while_loop(lambda c: c[0] < n_chunks, body, (jnp.int32(0), buffers))
     ks, ds, first_failure = buffers[:3]
-    # designs not run: no trajectory sample solved (their fitness comes from stages 1-4)
-    first_failure = jnp.where(alive, first_failure, 0)
-    ks = ks._replace(flags=tuple(f & alive for f in ks.flags))
     diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
         robots, cs, ks, ds, first_failure)
     return (diag, buffers[3]) if with_solution else diag
