@@ -104,28 +104,45 @@ def lm_step_soa(ev: K.ConstraintEval, limits, s: IKSettings):
     return tuple(jnp.where(jnp.isfinite(d), d * scale, 0.0) for d in dq)
 
 
-def solve_soa(lp, pp, q0, x, limits, s: IKSettings, frozen=None):
+def solve_soa(lp, pp, q0, x, limits, s: IKSettings, frozen=None, starts_axis: bool = False):
     """Batched LM solve.  q0: tuple over joints of (..., m); x: 6-tuple of (...,);
     limits: (step limits, lower, upper) tuples over joints of (m,) from ``_step_limits``.
+
+    ``frozen`` (bool, broadcastable to (..., m)): elements that are not iterated (their
+    result is q0).  ``starts_axis``: the leading batch axis enumerates alternative starts of
+    the same problem, of which the caller keeps the first converged one; a start then stops
+    iterating as soon as an earlier start of the same element has converged (it can no longer
+    be chosen, so the chosen solution is the same as with every start iterating to the end).
 
     Returns (q, ev, converged (..., m), iterations (..., m))."""
     ev0 = K.evaluate_constraints_soa(lp, pp, q0, x)
     conv0 = _converged(ev0.phi, s)
     it0 = jnp.zeros(conv0.shape, jnp.int32)
+    stopped = jnp.zeros(conv0.shape, bool) if frozen is None else \
+        jnp.broadcast_to(jnp.asarray(frozen, bool), conv0.shape)
+
+    def done(conv):
+        d = conv | stopped
+        if starts_axis:
+            c = conv.astype(jnp.int32)
+            d = d | ((jnp.cumsum(c, axis=0) - c) > 0)  # an earlier start has converged
+        return d
 
     def cond(c):
         _, _, conv, _, k = c
-        return (k < s.max_iter) & ~jnp.all(conv)
+        return (k < s.max_iter) & ~jnp.all(done(conv))
 
     def body(c):
         q, ev, conv, its, k = c
         step_lim, lo, hi = limits
         dq = lm_step_soa(ev, step_lim, s)
-        qn = tuple(jnp.where(conv, qj, jnp.clip(qj + dj, l, h))
+        fixed = done(conv)
+        qn = tuple(jnp.where(fixed, qj, jnp.clip(qj + dj, l, h))
                    for qj, dj, l, h in zip(q, dq, lo, hi))
         evn = K.evaluate_constraints_soa(lp, pp, qn, x)
-        convn = _converged(evn.phi, s)
-        return qn, evn, convn, its + (~conv).astype(jnp.int32), k + 1
+        # a converged element does not move, so it stays converged
+        convn = conv | (_converged(evn.phi, s) & ~fixed)
+        return qn, evn, convn, its + (~fixed).astype(jnp.int32), k + 1
 
     q, ev, conv, its, _ = jax.lax.while_loop(cond, body, (q0, ev0, conv0, it0, jnp.int32(0)))
     return q, ev, conv, its
@@ -174,7 +191,8 @@ def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
     if frozen is not None:
         frozen = jnp.asarray(frozen)[..., None]  # broadcast over legs
     q, ev, conv, its = solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
-                                 _step_limits(robot, settings), settings, frozen)
+                                 _step_limits(robot, settings), settings, frozen,
+                                 starts_axis=True)
     qa = S.to_last(q)
     phi = S.to_last(ev.phi)
     err = jnp.max(jnp.abs(phi), axis=-1)
@@ -228,26 +246,29 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
     def residual_state(q, xk):
         phi = K.constraint_residual_soa(lp, pp, q, xk)
         err = jnp.max(jnp.stack([jnp.abs(p) for p in phi], -1), axis=-1)
-        return _converged(phi, settings), jnp.where(jnp.isfinite(err), err, jnp.inf)
+        return _converged(phi, settings), jnp.where(jnp.isfinite(err), err, jnp.inf), phi
 
-    def step(carry, inp):
-        q, qd, qdd, first, dead = carry
-        xk, xdk, xddk = inp
-        qp = tuple(a + b * dt + 0.5 * c * dt * dt for a, b, c in zip(q, qd, qdd))
-        qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
-        ev = K.evaluate_constraints_soa(lp, pp, qp, xk)
-        fac = linalg.lu_factor(ev.phi_q)
-        dq = linalg.lu_solve(fac, tuple(-p for p in ev.phi))
+    def limited(q, dq):
+        """q + dq, the step scaled down to the per-joint limits and q clipped to the box."""
         ratio = None
         for j in range(len(dq)):
             r = jnp.abs(dq[j]) / step_lim[j]
             ratio = r if ratio is None else jnp.maximum(ratio, r)
         scale = jnp.where(jnp.isfinite(ratio), 1.0 / jnp.maximum(ratio, 1.0), 0.0)
-        q1 = tuple(jnp.clip(a + jnp.where(jnp.isfinite(d), d * scale, 0.0), l, h)
-                   for a, d, l, h in zip(qp, dq, lo, hi))
+        return tuple(jnp.clip(a + jnp.where(jnp.isfinite(d), d * scale, 0.0), l, h)
+                     for a, d, l, h in zip(q, dq, lo, hi))
+
+    def step(carry, inp):
+        q, qd, qdd, corr, first, dead = carry
+        xk, xdk, xddk = inp
+        qp = tuple(a + b * dt + 0.5 * c * dt * dt + e for a, b, c, e in zip(q, qd, qdd, corr))
+        qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
+        ev = K.evaluate_constraints_soa(lp, pp, qp, xk)
+        fac = linalg.lu_factor(ev.phi_q)
+        q1 = limited(qp, linalg.lu_solve(fac, tuple(-p for p in ev.phi)))
         qd1 = K.joint_velocities_soa(fac, ev.phi_x, xdk)
         qdd1 = K.joint_velocities_soa(fac, ev.phi_x, xddk)
-        conv1, err1 = residual_state(q1, xk)
+        conv1, err1, _ = residual_state(q1, xk)
 
         # Stragglers iterate (LM) until converged or max_iter.  A design that has already
         # failed earlier on the trajectory no longer iterates: its fitness is decided, and one
@@ -261,7 +282,7 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
             d = lm_step_soa(evk, step_lim, settings)
             active = ~(conv | dead)
             qn = tuple(jnp.where(active, jnp.clip(a + b, l, h), a) for a, b, l, h in zip(qq, d, lo, hi))
-            convn, errn = residual_state(qn, xk)
+            convn, errn, _ = residual_state(qn, xk)
             return qn, convn, errn, its + active.astype(jnp.int32), k + 1
 
         q2, _, err2, its, _ = jax.lax.while_loop(
@@ -269,10 +290,14 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
         dead = dead | jnp.any(err2 > fail_tol)
         fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
         q2, qd1, qdd1 = fin(q2, q), fin(qd1, zeros), fin(qdd1, zeros)
-        return (q2, qd1, qdd1, jnp.array(False), dead), (q2, jnp.max(its))
+        # the prediction's error (mostly the dropped J~^-1-dot term) varies smoothly along
+        # the trajectory: this sample's correction predicts the next one's
+        corr = tuple(jnp.where(jnp.isfinite(a - b + e), a - b + e, 0.0)
+                     for a, b, e in zip(q2, qp, corr))
+        return (q2, qd1, qdd1, corr, jnp.array(False), dead), (q2, jnp.max(its))
 
-    _, (q_t, its) = jax.lax.scan(step, (q0, zeros, zeros, jnp.array(True), jnp.array(False)),
-                                 xs_all)
+    init = (q0, zeros, zeros, zeros, jnp.array(True), jnp.array(False))
+    _, (q_t, its) = jax.lax.scan(step, init, xs_all)
     # vectorised pass over all samples at the solutions
     ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0])
     fac = linalg.lu_factor(ev.phi_q)

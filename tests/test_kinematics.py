@@ -167,3 +167,42 @@ def test_unreachable_pose_reports_failure_with_finite_values():
         assert bool(jnp.all(jnp.isfinite(v)))
     # the unreachable pose and the NaN pose fail honestly; the reachable one succeeds
     assert res.pose_success.tolist() == [False, False, True]
+
+
+def test_restarts_stop_once_an_earlier_start_converged_and_frozen_poses_do_not_move(rng):
+    """pose_ik stops a random restart as soon as an earlier start of the same leg has
+    converged (it can no longer be chosen): the chosen solutions must equal those of every
+    start iterating to the end, with fewer iterations; frozen poses are not iterated."""
+    from pkmjax import ik, kinematics as Kin, soa as S
+    robot = ups_robot(inertia=False)
+    x = jnp.array([0.03, -0.02, 1.05, 0.05, 0.1, -0.1])
+    st = pk.IKSettings(max_iter=15)  # few iterations: some random starts do not converge
+    key = jax.random.PRNGKey(3)
+    n_restarts = 5
+    res = pk.pose_ik(robot, x, None, key=key, n_restarts=n_restarts, settings=st)
+
+    # reference: every start iterates to the end, then the same choice rule
+    starts = jnp.concatenate([jnp.zeros((1, 6, 6)),
+                              ik.random_joint_values(robot, key, (n_restarts,))], 0)
+    lp, pp = Kin.leg_params(robot), Kin.platform_params(robot)
+    xs = jnp.broadcast_to(x, (n_restarts + 1, 6))
+    q, ev, conv, its = ik.solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
+                                    ik._step_limits(robot, st), st, starts_axis=False)
+    conv = np.asarray(conv)
+    assert conv.any(axis=0).sum() >= 2, "test needs legs that converge"
+    first = np.argmax(conv, axis=0)
+    qa = np.asarray(S.to_last(q))
+    pris = np.asarray(robot.prismatic, float)
+    for leg in np.nonzero(conv.any(axis=0))[0]:
+        expect = np.asarray(ik._wrap(jnp.asarray(qa[first[leg], leg]), jnp.asarray(pris[leg])))
+        np.testing.assert_array_equal(np.asarray(res.q[leg]), expect)
+    assert np.array_equal(np.asarray(res.success), conv.any(axis=0))
+    # total work with early stopping is smaller whenever a later start was still running
+    _, _, _, its_stop = ik.solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
+                                     ik._step_limits(robot, st), st, starts_axis=True)
+    assert int(jnp.sum(its_stop)) < int(jnp.sum(its))
+
+    frozen = pk.pose_ik(robot, jnp.stack([x, x]), None, key=key, n_restarts=2, settings=st,
+                        frozen=jnp.array([True, False]))
+    assert int(jnp.max(frozen.iterations[0])) == 0
+    assert int(jnp.max(frozen.iterations[1])) > 0
