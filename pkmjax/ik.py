@@ -233,7 +233,8 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
 
     The sequential part (``lax.scan`` over samples) is kept lean because its per-step cost is
     paid 1200 times on small arrays: each sample takes one Newton step from the prediction
-    of eq. (8), checks the residual, and only stragglers iterate further (LM, ``while_loop``).
+    of eq. (8) (plus the linear extrapolation of the two previous samples' prediction errors),
+    checks the residual, and only stragglers iterate further (LM, ``while_loop``).
     The prediction uses qd = J~^-1 xd and qdd = J~^-1 xdd from the Jacobian at the predicted
     point (the J~^-1-dot term is dropped there, as in the reference).  Then one vectorised pass
     over all samples evaluates the constraints at the solutions, flags failures and computes
@@ -259,9 +260,10 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
                      for a, d, l, h in zip(q, dq, lo, hi))
 
     def step(carry, inp):
-        q, qd, qdd, corr, first, dead = carry
+        q, qd, qdd, (corr, corr_old), first, dead = carry
         xk, xdk, xddk = inp
-        qp = tuple(a + b * dt + 0.5 * c * dt * dt + e for a, b, c, e in zip(q, qd, qdd, corr))
+        qp = tuple(a + b * dt + 0.5 * c * dt * dt + 2 * e - f  # eq. (8) + error estimate
+                   for a, b, c, e, f in zip(q, qd, qdd, corr, corr_old))
         qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
         ev = K.evaluate_constraints_soa(lp, pp, qp, xk)
         fac = linalg.lu_factor(ev.phi_q)
@@ -290,13 +292,15 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
         dead = dead | jnp.any(err2 > fail_tol)
         fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
         q2, qd1, qdd1 = fin(q2, q), fin(qd1, zeros), fin(qdd1, zeros)
-        # the prediction's error (mostly the dropped J~^-1-dot term) varies smoothly along
-        # the trajectory: this sample's correction predicts the next one's
-        corr = tuple(jnp.where(jnp.isfinite(a - b + e), a - b + e, 0.0)
-                     for a, b, e in zip(q2, qp, corr))
-        return (q2, qd1, qdd1, corr, jnp.array(False), dead), (q2, jnp.max(its))
+        # The error of the plain prediction (mostly the dropped J~^-1-dot term) varies
+        # smoothly along the trajectory, so the last two samples' errors extrapolate it
+        # linearly to the next one: samples of a 10-design chunk needing more than the one
+        # Newton step went 361 -> 30 (BENCHMARKS.md, session 5).
+        err_pred = tuple(a - b + 2 * e - f for a, b, e, f in zip(q2, qp, corr, corr_old))
+        corr_new = tuple(jnp.where(first | ~jnp.isfinite(e), 0.0, e) for e in err_pred)
+        return (q2, qd1, qdd1, (corr_new, corr), jnp.array(False), dead), (q2, jnp.max(its))
 
-    init = (q0, zeros, zeros, zeros, jnp.array(True), jnp.array(False))
+    init = (q0, zeros, zeros, (zeros, zeros), jnp.array(True), jnp.array(False))
     _, (q_t, its) = jax.lax.scan(step, init, xs_all)
     # vectorised pass over all samples at the solutions
     ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0])
@@ -324,7 +328,8 @@ def trajectory_ik(robot: ParallelRobot, x, xd, xdd, q0, dt,
                   fail_tol: float = 1e-3) -> TrajectoryIKResult:
     """IK along a trajectory x, xd, xdd (T, 6) sampled at ``dt``, from q0 (m, n) near x[0].
 
-    Each sample starts from the prediction of eq. (8), q_k + qd_k dt + qdd_k dt^2/2, and
+    Each sample starts from the prediction of eq. (8), q_k + qd_k dt + qdd_k dt^2/2 (plus an
+    extrapolation of the previous samples' prediction errors), and
     iterates to the ``settings`` tolerances; qd and qdd follow from eq. (5) and (7) (exact,
     including the J~^-1-dot term) at the solution.  A sample fails if its largest residual
     exceeds ``fail_tol`` (1e-3 in the reference) or a value is not finite.
