@@ -57,14 +57,16 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
 
 
 def time_stages(fit, task, U, repeats=2):
-    """Wall time of each fitness stage on the swarm U (P, n), compiled separately."""
+    """Wall time of each fitness stage on the swarm U (P, n), compiled separately: the corner
+    IK (stages 1-4) on every design, the trajectory stages on the designs that pass stages 1-4
+    (on all designs if none does)."""
     import jax
     import jax.numpy as jnp
     from pkmjax import fitness as F, paper
     from pkmjax.compile import jit
     spec, sc, st = fit.spec, fit.scenario, fit.settings
     lim = F.default_limits(sc, st)
-    keys = jax.random.split(jax.random.PRNGKey(st.seed), U.shape[0])
+    keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys
 
     def build(u):
         phys = paper.physical_parameters(spec, u, sc)
@@ -101,9 +103,22 @@ def time_stages(fit, task, U, repeats=2):
         return res
 
     cs = run("corner_ik", corners, U)
-    sol = run("trajectory_ik", traj, U, cs.q[:, 0])
-    run("kinematic_checks", kin, U, sol)
-    run("dynamics_cut_wrenches_stress", dyn, U, sol)
+    # as in the fitness (evaluate_swarm), only the designs that pass stages 1-4 reach the
+    # trajectory stages; here they run as one batch (the fitness: chunks of
+    # trajectory_chunk_size)
+    alive = np.asarray(~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3]))
+    idx = np.nonzero(alive)[0]
+    if idx.size:
+        print(f"  stages: {idx.size} of {U.shape[0]} designs pass stages 1-4 and reach the "
+              "trajectory stages", file=sys.stderr, flush=True)
+    else:
+        idx = np.arange(U.shape[0])
+        print("  stages: no design passes stages 1-4; the trajectory stages are timed on all "
+              "of them", file=sys.stderr, flush=True)
+    Ua, q0 = U[idx], cs.q[idx, 0]
+    sol = run("trajectory_ik", traj, Ua, q0)
+    run("kinematic_checks", kin, Ua, sol)
+    run("dynamics_cut_wrenches_stress", dyn, Ua, sol)
     return out
 
 
