@@ -170,8 +170,10 @@ def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
 
     With ``n_restarts`` > 0 and a ``key``, each leg is additionally started from that many
     random joint values; per leg the first converged start is kept (the given q0 first),
-    otherwise the start with the smallest residual.  Revolute results are wrapped to (-pi, pi].
-    ``frozen`` (bool, broadcastable to the pose batch): poses that are not iterated.
+    otherwise the start with the smallest residual.  A start stops iterating once an earlier
+    start of its leg has converged (it could no longer be chosen).  Revolute results are
+    wrapped to (-pi, pi].  ``frozen`` (bool, broadcastable to the pose batch): poses that are
+    not iterated (their result is the best of the starts as given).
     """
     x = jnp.asarray(x, dtype=robot.dh_a.dtype)
     batch = x.shape[:-1]
