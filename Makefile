@@ -21,11 +21,12 @@ run: $(VENV)/.installed-run
 	$(BIN)/python -m experiments.tilt_sweep --quick
 
 # The suite is dominated by single-threaded XLA compilation, so two pytest workers (one file
-# each at a time: module fixtures are built once) use both cores.  TEST_WORKERS=0 runs serially.
+# each at a time: module fixtures are built once) use both cores; files are handed out in
+# collection order, longest first (tests/conftest.py).  TEST_WORKERS=0 runs serially.
 TEST_WORKERS ?= 2
 
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile)
+	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder)
 
 # the checks too slow for CI (gradients of robots I, II, IV, ...)
 test-slow: $(VENV)/.installed-test

@@ -15,6 +15,15 @@ if _cache:
     jax.config.update("jax_compilation_cache_dir", os.path.abspath(_cache))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
+# The longest test files first (summed test durations of the session-5 CI run: sweep 506 s,
+# notebooks 430 s, fitness 325 s, bench 281 s, refine 273 s, sensitivity 235 s, dynamics
+# 169 s, kinematics 132 s, sharding 81 s; the rest < 30 s each).  `make test` runs two xdist
+# workers that take one file at a time in collection order (--no-loadscope-reorder), so
+# longest-first keeps them busy until the end instead of leaving one long file for last.
+_LONGEST_FIRST = ("test_sweep.py", "test_notebooks.py", "test_fitness.py", "test_bench.py",
+                  "test_refine.py", "test_sensitivity.py", "test_dynamics.py",
+                  "test_kinematics.py", "test_sharding.py")
+
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -132,7 +141,10 @@ def rng():
 
 
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``slow`` run only with RUN_SLOW=1 (``make test-slow``)."""
+    """Longest files first (see _LONGEST_FIRST); tests marked ``slow`` run only with
+    RUN_SLOW=1 (``make test-slow``)."""
+    rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file
     if os.environ.get("RUN_SLOW") == "1":
         return
     skip = pytest.mark.skip(reason="slow; run with RUN_SLOW=1 (make test-slow)")
