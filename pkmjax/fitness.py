@@ -382,7 +382,7 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     """All stages for a swarm of paper-robot designs pop (P, n) with IK keys (P, 2).
 
     Stages 1-4 run for every design.  The trajectory stages (IK along the trajectory,
-    kinematic checks, dynamics: ~90 % of the cost) run only for the designs that passed
+    kinematic checks, dynamics: most of the cost) run only for the designs that passed
     stages 1-4 -- in the paper's swarms 70-98 % fail there, and their fitness is already
     decided by the masked ladder.  Those designs are packed (alive first, stable order) into
     chunks of :func:`trajectory_chunk_size` and evaluated chunk by chunk in a
