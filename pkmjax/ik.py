@@ -249,7 +249,7 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
     def residual_state(q, xk):
         phi = K.constraint_residual_soa(lp, pp, q, xk)
         err = jnp.max(jnp.stack([jnp.abs(p) for p in phi], -1), axis=-1)
-        return _converged(phi, settings), jnp.where(jnp.isfinite(err), err, jnp.inf), phi
+        return _converged(phi, settings), jnp.where(jnp.isfinite(err), err, jnp.inf)
 
     def limited(q, dq):
         """q + dq, the step scaled down to the per-joint limits and q clipped to the box."""
@@ -272,7 +272,7 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
         q1 = limited(qp, linalg.lu_solve(fac, tuple(-p for p in ev.phi)))
         qd1 = K.joint_velocities_soa(fac, ev.phi_x, xdk)
         qdd1 = K.joint_velocities_soa(fac, ev.phi_x, xddk)
-        conv1, err1, _ = residual_state(q1, xk)
+        conv1, err1 = residual_state(q1, xk)
 
         # Stragglers iterate (LM) until converged or max_iter.  A design that has already
         # failed earlier on the trajectory no longer iterates: its fitness is decided, and one
@@ -286,7 +286,7 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
             d = lm_step_soa(evk, step_lim, settings)
             active = ~(conv | dead)
             qn = tuple(jnp.where(active, jnp.clip(a + b, l, h), a) for a, b, l, h in zip(qq, d, lo, hi))
-            convn, errn, _ = residual_state(qn, xk)
+            convn, errn = residual_state(qn, xk)
             return qn, convn, errn, its + active.astype(jnp.int32), k + 1
 
         q2, _, err2, its, _ = jax.lax.while_loop(
