@@ -309,7 +309,7 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
     fac = linalg.lu_factor(ev.phi_q)
     qd = K.joint_velocities_soa(fac, ev.phi_x, xs_all[1])
     if exact_qdd:
-        h = K.constraint_second_derivative_soa(lp, pp, q_t, qd, xs_all[0], xs_all[1])
+        h = K.constraint_second_derivative_soa(lp, pp, q_t, qd, xs_all[0], xs_all[1], ev)
     else:
         h = tuple(jnp.zeros_like(p) for p in ev.phi)
     qdd = K.joint_accelerations_soa(fac, ev.phi_x, xs_all[2], h)

@@ -188,14 +188,69 @@ def evaluate_constraints_soa(lp, pp, q, x) -> ConstraintEval:
     return ConstraintEval(phit + phir, tuple(rows_q), tuple(rows_x), frames)
 
 
-def constraint_second_derivative_soa(lp, pp, q, qd, x, xd):
+def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | None = None):
     """h = d^2/ds^2 Phi(q + s qd, x + s xd) at s = 0, i.e. (dPhi_q/dt) qd + (dPhi_x/dt) xd.
 
-    Exact (forward-over-forward autodiff of the elementwise residual); gives the term
-    J~^-1-dot xd of eq. (7) as  -Phi_q^-1 h  (see :func:`joint_accelerations_soa`)."""
-    f = lambda qq, xx: constraint_residual_soa(lp, pp, qq, xx)
-    first = lambda qq, xx: jax.jvp(f, (qq, xx), (qd, xd))[1]
-    return jax.jvp(first, (q, x), (qd, xd))[1]
+    Gives the term J~^-1-dot xd of eq. (7) as -Phi_q^-1 h (see
+    :func:`joint_accelerations_soa`).  Analytic, from one forward recursion over the joint
+    frames with zero joint and pose accelerations (the velocity-product terms of the leg and
+    the platform):
+
+      leg:  w_j = w_{j-1} + qd_j z_j (R),  dw_j = dw_{j-1} + qd_j w_{j-1} x z_j (R),
+            a_j = a_{j-1} + dw_{j-1} x r_j + w_{j-1} x (w_{j-1} x r_j) + 2 qd_j w_{j-1} x z_j (P)
+            with r_j = p_j - p_{j-1};  the end point E is the last frame's origin;
+      platform (frame 0): w_B = R0^T T(x_r) xd_r,  dw_B = R0^T Tdot xd_r,
+            a_B = dw_B x l + w_B x (w_B x l),  l = R0^T (r_B - r_E(x));
+      h_t = a_E - a_B;
+      h_r = T(Phi_r)^-1 (R_B^T (dw_E - dw_B - w_B x w_E) - Tdot(Phi_r) phidot_r),
+            phidot_r = T(Phi_r)^-1 R_B^T (w_E - w_B)   (from d/dt R_B^T R_E, eq. 3).
+
+    ``ev``: an evaluation of the constraints at (q, x) to reuse (frames and Phi_r).  About
+    3x cheaper than forward-over-forward autodiff of the residual, which the tests compare
+    it with."""
+    if ev is None:
+        ev = evaluate_constraints_soa(lp, pp, q, x)
+    plat = platform_pose_soa(pp, x)
+    zero = jnp.zeros_like(ev.phi[0])
+    w = dw = a = (zero, zero, zero)
+    p_prev = lp.base_pos
+    for j, (R, p) in enumerate(ev.frames):
+        z = S.col(R, 2)
+        s = lp.prismatic[j]
+        r = S.vsub(p, p_prev)
+        wz = S.vcross(w, z)
+        wr = S.vcross(w, r)
+        a = tuple(a[k] + c1 + c2 + 2.0 * s * qd[j] * c3 for k, (c1, c2, c3) in
+                  enumerate(zip(S.vcross(dw, r), S.vcross(w, wr), wz)))
+        dw = tuple(dw[k] + (1.0 - s) * qd[j] * wz[k] for k in range(3))
+        w = tuple(w[k] + (1.0 - s) * qd[j] * z[k] for k in range(3))
+        p_prev = p
+    # platform: w = T(x_r) xd_r in the world frame, rotated into frame 0
+    xr = tuple(c[..., None] for c in x[3:])
+    xdr = tuple(c[..., None] for c in xd[3:])
+    R0 = pp.world_rot
+    w_B = S.mtv(R0, S.mv(plat.T, xdr))
+    dw_B = S.mtv(R0, S.mv(_euler_rate_matrix_dot(xr, xdr), xdr))
+    lev = plat.R0T_rBE
+    a_B = S.vadd(S.vcross(dw_B, lev), S.vcross(w_B, S.vcross(w_B, lev)))
+    h_t = S.vsub(a, a_B)
+    phi_r = ev.phi[3:]
+    Tinv = S.euler_xyz_rate_matrix_inv(phi_r)
+    phid = S.mv(Tinv, S.mtv(plat.RB, S.vsub(w, w_B)))
+    wdot_rel = S.mtv(plat.RB, S.vsub(S.vsub(dw, dw_B), S.vcross(w_B, w)))
+    h_r = S.mv(Tinv, S.vsub(wdot_rel, S.mv(_euler_rate_matrix_dot(phi_r, phid), phid)))
+    return h_t + h_r
+
+
+def _euler_rate_matrix_dot(phi, phid):
+    """d/dt T(phi) for XYZ Euler angles (:func:`pkmjax.soa.euler_xyz_rate_matrix`)."""
+    ca, sa = jnp.cos(phi[0]), jnp.sin(phi[0])
+    cb, sb = jnp.cos(phi[1]), jnp.sin(phi[1])
+    da, db = phid[0], phid[1]
+    z = jnp.zeros_like(ca * da)
+    return ((z, z, cb * db),
+            (z, -sa * da, -ca * cb * da + sa * sb * db),
+            (z, ca * da, -sa * cb * da - ca * sb * db))
 
 
 def joint_velocities_soa(factors, phi_x, xd):
@@ -307,7 +362,7 @@ def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd):
     ev = evaluate_constraints_soa(lp, pp, qs, xs)
     fac = linalg.lu_factor(ev.phi_q)
     qd = joint_velocities_soa(fac, ev.phi_x, _x_soa(xd))
-    h = constraint_second_derivative_soa(lp, pp, qs, qd, xs, _x_soa(xd))
+    h = constraint_second_derivative_soa(lp, pp, qs, qd, xs, _x_soa(xd), ev)
     return S.to_last(joint_accelerations_soa(fac, ev.phi_x, _x_soa(xdd), h))
 
 

@@ -134,7 +134,7 @@ def design_motion(spec: paper.RobotSpec, u, task, q_guess, scenario: Scenario | 
     ev = K.evaluate_constraints_soa(lp, pp, q, xs)
     fac = linalg.lu_factor(ev.phi_q)
     qd = K.joint_velocities_soa(fac, ev.phi_x, xds)
-    h = K.constraint_second_derivative_soa(lp, pp, q, qd, xs, xds)
+    h = K.constraint_second_derivative_soa(lp, pp, q, qd, xs, xds, ev)
     qdd = K.joint_accelerations_soa(fac, ev.phi_x, xdds, h)
     return DesignMotion(robot, q, qd, qdd, jnp.max(residual))
 

@@ -122,6 +122,33 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
     assert qd.shape == (6, 6)
 
 
+
+@pytest.mark.parametrize("types", CHAINS)
+def test_constraint_second_derivative_matches_forward_over_forward_autodiff(rng, types):
+    """The analytic h of eq. (7) (velocity-product recursion) against jvp-of-jvp of the
+    residual, at arbitrary (not solved) q, so Phi_r != 0 and every term of h_r counts; base,
+    world and end-effector frames rotated."""
+    from pkmjax import kinematics as K, soa as S
+    legs = [random_chain(rng, types, name=f"leg{i}") for i in range(6)]
+    base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    robot = pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
+                          world_rot=R.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
+                          ee_pos=(0.02, -0.01, 0.05),
+                          ee_rot=R.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    B = 4
+    q = S.from_last(jnp.asarray(rng.uniform(-np.pi, np.pi, (B, 6, 6))))
+    qd = S.from_last(jnp.asarray(rng.uniform(-2, 2, (B, 6, 6))))
+    x = S.from_last(jnp.asarray(rng.uniform(-0.6, 0.6, (B, 6))))
+    xd = S.from_last(jnp.asarray(rng.uniform(-1.5, 1.5, (B, 6))))
+    f = lambda qq, xx: K.constraint_residual_soa(lp, pp, qq, xx)
+    first = lambda qq, xx: jax.jvp(f, (qq, xx), (qd, xd))[1]
+    h_auto = jnp.stack(jax.jvp(first, (q, x), (qd, xd))[1], -1)
+    h = jnp.stack(K.constraint_second_derivative_soa(lp, pp, q, qd, x, xd), -1)
+    assert float(jnp.max(jnp.abs(h_auto))) > 1.0  # the check is not vacuous
+    np.testing.assert_allclose(h, h_auto, rtol=0, atol=1e-10 * float(jnp.max(jnp.abs(h_auto))))
+
 @pytest.fixture(scope="module")
 def ups_traj():
     robot = ups_robot()
