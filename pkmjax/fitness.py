@@ -77,7 +77,10 @@ def make_task(max_angle_deg=0.0, scenario: Scenario | str = "paper", ts=None, co
 
 
 class FitnessSettings(NamedTuple):
-    corner_ik: IKSettings = IKSettings(max_iter=40, tol_trans=1e-9, tol_rot=1e-9)
+    # mu = 0.3 (damping 0.3 |Phi|^2) converges in about half the iterations of mu = 1: with 20
+    # iterations it solves at least as many first-corner legs as mu = 1 with 40 did, for all
+    # four robots (random and optimised swarms, tilt 0 and 30; BENCHMARKS.md, session 6)
+    corner_ik: IKSettings = IKSettings(max_iter=20, tol_trans=1e-9, tol_rot=1e-9, mu=0.3)
     corner_restarts_first: int = 6  # random starts at the first corner solved (the last one)
     corner_restarts: int = 1  # random starts at the following corners (besides the warm start)
     traj_ik: IKSettings = IKSettings(max_iter=4, tol_trans=1e-9, tol_rot=1e-9)

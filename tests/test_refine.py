@@ -47,9 +47,15 @@ def _valid_start(name, task, lim):
     return ref, u, diag, q
 
 
-def test_directional_derivatives_match_central_differences(task, lim):
+def test_directional_derivatives_match_central_differences(lim):
     """Robot III: J v against central differences along 3 random directions v (J wrong in any
-    column shows up in a random direction with probability 1)."""
+    column shows up in a random direction with probability 1).
+
+    On a tilted task: at tilt 0 the legs of a pair mirror each other on the x and z edges, so
+    the largest active-joint velocity can be attained by two legs at once -- a kink of the max
+    where J is one one-sided derivative and the central difference their mean (seen for the
+    session-6 example design: 0.85 vs 1.01).  A tilt breaks that symmetry."""
+    task = F.make_task(15.0, ts=0.04)
     ref, u, diag, q = _valid_start("III", task, lim)
     m, J = ref.metrics_jacobian(u, q, task, lim)
     np.testing.assert_allclose(float(m.energy[0]), float(diag.energy[0]), rtol=1e-8)
