@@ -245,9 +245,12 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
     step_lim, lo, hi = limits = _step_limits(robot, settings)
     xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
     zeros = tuple(jnp.zeros_like(c) for c in q0)
+    # what depends on the pose only is computed for all samples at once, outside the scan
+    plat_all = K.platform_pose_soa(pp, xs_all[0])
+    rates = tuple(K.pose_rates_soa(pp, plat_all, v) for v in xs_all[1:])
 
-    def residual_state(q, xk):
-        phi = K.constraint_residual_soa(lp, pp, q, xk)
+    def residual_state(q, xk, plat):
+        phi = K.constraint_residual_soa(lp, pp, q, xk, plat)
         err = jnp.max(jnp.stack([jnp.abs(p) for p in phi], -1), axis=-1)
         return _converged(phi, settings), jnp.where(jnp.isfinite(err), err, jnp.inf)
 
@@ -263,16 +266,20 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
 
     def step(carry, inp):
         q, qd, qdd, (corr, corr_old), first, dead = carry
-        xk, xdk, xddk = inp
+        xk, plat, rate_d, rate_dd = inp
         qp = tuple(a + b * dt + 0.5 * c * dt * dt + 2 * e - f  # eq. (8) + error estimate
                    for a, b, c, e, f in zip(q, qd, qdd, corr, corr_old))
         qp = tuple(jnp.where(first, a, b) for a, b in zip(q, qp))
-        ev = K.evaluate_constraints_soa(lp, pp, qp, xk)
+        ev = K.evaluate_constraints_soa(lp, pp, qp, xk, plat)
         fac = linalg.lu_factor(ev.phi_q)
-        q1 = limited(qp, linalg.lu_solve(fac, tuple(-p for p in ev.phi)))
-        qd1 = K.joint_velocities_soa(fac, ev.phi_x, xdk)
-        qdd1 = K.joint_velocities_soa(fac, ev.phi_x, xddk)
-        conv1, err1 = residual_state(q1, xk)
+        # one solve for the three right-hand sides (stacked on a leading axis): the Newton
+        # step, qd = J~^-1 xd and J~^-1 xdd (eq. 5)
+        rd, rdd = K.constraint_rate_soa(ev, plat, rate_d), K.constraint_rate_soa(ev, plat, rate_dd)
+        sol = linalg.lu_solve(fac, tuple(-jnp.stack(jnp.broadcast_arrays(a, b, c))
+                                         for a, b, c in zip(ev.phi, rd, rdd)))
+        q1 = limited(qp, tuple(v[0] for v in sol))
+        qd1, qdd1 = tuple(v[1] for v in sol), tuple(v[2] for v in sol)
+        conv1, err1 = residual_state(q1, xk, plat)
 
         # Stragglers iterate (LM) until converged or max_iter.  A design that has already
         # failed earlier on the trajectory no longer iterates: its fitness is decided, and one
@@ -282,11 +289,11 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
 
         def body(c):
             qq, conv, err, its, k = c
-            evk = K.evaluate_constraints_soa(lp, pp, qq, xk)
+            evk = K.evaluate_constraints_soa(lp, pp, qq, xk, plat)
             d = lm_step_soa(evk, step_lim, settings)
             active = ~(conv | dead)
             qn = tuple(jnp.where(active, jnp.clip(a + b, l, h), a) for a, b, l, h in zip(qq, d, lo, hi))
-            convn, errn = residual_state(qn, xk)
+            convn, errn = residual_state(qn, xk, plat)
             return qn, convn, errn, its + active.astype(jnp.int32), k + 1
 
         q2, _, err2, its, _ = jax.lax.while_loop(
@@ -303,9 +310,9 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
         return (q2, qd1, qdd1, (corr_new, corr), jnp.array(False), dead), (q2, jnp.max(its))
 
     init = (q0, zeros, zeros, (zeros, zeros), jnp.array(True), jnp.array(False))
-    _, (q_t, its) = jax.lax.scan(step, init, xs_all)
+    _, (q_t, its) = jax.lax.scan(step, init, (xs_all[0], plat_all) + rates)
     # vectorised pass over all samples at the solutions
-    ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0])
+    ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0], plat_all)
     fac = linalg.lu_factor(ev.phi_q)
     qd = K.joint_velocities_soa(fac, ev.phi_x, xs_all[1])
     if exact_qdd:

@@ -90,12 +90,30 @@ def joint_transforms_soa(lp: LegParams, q):
 
 
 def leg_frames_soa(lp: LegParams, q):
-    """Joint frames j = 1..n of every leg in the robot base frame 0: list of (R, p)."""
+    """Joint frames j = 1..n of every leg in the robot base frame 0: list of (R, p).
+
+    R_j = R_{j-1} Rx(alpha_j) Rz(theta_j) and p_j = p_{j-1} + R_{j-1} (a_j, -sa_j d_j, ca_j d_j)
+    (modified DH, :func:`joint_transforms_soa`), written column by column: the columns of
+    R_{j-1} Rx(alpha_j) are (c0, ca c1 + sa c2, -sa c1 + ca c2), then Rz(theta_j) mixes the
+    first two, and p_j = p_{j-1} + a_j c0 + d_j (-sa c1 + ca c2).  About 48 elementwise
+    operations per joint instead of 74 for the generic 3x3 products: the FK is on every IK
+    iteration and every trajectory sample, where XLA's per-operation cost dominates."""
     R, p = lp.base_rot, lp.base_pos
+    c0, c1, c2 = S.col(R, 0), S.col(R, 1), S.col(R, 2)
     frames = []
-    for Rj, pj in joint_transforms_soa(lp, q):
-        p = S.vadd(p, S.mv(R, pj))
-        R = S.mm(R, Rj)
+    for j, qj in enumerate(q):
+        s = lp.prismatic[j]
+        qv = qj + lp.offset[j]
+        th = lp.theta[j] + (1.0 - s) * qv
+        dj = lp.d[j] + s * qv
+        ct, st = jnp.cos(th), jnp.sin(th)
+        ca, sa = lp.ca[j], lp.sa[j]
+        b1 = tuple(ca * u + sa * v for u, v in zip(c1, c2))
+        b2 = tuple(ca * v - sa * u for u, v in zip(c1, c2))
+        p = tuple(pk + lp.a[j] * u + dj * w for pk, u, w in zip(p, c0, b2))
+        c0, c1, c2 = (tuple(ct * u + st * v for u, v in zip(c0, b1)),
+                      tuple(ct * v - st * u for u, v in zip(c0, b1)), b2)
+        R = tuple((c0[k], c1[k], c2[k]) for k in range(3))
         frames.append((R, p))
     return frames
 
@@ -151,22 +169,25 @@ class ConstraintEval(NamedTuple):
     phi_q: tuple  # 6 x n nested tuple
     phi_x: tuple  # 6 x 6 nested tuple
     frames: list  # joint frames (R, p) in frame 0
+    rot_map: tuple  # 3 x 3: T(Phi_r)^-1 R_B^T, maps frame-0 angular velocities to Phi_r rates
 
 
-def constraint_residual_soa(lp, pp, q, x):
-    """Phi (eq. 4) for every leg: tuple of 6 arrays (..., m)."""
+def constraint_residual_soa(lp, pp, q, x, plat: PlatformPose | None = None):
+    """Phi (eq. 4) for every leg: tuple of 6 arrays (..., m).  ``plat``: the platform pose of x
+    if already computed (it depends on x only)."""
     frames = leg_frames_soa(lp, q)
-    plat = platform_pose_soa(pp, x)
+    plat = platform_pose_soa(pp, x) if plat is None else plat
     RE, pE = frames[-1]
     phit = S.vsub(pE, plat.rB)
     phir = S.rot_to_euler_xyz(S.mtm(plat.RB, RE))
     return phit + phir
 
 
-def evaluate_constraints_soa(lp, pp, q, x) -> ConstraintEval:
-    """Phi, dPhi/dq (block of one leg) and dPhi/dx at (q, x); analytic, see module doc."""
+def evaluate_constraints_soa(lp, pp, q, x, plat: PlatformPose | None = None) -> ConstraintEval:
+    """Phi, dPhi/dq (block of one leg) and dPhi/dx at (q, x); analytic, see module doc.
+    ``plat``: the platform pose of x if already computed."""
     frames = leg_frames_soa(lp, q)
-    plat = platform_pose_soa(pp, x)
+    plat = platform_pose_soa(pp, x) if plat is None else plat
     RE, pE = frames[-1]
     phit = S.vsub(pE, plat.rB)
     phir = S.rot_to_euler_xyz(S.mtm(plat.RB, RE))
@@ -185,7 +206,7 @@ def evaluate_constraints_soa(lp, pp, q, x) -> ConstraintEval:
     rot_x = S.mm(A, S.mm(R0T, plat.T))
     rows_x = [neg_R0T[i] + tuple(lev_T[i][k] + z for k in range(3)) for i in range(3)]
     rows_x += [(z, z, z) + tuple(-rot_x[i][k] + z for k in range(3)) for i in range(3)]
-    return ConstraintEval(phit + phir, tuple(rows_q), tuple(rows_x), frames)
+    return ConstraintEval(phit + phir, tuple(rows_q), tuple(rows_x), frames, A)
 
 
 def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | None = None):
@@ -251,6 +272,29 @@ def _euler_rate_matrix_dot(phi, phid):
     return ((z, z, cb * db),
             (z, -sa * da, -ca * cb * da + sa * sb * db),
             (z, ca * da, -sa * cb * da - ca * sb * db))
+
+
+class PoseRates(NamedTuple):
+    """Frame-0 rates of a pose velocity (depend on x and xd only), SoA (..., 1) or (..., m):
+    ``lin`` = R0^T xd_t, ``ang`` = R0^T T(x_r) xd_r (the platform's angular velocity)."""
+    lin: tuple
+    ang: tuple
+
+
+def pose_rates_soa(pp: PlatformParams, plat: PlatformPose, xd) -> PoseRates:
+    """:class:`PoseRates` of the pose velocity (or acceleration) xd: 6-tuple of (...,)."""
+    R0 = pp.world_rot
+    lin = S.mtv(R0, tuple(c[..., None] for c in xd[:3]))
+    ang = S.mtv(R0, S.mv(plat.T, tuple(c[..., None] for c in xd[3:])))
+    return PoseRates(lin, ang)
+
+
+def constraint_rate_soa(ev: ConstraintEval, plat: PlatformPose, rates: PoseRates):
+    """dPhi/dx xd from precomputed pose rates, without forming dPhi/dx (module doc):
+    (-R0^T xd_t + l x w, -T(Phi_r)^-1 R_B^T w) with w = ``rates.ang``, l = R0^T (r_B - r_E)."""
+    lw = S.vcross(plat.R0T_rBE, rates.ang)
+    rot = S.mv(ev.rot_map, rates.ang)
+    return tuple(b - a for a, b in zip(rates.lin, lw)) + tuple(-r for r in rot)
 
 
 def joint_velocities_soa(factors, phi_x, xd):

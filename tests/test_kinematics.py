@@ -149,6 +149,30 @@ def test_constraint_second_derivative_matches_forward_over_forward_autodiff(rng,
     assert float(jnp.max(jnp.abs(h_auto))) > 1.0  # the check is not vacuous
     np.testing.assert_allclose(h, h_auto, rtol=0, atol=1e-10 * float(jnp.max(jnp.abs(h_auto))))
 
+
+def test_constraint_rate_from_pose_rates_equals_dphi_dx_times_xd(rng):
+    """The trajectory scan's shortcut dPhi/dx xd (from R0^T xd_t and the platform's angular
+    velocity) against the full analytic dPhi/dx of the constraint evaluation."""
+    from pkmjax import kinematics as K, linalg, soa as S
+    legs = [random_chain(rng, "RPRPRR", name=f"leg{i}") for i in range(6)]
+    base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    robot = pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
+                          world_rot=R.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
+                          ee_pos=(0.02, -0.01, 0.05),
+                          ee_rot=R.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    q = S.from_last(jnp.asarray(rng.uniform(-np.pi, np.pi, (5, 6, 6))))
+    x = S.from_last(jnp.asarray(rng.uniform(-0.6, 0.6, (5, 6))))
+    xd = S.from_last(jnp.asarray(rng.uniform(-1.5, 1.5, (5, 6))))
+    plat = K.platform_pose_soa(pp, x)
+    ev = K.evaluate_constraints_soa(lp, pp, q, x, plat)
+    fast = jnp.stack(jnp.broadcast_arrays(*K.constraint_rate_soa(ev, plat,
+                                                                  K.pose_rates_soa(pp, plat, xd))), -1)
+    full = jnp.stack(linalg.matvec(ev.phi_x, tuple(c[..., None] for c in xd)), -1)
+    assert float(jnp.max(jnp.abs(full))) > 0.1
+    np.testing.assert_allclose(fast, full, rtol=0, atol=1e-12)
+
 @pytest.fixture(scope="module")
 def ups_traj():
     robot = ups_robot()
