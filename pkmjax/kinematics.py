@@ -72,17 +72,22 @@ def platform_params(robot: ParallelRobot) -> PlatformParams:
 
 # ----------------------------------------------------------------------------- legs
 
+def _joint_values(lp: LegParams, j: int, qj):
+    """cos and sin of the DH angle theta_j and the DH offset d_j of joint j at value qj
+    (a revolute joint turns theta, a prismatic one slides d)."""
+    s = lp.prismatic[j]
+    qv = qj + lp.offset[j]
+    th = lp.theta[j] + (1.0 - s) * qv
+    return jnp.cos(th), jnp.sin(th), lp.d[j] + s * qv
+
+
 def joint_transforms_soa(lp: LegParams, q):
     """Relative transforms T_{j-1,j}: list over joints of (R Mat3, p Vec3) in frame j-1.
 
     q: tuple over joints of arrays (..., m)."""
     out = []
     for j, qj in enumerate(q):
-        s = lp.prismatic[j]
-        qv = qj + lp.offset[j]
-        th = lp.theta[j] + (1.0 - s) * qv
-        dj = lp.d[j] + s * qv
-        ct, st = jnp.cos(th), jnp.sin(th)
+        ct, st, dj = _joint_values(lp, j, qj)
         R = S.rotx_rotz(lp.ca[j], lp.sa[j], ct, st)
         p = (lp.a[j] + 0 * dj, -lp.sa[j] * dj, lp.ca[j] * dj)
         out.append((R, p))
@@ -102,11 +107,7 @@ def leg_frames_soa(lp: LegParams, q):
     c0, c1, c2 = S.col(R, 0), S.col(R, 1), S.col(R, 2)
     frames = []
     for j, qj in enumerate(q):
-        s = lp.prismatic[j]
-        qv = qj + lp.offset[j]
-        th = lp.theta[j] + (1.0 - s) * qv
-        dj = lp.d[j] + s * qv
-        ct, st = jnp.cos(th), jnp.sin(th)
+        ct, st, dj = _joint_values(lp, j, qj)
         ca, sa = lp.ca[j], lp.sa[j]
         b1 = tuple(ca * u + sa * v for u, v in zip(c1, c2))
         b2 = tuple(ca * v - sa * u for u, v in zip(c1, c2))

@@ -123,19 +123,24 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
 
 
 
+def _rotated_robot(rng, types):
+    """A random robot whose base (world), end-effector and coupling frames are all rotated."""
+    legs = [random_chain(rng, types, name=f"leg{i}") for i in range(6)]
+    base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
+    return pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
+                         world_rot=R.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
+                         ee_pos=(0.02, -0.01, 0.05),
+                         ee_rot=R.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+
+
 @pytest.mark.parametrize("types", CHAINS)
 def test_constraint_second_derivative_matches_forward_over_forward_autodiff(rng, types):
     """The analytic h of eq. (7) (velocity-product recursion) against jvp-of-jvp of the
     residual, at arbitrary (not solved) q, so Phi_r != 0 and every term of h_r counts; base,
     world and end-effector frames rotated."""
     from pkmjax import kinematics as K, soa as S
-    legs = [random_chain(rng, types, name=f"leg{i}") for i in range(6)]
-    base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    robot = pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
-                          world_rot=R.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
-                          ee_pos=(0.02, -0.01, 0.05),
-                          ee_rot=R.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+    robot = _rotated_robot(rng, types)
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     B = 4
     q = S.from_last(jnp.asarray(rng.uniform(-np.pi, np.pi, (B, 6, 6))))
@@ -154,13 +159,7 @@ def test_constraint_rate_from_pose_rates_equals_dphi_dx_times_xd(rng):
     """The trajectory scan's shortcut dPhi/dx xd (from R0^T xd_t and the platform's angular
     velocity) against the full analytic dPhi/dx of the constraint evaluation."""
     from pkmjax import kinematics as K, linalg, soa as S
-    legs = [random_chain(rng, "RPRPRR", name=f"leg{i}") for i in range(6)]
-    base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    robot = pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
-                          world_rot=R.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
-                          ee_pos=(0.02, -0.01, 0.05),
-                          ee_rot=R.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+    robot = _rotated_robot(rng, "RPRPRR")
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     q = S.from_last(jnp.asarray(rng.uniform(-np.pi, np.pi, (5, 6, 6))))
     x = S.from_last(jnp.asarray(rng.uniform(-0.6, 0.6, (5, 6))))
