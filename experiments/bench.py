@@ -27,14 +27,15 @@ def _peak_rss_mb():
 
 
 def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
-                     xla_fusion=False, trajectory_chunk=None):
+                     xla_fusion=False, trajectory_chunk=None, scan_chunk=None):
     """(compile_s, median generation_s, n_samples) of a PSO on one robot (``devices``: shard
     the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
-    ``trajectory_chunk``: see FitnessSettings)."""
+    ``trajectory_chunk``, ``scan_chunk``: see FitnessSettings)."""
     import jax
     from pkmjax import fitness as F, optimise
     task = F.make_task(tilt, ts=ts)
-    fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk))
+    fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk,
+                                                           scan_chunk=scan_chunk))
     cfg = optimise.OptimiserConfig(method=method, population_size=particles, generations=n_gen,
                                    seed=seed, devices=devices, xla_fusion=xla_fusion)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
@@ -105,7 +106,7 @@ def time_stages(fit, task, U, repeats=2):
     cs = run("corner_ik", corners, U)
     # as in the fitness (evaluate_swarm), only the designs that pass stages 1-4 reach the
     # trajectory stages; here they run as one batch (the fitness: chunks of
-    # trajectory_chunk_size)
+    # scan_chunk_size and trajectory_chunk_size)
     alive = np.asarray(~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3]))
     idx = np.nonzero(alive)[0]
     if idx.size:
@@ -155,8 +156,11 @@ def main(argv=None):
                    help="compile the generation step with XLA's fusion pass (default off, as "
                         "OptimiserConfig.xla_fusion)")
     p.add_argument("--trajectory-chunk", type=int, default=None,
-                   help="designs per batched call of the trajectory stages (default: "
-                        "FitnessSettings' choice, ceil(P / 10) on the CPU)")
+                   help="designs per batched call of the vectorised trajectory stages "
+                        "(default: FitnessSettings' choice, ceil(P / 25) on the CPU)")
+    p.add_argument("--scan-chunk", type=int, default=None,
+                   help="designs per batched call of the trajectory IK scan (default: "
+                        "FitnessSettings' choice, ceil(P / 6) on the CPU)")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: stages robots scaling_particles scaling_samples baseline")
     a = p.parse_args(argv)
@@ -176,18 +180,19 @@ def main(argv=None):
 
     say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations")
     fusion = a.xla_fusion == "on"
-    opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk)
+    opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk)
     compile_s, gen_s, n_samples, fit, task, state = time_generations(
         a.robot, a.tilt, ts, P, G, devices=a.devices, xla_fusion=fusion,
-        trajectory_chunk=a.trajectory_chunk)
+        trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk)
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
-    from pkmjax.fitness import trajectory_chunk_size
+    from pkmjax.fitness import scan_chunk_size, trajectory_chunk_size
     fusion_on = fusion or not compiler_options()
     chunk = trajectory_chunk_size(P, fit.settings)
+    scan_chunk = scan_chunk_size(P, fit.settings)
     res = dict(device=f"{jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
                       f"{jax.local_device_count()} device(s), swarm sharded over "
                       f"{a.devices or 1}, generation step compiled with XLA fusion "
-                      f"{'on' if fusion_on else 'off'}, trajectory chunk {chunk})",
+                      f"{'on' if fusion_on else 'off'}, scan chunk {scan_chunk}, trajectory chunk {chunk})",
                dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
                compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))

@@ -32,7 +32,8 @@ from . import dynamics as D
 from . import kinematics as K
 from . import mass, paper
 from . import soa as S
-from .ik import IKSettings, pose_ik, trajectory_ik_soa
+from .ik import (IKSettings, pose_ik, trajectory_ik_soa, trajectory_scan_soa,
+                 trajectory_solution_soa)
 from .scenario import Scenario, get_scenario
 from .trajectory import Trajectory, cube_corners, multipoint_trajectory
 
@@ -92,9 +93,12 @@ class FitnessSettings(NamedTuple):
     flip_rel: float = 0.5
     flip_ignore: float = 0.1
     cond_limit: float = 1e3
-    # designs per batched call of the trajectory stages (see :func:`evaluate_swarm`); None:
-    # ceil(P / 10) on the CPU, P elsewhere
+    # designs per batched call of the vectorised trajectory stages (solution pass, kinematic
+    # checks, dynamics; see :func:`evaluate_swarm`); None: ceil(P / 25) on the CPU, P elsewhere
     trajectory_chunk: int | None = None
+    # designs per batched call of the sequential trajectory IK scan; None: ceil(P / 6) on the
+    # CPU, P elsewhere
+    scan_chunk: int | None = None
 
 
 class Limits(NamedTuple):
@@ -368,16 +372,50 @@ def design_key(u, seed: int = 0):
     return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
 
 
-def trajectory_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
-    """Designs per batched call of the trajectory stages: ``settings.trajectory_chunk``, or
-    ceil(P / 10) on the CPU (a chunk costs about as much per design as the whole swarm does,
-    so small chunks waste little) and P on other backends (parallel hardware wants width)."""
-    k = settings.trajectory_chunk
+def _chunk(n_designs: int, k, name: str, cpu_divisor: int) -> int:
     if k is None:
-        k = -(-n_designs // 10) if jax.default_backend() == "cpu" else n_designs
-    if not (isinstance(k, (int, np.integer)) and k >= 1):
-        raise ValueError(f"trajectory_chunk must be None or an int >= 1, got {k!r}")
+        k = -(-n_designs // cpu_divisor) if jax.default_backend() == "cpu" else n_designs
+    if not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and k >= 1):
+        raise ValueError(f"{name} must be None or an int >= 1, got {k!r}")
     return int(min(k, n_designs))
+
+
+def trajectory_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
+    """Designs per batched call of the vectorised trajectory stages (solution pass of the
+    trajectory IK, kinematic checks, dynamics): ``settings.trajectory_chunk``, or ceil(P / 25)
+    on the CPU and P on other backends (parallel hardware wants width).  On the CPU their cost
+    is linear in the designs (about 0.08 s per design for 1216 samples, the same at 2 and at
+    30 designs per call), so small chunks only cut the padding of the last one."""
+    return _chunk(n_designs, settings.trajectory_chunk, "trajectory_chunk", 25)
+
+
+def scan_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
+    """Designs per batched call of the sequential trajectory IK scan: ``settings.scan_chunk``,
+    or ceil(P / 6) on the CPU and P elsewhere.  A scan call costs a fixed ~0.25 s (1216 steps
+    of ~2100 small operations) plus ~0.05 s per design on the CPU (BENCHMARKS.md, session 7),
+    so it wants wider calls than the vectorised stages."""
+    return _chunk(n_designs, settings.scan_chunk, "scan_chunk", 6)
+
+
+def _packed_loop(run, n_alive, order, P, K, template, init=None):
+    """Run ``run(idx (K,)) -> pytree with leading axis K`` over the alive designs ``order[:n_alive]``
+    in chunks of K (a ``while_loop`` with ceil(n_alive / K) trips), scattering each result
+    into buffers with leading axis P (``init``, else zeros of ``template``'s shapes)."""
+    buffers = init if init is not None else jax.tree.map(
+        lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
+
+    def body(carry):
+        i, buf = carry
+        slot = i * K + jnp.arange(K)
+        idx = order[jnp.minimum(slot, P - 1)]
+        # slots past the last alive design repeat one; their results are dropped (index P)
+        target = jnp.where(slot < n_alive, idx, P)
+        out = run(idx)
+        buf = jax.tree.map(lambda b, o: b.at[target].set(o, mode="drop"), buf, out)
+        return i + 1, buf
+
+    n_chunks = (n_alive + K - 1) // K
+    return jax.lax.while_loop(lambda c: c[0] < n_chunks, body, (jnp.int32(0), buffers))[1]
 
 
 def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Task, lim: Limits,
@@ -387,12 +425,14 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     Stages 1-4 run for every design.  The trajectory stages (IK along the trajectory,
     kinematic checks, dynamics: most of the cost) run only for the designs that passed
     stages 1-4 -- in the paper's swarms 70-98 % fail there, and their fitness is already
-    decided by the masked ladder.  Those designs are packed (alive first, stable order) into
-    chunks of :func:`trajectory_chunk_size` and evaluated chunk by chunk in a
-    ``lax.while_loop`` whose trip count is the number of chunks needed, so the whole swarm is
-    still one batched, jittable call.  Results equal those of :func:`evaluate_robot` per design;
-    for designs that failed stages 1-4 the trajectory diagnostics are not computed and read 0
-    (energy, max_cond, stress_ratio, first_failure, range_trajectory).
+    decided by the masked ladder.  Those designs are packed (alive first, stable order) and
+    evaluated chunk by chunk in ``lax.while_loop``s whose trip counts are the numbers of chunks
+    needed, so the whole swarm is still one batched, jittable call: first the sequential
+    trajectory IK scan (chunks of :func:`scan_chunk_size`, its joint trajectories kept in a
+    (P, T, m, n) buffer), then the vectorised stages (chunks of :func:`trajectory_chunk_size`).
+    Results equal those of :func:`evaluate_robot` per design; for designs that failed stages
+    1-4 the trajectory diagnostics are not computed and read 0 (energy, max_cond,
+    stress_ratio, first_failure, range_trajectory).
 
     Returns Diagnostics (P,), and with ``with_solution`` the joint trajectories q (P, T, m, n)
     (zeros for designs not run)."""
@@ -408,42 +448,43 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
 
     robots, cs = jax.vmap(corners)(pop, keys)
     alive = ~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3])  # (P,)
+    n_alive = jnp.sum(alive.astype(jnp.int32))
+    order = jnp.argsort(~alive, stable=True)  # alive designs first
+    pick = lambda idx: jax.tree.map(lambda v: v[idx], robots)
 
-    def trajectory_stages(robot, q_start):
-        sol = stage_trajectory(robot, task, st, lim, q_start)
+    def scan_one(robot, q_start):
+        q_t, its = trajectory_scan_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start),
+                                       task.dt, st.traj_ik, lim.traj_fail_tol)
+        return S.to_last(q_t), its
+
+    def scan_chunk(idx):
+        return jax.vmap(scan_one)(pick(idx), cs.q[idx, 0])
+
+    Ks = scan_chunk_size(P, st)
+    q_all, its_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,
+                                  jax.eval_shape(scan_chunk, jnp.zeros((Ks,), jnp.int32)))
+
+    def vectorised_stages(robot, q_t, its):
+        sol = trajectory_solution_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_t),
+                                      lim.traj_fail_tol, its)
         ks = stage_kinematic_checks(robot, task, lim, sol)
         ds = stage_dynamics(robot, task, sc, lim, sol)
-        out = (ks, ds, sol.first_failure)
-        return out + (S.to_last(sol.q),) if with_solution else out
+        return ks, ds, sol.first_failure
 
-    def run_chunk(idx):
-        pick = lambda v: v[idx]
-        return jax.vmap(trajectory_stages)(jax.tree.map(pick, robots), cs.q[idx, 0])
+    def stages_chunk(idx):
+        return jax.vmap(vectorised_stages)(pick(idx), q_all[idx], its_all[idx])
 
     Kc = trajectory_chunk_size(P, st)
-    n_alive = jnp.sum(alive.astype(jnp.int32))
-    n_chunks = (n_alive + Kc - 1) // Kc
-    order = jnp.argsort(~alive, stable=True)  # alive designs first
-    template = jax.eval_shape(run_chunk, jnp.zeros((Kc,), jnp.int32))
-    buffers = jax.tree.map(lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
-
-    def body(carry):
-        i, buf = carry
-        slot = i * Kc + jnp.arange(Kc)
-        idx = order[jnp.minimum(slot, P - 1)]
-        # slots past the last alive design repeat one; their results are dropped (index P)
-        target = jnp.where(slot < n_alive, idx, P)
-        out = run_chunk(idx)
-        buf = jax.tree.map(lambda b, o: b.at[target].set(o, mode="drop"), buf, out)
-        return i + 1, buf
-
     # designs not run keep the zero buffers: no violated trajectory stage flag, first_failure 0
     # (no sample solved); their fitness comes from stages 1-4
-    _, buffers = jax.lax.while_loop(lambda c: c[0] < n_chunks, body, (jnp.int32(0), buffers))
-    ks, ds, first_failure = buffers[:3]
+    ks, ds, first_failure = _packed_loop(
+        stages_chunk, n_alive, order, P, Kc,
+        jax.eval_shape(stages_chunk, jnp.zeros((Kc,), jnp.int32)))
     diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
         robots, cs, ks, ds, first_failure)
-    return (diag, buffers[3]) if with_solution else diag
+    if not with_solution:
+        return diag
+    return diag, jnp.where(jnp.isfinite(q_all), q_all, 0.0)
 
 
 def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
@@ -456,7 +497,7 @@ def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
     what gradient refinement (:mod:`pkmjax.refine`) differentiates around."""
     spec = paper.robot_spec(robot_name)
     sc = get_scenario(scenario)
-    trajectory_chunk_size(1, settings)  # validate early
+    trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)  # validate early
 
     def evaluate(pop, task: Task, limits: Limits):
         pop = jnp.asarray(pop)

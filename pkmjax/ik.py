@@ -231,16 +231,25 @@ class TrajectorySolution(NamedTuple):
 
 def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSettings,
                       fail_tol: float, exact_qdd: bool = True) -> TrajectorySolution:
-    """Trajectory IK, SoA core of :func:`trajectory_ik`.
+    """Trajectory IK, SoA core of :func:`trajectory_ik`: :func:`trajectory_scan_soa` (the
+    sequential part) then :func:`trajectory_solution_soa` (one vectorised pass).
 
-    The sequential part (``lax.scan`` over samples) is kept lean because its per-step cost is
-    paid 1200 times on small arrays: each sample takes one Newton step from the prediction
-    of eq. (8) (plus the linear extrapolation of the two previous samples' prediction errors),
-    checks the residual, and only stragglers iterate further (LM, ``while_loop``).
-    The prediction uses qd = J~^-1 xd and qdd = J~^-1 xdd from the Jacobian at the predicted
-    point (the J~^-1-dot term is dropped there, as in the reference).  Then one vectorised pass
-    over all samples evaluates the constraints at the solutions, flags failures and computes
-    the exact qd (eq. 5) and qdd (eq. 7)."""
+    x, xd, xdd (T, 6); q0 SoA (m, n) (batch (m,)); returns the solution with batch (T, m)."""
+    q_t, its = trajectory_scan_soa(robot, x, xd, xdd, q0, dt, settings, fail_tol)
+    return trajectory_solution_soa(robot, x, xd, xdd, q_t, fail_tol, its, exact_qdd)
+
+
+def trajectory_scan_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSettings,
+                        fail_tol: float):
+    """The sequential part of the trajectory IK: ``(q_t, iterations)``, q_t SoA with batch
+    (T, m) (leading sample axis), iterations (T,) LM iterations after the first Newton step.
+
+    Kept lean because its per-step cost is paid 1200 times on small arrays: each sample takes
+    one Newton step from the prediction of eq. (8) (plus the linear extrapolation of the two
+    previous samples' prediction errors), checks the residual, and only stragglers iterate
+    further (LM, ``while_loop``).  The prediction uses qd = J~^-1 xd and qdd = J~^-1 xdd from
+    the Jacobian at the predicted point (the J~^-1-dot term is dropped there, as in the
+    reference)."""
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     step_lim, lo, hi = limits = _step_limits(robot, settings)
     xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
@@ -311,7 +320,17 @@ def trajectory_ik_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSett
 
     init = (q0, zeros, zeros, (zeros, zeros), jnp.array(True), jnp.array(False))
     _, (q_t, its) = jax.lax.scan(step, init, (xs_all[0], plat_all) + rates)
-    # vectorised pass over all samples at the solutions
+    return q_t, its
+
+
+def trajectory_solution_soa(robot: ParallelRobot, x, xd, xdd, q_t, fail_tol: float, its,
+                            exact_qdd: bool = True) -> TrajectorySolution:
+    """One vectorised pass over all samples at the scan's solutions q_t (SoA, batch (T, m)):
+    the constraints there, failure flags (largest residual > ``fail_tol`` or a non-finite
+    value), the exact qd (eq. 5) and qdd (eq. 7)."""
+    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
+    plat_all = K.platform_pose_soa(pp, xs_all[0])
     ev = K.evaluate_constraints_soa(lp, pp, q_t, xs_all[0], plat_all)
     fac = linalg.lu_factor(ev.phi_q)
     qd = K.joint_velocities_soa(fac, ev.phi_x, xs_all[1])

@@ -154,12 +154,13 @@ def test_tiny_pso_finds_a_valid_design_deterministically(fit3):
 
 def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, task):
     """The fitness runs the trajectory stages only for designs that passed stages 1-4, packed
-    into chunks (ceil(16 / 10) = 2 designs per chunk here, so several chunks); the reference is
-    the plain per-design pipeline (evaluate_robot: every stage for every design) vmapped over
-    the same swarm."""
+    into chunks (scan: ceil(16 / 6) = 3 designs per chunk, vectorised stages: ceil(16 / 25) = 1,
+    so several chunks of each, the last scan chunk padded); the reference is the plain
+    per-design pipeline (evaluate_robot: every stage for every design) vmapped over the same
+    swarm."""
     f, fj = fit3
     spec, sc, st = f.spec, f.scenario, f.settings
-    assert F.trajectory_chunk_size(16, st) == 2
+    assert F.scan_chunk_size(16, st) == 3 and F.trajectory_chunk_size(16, st) == 1
     lim = F.default_limits(sc, st)
     rng = np.random.default_rng(0)
     u0 = np.asarray(paper.EXAMPLE_DESIGNS["III"])
@@ -185,8 +186,11 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
                                    np.asarray(getattr(dense, name))[ran], rtol=1e-10,
                                    err_msg=name)
         assert np.all(np.asarray(getattr(packed, name))[~ran] == 0), name
+    assert ran.sum() % 3 != 0, "the last scan chunk should be padded"
     with pytest.raises(ValueError, match="trajectory_chunk"):
         F.make_fitness("III", settings=F.FitnessSettings(trajectory_chunk=0))
+    with pytest.raises(ValueError, match="scan_chunk"):
+        F.make_fitness("III", settings=F.FitnessSettings(scan_chunk=2.5))
 
 
 unit = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1.0),
