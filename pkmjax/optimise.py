@@ -22,6 +22,7 @@ import difflib
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from functools import partial
 from typing import Any, Callable, NamedTuple
@@ -77,6 +78,10 @@ class OptimiserConfig:
             k does not divide is padded with copies of its first particle, and the padding is
             dropped before ``tell``, so results equal the unsharded ones.  Under
             ``jax.distributed.initialize`` the devices are those of every process.
+            On the CPU, devices forced with ``--xla_force_host_platform_device_count``
+            share the cores and give no speed-up; at full size (100 particles, 1216
+            samples) the sharded generation deadlocked in XLA's CPU runtime (jaxlib 0.10.2,
+            BENCHMARKS.md session 7), so a warning is issued there.
         xla_fusion: compile the generation step with XLA's fusion pass.  Default ``False``
             (:func:`pkmjax.jit`): on the CPU the full-size generation (robot III, 100 x 1216
             samples) then compiles in about half the time, runs ~20 % faster and needs ~25 %
@@ -260,6 +265,11 @@ def swarm_mesh(n_devices: int):
         raise ValueError(f"devices={n_devices} but only {len(devs)} devices are visible "
                          f"({devs[0].platform}); on CPU, XLA_FLAGS="
                          f"--xla_force_host_platform_device_count={n_devices} fakes more")
+    if n_devices > 1 and devs[0].platform == "cpu":
+        warnings.warn(f"sharding the swarm over {n_devices} forced CPU devices: they share the "
+                      "cores (no speed-up), and at full size XLA's CPU runtime has deadlocked "
+                      "running such programs (pkmjax BENCHMARKS.md, session 7)", RuntimeWarning,
+                      stacklevel=2)
     return jax.sharding.Mesh(np.array(devs[:n_devices]), ("swarm",))
 
 
