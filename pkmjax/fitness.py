@@ -397,12 +397,11 @@ def scan_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     return _chunk(n_designs, settings.scan_chunk, "scan_chunk", 6)
 
 
-def _packed_loop(run, n_alive, order, P, K, template, init=None):
+def _packed_loop(run, n_alive, order, P, K, template):
     """Run ``run(idx (K,)) -> pytree with leading axis K`` over the alive designs ``order[:n_alive]``
     in chunks of K (a ``while_loop`` with ceil(n_alive / K) trips), scattering each result
-    into buffers with leading axis P (``init``, else zeros of ``template``'s shapes)."""
-    buffers = init if init is not None else jax.tree.map(
-        lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
+    into zero buffers of ``template``'s shapes with leading axis P."""
+    buffers = jax.tree.map(lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
 
     def body(carry):
         i, buf = carry
