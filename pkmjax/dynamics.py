@@ -169,53 +169,95 @@ class DynamicsSoA(NamedTuple):
     cond_J: jax.Array | None
 
 
+class LegDynamics(NamedTuple):
+    """Per-leg terms of the inverse dynamics, SoA, batch (..., m): what needs no other leg."""
+    tau: tuple  # joint forces of the free chain (eq. 14), over joints
+    forces: list  # free-chain joint wrenches (see :func:`rnea_soa`)
+    moments: list
+    y_tau: tuple  # Phi_q^-T tau
+    y_act: tuple  # Phi_q^-T e_a
+    legs_x: tuple  # J~^-T tau = -Phi_x^T y_tau, the leg's share of tau_x (6)
+    jrow: tuple  # the leg's row of J^-1 (eq. 6), -Phi_x^T y_act (6)
+
+
+def leg_dynamics_soa(lp, li, ev: K.ConstraintEval, fac, qd, qdd, g0, e_act) -> LegDynamics:
+    """RNEA of the free chain and its projection onto x (eq. 12, 14), one transposed solve per
+    leg with the LU factors ``fac`` of Phi_q.  e_act: tuple over joints of 0/1 arrays (m,)
+    selecting the actuated joint; g0: gravity Vec3 in frame 0."""
+    tau, forces, moments = rnea_soa(lp, li, ev.frames, qd, qdd, g0)
+    # J~_i^-T tau_i = -Phi_x^T y,  y = Phi_q^-T tau_i
+    y_tau = linalg.lu_solve_transpose(fac, tau)
+    y_act = linalg.lu_solve_transpose(fac, e_act)
+    legs_x = tuple(-sum(y_tau[i] * ev.phi_x[i][k] for i in range(6)) for k in range(6))
+    jrow = tuple(-sum(y_act[i] * ev.phi_x[i][k] for i in range(6)) for k in range(6))
+    return LegDynamics(tau, forces, moments, y_tau, y_act, legs_x, jrow)
+
+
+def actuator_forces_soa(legs_x, jrow, tau_P):
+    """The coupling of the legs (eq. 12-13): tau_x = sum_i J~_i^-T tau_i + tau_P, and
+    J^-T tau_a = tau_x.  legs_x, jrow: 6-tuples of (..., m) (leg axis last, m = 6);
+    tau_P: 6-tuple of (...).  Returns (tau_a tuple over legs of (...), tau_x, J^-1 as an
+    m x 6 nested tuple of (...))."""
+    m = legs_x[0].shape[-1]
+    tau_x = tuple(jnp.sum(legs_x[k], axis=-1) + tau_P[k] for k in range(6))
+    # J^-1: row i = actuated row of leg i (eq. 6); solve (J^-1)^T tau_a = tau_x (eq. 13)
+    Jinv = tuple(tuple(jrow[k][..., i] for k in range(6)) for i in range(m))
+    tau_a = linalg.lu_solve_transpose(linalg.lu_factor(Jinv), tau_x)
+    return tau_a, tau_x, Jinv
+
+
+def cut_wrenches_soa(ev: K.ConstraintEval, leg: LegDynamics, tau_a):
+    """Coupling wrench w_B (eq. 16) and the total cut wrench of every joint (eq. 17-18), given
+    each leg's actuator force tau_a (..., m).  Returns (f_B, m_B, joint forces, joint moments),
+    Vec3s / lists over joints of Vec3 (..., m)."""
+    # y = Phi_q^-T (tau_i - tau_a e_a);  w_B = (y_t, A^T y_r), A = T(Phi_r)^-1 R_B^T = ev.rot_map
+    y_B = tuple(yt - tau_a * ya for yt, ya in zip(leg.y_tau, leg.y_act))
+    fB = y_B[:3]
+    mB = S.mtv(ev.rot_map, y_B[3:6])
+    # free-chain wrench minus the transported coupling wrench
+    pE = ev.frames[-1][1]
+    jf, jm = [], []
+    for (R, pj), f, mo in zip(ev.frames, leg.forces, leg.moments):
+        jf.append(S.vsub(f, fB))
+        jm.append(S.vsub(mo, S.vadd(mB, S.vcross(S.vsub(pE, pj), fB))))
+    return fB, mB, jf, jm
+
+
+def actuated_mask_soa(robot: ParallelRobot, dtype):
+    """Tuple over joints of 0/1 arrays (m,) selecting each leg's actuated joint."""
+    return tuple(jnp.asarray(robot.actuated_mask[:, j], dtype=dtype) for j in range(robot.n_joints))
+
+
+def gravity_base(robot: ParallelRobot):
+    """Gravity as a Vec3 in the robot base frame 0."""
+    return S.mtv(S.mat_from_last(robot.world_rot), S.from_last(robot.gravity))
+
+
 def inverse_dynamics_soa(robot: ParallelRobot, lp, pp, li, q, qd, qdd, x, xd, xdd,
                          ev: K.ConstraintEval | None = None, fac=None, with_cond=False):
     """Core of :func:`inverse_dynamics` on SoA values (q etc. tuples over joints of
     (..., m); x tuples of 6 arrays (...)).  ``ev``/``fac``: constraint evaluation and LU of
-    Phi_q at (q, x) if the caller has them (the trajectory IK does)."""
+    Phi_q at (q, x) if the caller has them (the trajectory IK does).
+
+    Composes :func:`leg_dynamics_soa` (per leg), :func:`actuator_forces_soa` (the coupling)
+    and :func:`cut_wrenches_soa` (per leg)."""
     if ev is None:
         ev = K.evaluate_constraints_soa(lp, pp, q, x)
     if fac is None:
         fac = linalg.lu_factor(ev.phi_q)
-    n = len(q)
-    m = robot.n_legs
-    g0 = S.mtv(S.mat_from_last(robot.world_rot), S.from_last(robot.gravity))
-    tau, forces, moments = rnea_soa(lp, li, ev.frames, qd, qdd, g0)
-    # J~_i^-T tau_i = -Phi_x^T y,  y = Phi_q^-T tau_i
-    y_tau = linalg.lu_solve_transpose(fac, tau)
-    e_act = tuple(jnp.asarray(robot.actuated_mask[:, j], dtype=q[0].dtype) for j in range(n))
-    y_act = linalg.lu_solve_transpose(fac, e_act)
-    legs_x = tuple(-sum(y_tau[i] * ev.phi_x[i][k] for i in range(6)) for k in range(6))
+    e_act = actuated_mask_soa(robot, q[0].dtype)
+    leg = leg_dynamics_soa(lp, li, ev, fac, qd, qdd, gravity_base(robot), e_act)
     tau_P = platform_generalised_force_soa(robot, x, xd, xdd, robot.gravity)
-    tau_x = tuple(jnp.sum(legs_x[k], axis=-1) + tau_P[k] for k in range(6))
-    # J^-1: row i = actuated row of leg i (eq. 6); solve (J^-1)^T tau_a = tau_x (eq. 13)
-    jrow = tuple(-sum(y_act[i] * ev.phi_x[i][k] for i in range(6)) for k in range(6))
-    Jinv = tuple(tuple(jrow[k][..., i] for k in range(6)) for i in range(m))
-    facJ = linalg.lu_factor(Jinv)
-    tau_a_list = linalg.lu_solve_transpose(facJ, tau_x)
+    tau_a_list, tau_x, Jinv = actuator_forces_soa(leg.legs_x, leg.jrow, tau_P)
     tau_a = jnp.stack(tau_a_list, axis=-1)  # (..., m)
-    # coupling wrench (eq. 16): y = Phi_q^-T (tau_i - tau_a e_a);  w_B = (y_t, A^T y_r)
-    y_B = tuple(yt - tau_a * ya for yt, ya in zip(y_tau, y_act))
-    plat = K.platform_pose_soa(pp, x)
-    Tinv = S.euler_xyz_rate_matrix_inv(ev.phi[3:])
-    A = S.mm(Tinv, S.mT(plat.RB))
-    fB = y_B[:3]
-    mB = S.mtv(A, y_B[3:6])
-    # total cut wrench in every joint (eq. 17-18): free-chain wrench minus transported w_B
-    pE = ev.frames[-1][1]
-    jf, jm = [], []
-    for j in range(n):
-        pj = ev.frames[j][1]
-        jf.append(S.vsub(forces[j], fB))
-        jm.append(S.vsub(moments[j], S.vadd(mB, S.vcross(S.vsub(pE, pj), fB))))
+    fB, mB, jf, jm = cut_wrenches_soa(ev, leg, tau_a)
     qd_a = sum(e * v for e, v in zip(e_act, qd))
     drive_power = tau_a * qd_a
     power = jnp.sum(drive_power, axis=-1)
     cond = None
     if with_cond:
         cond = condition_number_soa(Jinv)
-    return DynamicsSoA(tau_a_list, tau_x, tau, fB + mB, jf, jm, drive_power, power, cond), Jinv
+    return DynamicsSoA(tau_a_list, tau_x, leg.tau, fB + mB, jf, jm, drive_power, power, cond), Jinv
 
 
 def condition_number_soa(A):
@@ -244,7 +286,7 @@ def leg_rnea(robot: ParallelRobot, q, qd, qdd, gravity=True):
     lp = K.leg_params(robot)
     qs, qds, qdds = (S.from_last(jnp.asarray(v)) for v in (q, qd, qdd))
     frames = K.leg_frames_soa(lp, qs)
-    g0 = S.mtv(S.mat_from_last(robot.world_rot), S.from_last(robot.gravity))
+    g0 = gravity_base(robot)
     if not gravity:
         g0 = tuple(0 * c for c in g0)
     tau, f, mo = rnea_soa(lp, leg_inertia(robot), frames, qds, qdds, g0)

@@ -32,8 +32,8 @@ from . import dynamics as D
 from . import kinematics as K
 from . import mass, paper
 from . import soa as S
-from .ik import (IKSettings, pose_ik, trajectory_ik_soa, trajectory_scan_soa,
-                 trajectory_solution_soa)
+from .ik import IKSettings, pose_ik, trajectory_ik_soa, trajectory_scan_soa
+from .legwise import trajectory_stages_legwise as legwise_stages
 from .scenario import Scenario, get_scenario
 from .trajectory import Trajectory, cube_corners, multipoint_trajectory
 
@@ -265,10 +265,15 @@ class KinematicStage(NamedTuple):
 
 def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
     """Stages 5-8: trajectory IK failure, joint range, active joint velocity, configuration flip."""
+    return kinematic_checks(robot, task, lim, S.to_last(sol.q), S.to_last(sol.qd),
+                            sol.first_failure)
+
+
+def kinematic_checks(robot, task: Task, lim: Limits, q, qd, first_failure):
+    """Core of :func:`stage_kinematic_checks` on q, qd (T, m, n)."""
     dtype = robot.dh_a.dtype
     n_t = task.x.shape[0]
-    q, qd = S.to_last(sol.q), S.to_last(sol.qd)
-    frac5 = 1.0 - sol.first_failure.astype(dtype) / n_t
+    frac5 = 1.0 - first_failure.astype(dtype) / n_t
     rho6 = range_excess(robot, q, lim)
     act = jnp.asarray(robot.actuated_mask, dtype=dtype)
     pris = jnp.asarray(robot.prismatic, dtype=dtype)
@@ -283,7 +288,7 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
     flip_t = jnp.any(considered & (rel > lim.flip_rel), axis=(-2, -1))
     k_flip = jnp.where(jnp.any(flip_t), jnp.argmax(flip_t) + 1, n_t)
     frac8 = 1.0 - k_flip.astype(dtype) / n_t
-    flags = (sol.first_failure < n_t, rho6 > 0, rho7 > 0, k_flip < n_t)
+    flags = (first_failure < n_t, rho6 > 0, rho7 > 0, k_flip < n_t)
     return KinematicStage(joint_ranges(robot, q), frac5, rho6, rho7, frac8, flags)
 
 
@@ -297,22 +302,33 @@ class DynamicStage(NamedTuple):
 def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol):
     """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
     from the cut wrenches, grid energy (eq. 19-21)."""
-    dtype = robot.dh_a.dtype
-    mm = sc.mass_model
     lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
     xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
     dyn, _ = D.inverse_dynamics_soa(robot, lp, pp, li, sol.q, sol.qd, sol.qdd, xs, xds, xdds,
                                     ev=sol.ev, fac=sol.factors, with_cond=True)
-    A0, W = mass.tube_section(mm)
+    A0, W = mass.tube_section(sc.mass_model)
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)  # (T, m, n, 3)
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
-    sigma = jnp.max(D.link_stress(jf, jm, A0, W), axis=0)  # (m, n)
-    has_tube = (mass.tube_lengths(robot) > 0).astype(dtype)
+    sigma = jnp.max(finite_or_inf(D.link_stress(jf, jm, A0, W)), axis=0)  # (m, n)
+    return dynamic_stage(robot, task, lim, dyn.cond_J, sigma, dyn.power, dyn.drive_power)
+
+
+def finite_or_inf(v):
+    """Non-finite values -> +inf, before a max reduction: XLA's max reductions on the CPU
+    may drop a NaN (whether one does depends on the array layout), so a NaN stress would
+    vanish from one evaluation path and not from another."""
+    return jnp.where(jnp.isfinite(v), v, jnp.inf)
+
+
+def dynamic_stage(robot, task: Task, lim: Limits, cond, sigma, power, drive_power):
+    """:class:`DynamicStage` from the condition numbers cond (T,), the largest link stresses
+    sigma (m, n), the DC-link power (T,) and the drives' powers (T, m); all finite."""
+    has_tube = (mass.tube_lengths(robot) > 0).astype(robot.dh_a.dtype)
     clean = lambda v: jnp.where(jnp.isfinite(v), v, 1e30)
-    return DynamicStage(clean(jnp.max(dyn.cond_J)),
+    return DynamicStage(clean(jnp.max(cond)),
                         clean(jnp.max(has_tube * sigma) / lim.yield_strength),
-                        clean(D.grid_energy(dyn.power, task.dt)),
-                        clean(D.drive_energy(dyn.drive_power, task.dt)))
+                        clean(D.grid_energy(power, task.dt)),
+                        clean(D.drive_energy(drive_power, task.dt)))
 
 
 def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: KinematicStage,
@@ -428,7 +444,8 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     evaluated chunk by chunk in ``lax.while_loop``s whose trip counts are the numbers of chunks
     needed, so the whole swarm is still one batched, jittable call: first the sequential
     trajectory IK scan (chunks of :func:`scan_chunk_size`, its joint trajectories kept in a
-    (P, T, m, n) buffer), then the vectorised stages (chunks of :func:`trajectory_chunk_size`).
+    (P, T, m, n) buffer), then the vectorised stages (chunks of :func:`trajectory_chunk_size`),
+    leg-major (:func:`pkmjax.legwise.trajectory_stages_legwise`).
     Results equal those of :func:`evaluate_robot` per design; for designs that failed stages
     1-4 the trajectory diagnostics are not computed and read 0 (energy, max_cond,
     stress_ratio, first_failure, range_trajectory).
@@ -452,26 +469,30 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     pick = lambda idx: jax.tree.map(lambda v: v[idx], robots)
 
     def scan_one(robot, q_start):
-        q_t, its = trajectory_scan_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start),
-                                       task.dt, st.traj_ik, lim.traj_fail_tol)
-        return S.to_last(q_t), its
+        q_t, _ = trajectory_scan_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start),
+                                     task.dt, st.traj_ik, lim.traj_fail_tol)
+        return S.to_last(q_t)
 
     def scan_chunk(idx):
         return jax.vmap(scan_one)(pick(idx), cs.q[idx, 0])
 
     Ks = scan_chunk_size(P, st)
-    q_all, its_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,
-                                  jax.eval_shape(scan_chunk, jnp.zeros((Ks,), jnp.int32)))
+    q_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,
+                         jax.eval_shape(scan_chunk, jnp.zeros((Ks,), jnp.int32)))
 
-    def vectorised_stages(robot, q_t, its):
-        sol = trajectory_solution_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_t),
-                                      lim.traj_fail_tol, its)
-        ks = stage_kinematic_checks(robot, task, lim, sol)
-        ds = stage_dynamics(robot, task, sc, lim, sol)
-        return ks, ds, sol.first_failure
+    section = mass.tube_section(sc.mass_model)
+
+    def vectorised_stages(robot, q_t):
+        # leg-major (pkmjax.legwise): the same results as stage_trajectory's solution pass,
+        # stage_kinematic_checks and stage_dynamics, ~1.5x faster on the CPU
+        r = legwise_stages(robot, task.x, task.xd, task.xdd, S.from_last(q_t),
+                           lim.traj_fail_tol, section)
+        ks = kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure)
+        ds = dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power)
+        return ks, ds, r.first_failure
 
     def stages_chunk(idx):
-        return jax.vmap(vectorised_stages)(pick(idx), q_all[idx], its_all[idx])
+        return jax.vmap(vectorised_stages)(pick(idx), q_all[idx])
 
     Kc = trajectory_chunk_size(P, st)
     # designs not run keep the zero buffers: no violated trajectory stage flag, first_failure 0
