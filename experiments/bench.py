@@ -157,7 +157,7 @@ def main(argv=None):
                         "OptimiserConfig.xla_fusion)")
     p.add_argument("--trajectory-chunk", type=int, default=None,
                    help="designs per batched call of the vectorised trajectory stages "
-                        "(default: FitnessSettings' choice, ceil(P / 25) on the CPU)")
+                        "(default: FitnessSettings' choice, 1 on the CPU)")
     p.add_argument("--scan-chunk", type=int, default=None,
                    help="designs per batched call of the trajectory IK scan (default: "
                         "FitnessSettings' choice, ceil(P / 6) on the CPU)")

@@ -32,7 +32,8 @@ from . import dynamics as D
 from . import kinematics as K
 from . import mass, paper
 from . import soa as S
-from .ik import IKSettings, pose_ik, trajectory_ik_soa, trajectory_scan_soa
+from .ik import (IKSettings, _step_limits, pose_ik, pose_ik_soa, random_joint_values,
+                 trajectory_ik_soa, trajectory_scan_soa)
 from .legwise import trajectory_stages_legwise as legwise_stages
 from .scenario import Scenario, get_scenario
 from .trajectory import Trajectory, cube_corners, multipoint_trajectory
@@ -94,7 +95,7 @@ class FitnessSettings(NamedTuple):
     flip_ignore: float = 0.1
     cond_limit: float = 1e3
     # designs per batched call of the vectorised trajectory stages (solution pass, kinematic
-    # checks, dynamics; see :func:`evaluate_swarm`); None: ceil(P / 25) on the CPU, P elsewhere
+    # checks, dynamics; see :func:`evaluate_swarm`); None: 1 on the CPU, P elsewhere
     trajectory_chunk: int | None = None
     # designs per batched call of the sequential trajectory IK scan; None: ceil(P / 6) on the
     # CPU, P elsewhere
@@ -200,6 +201,25 @@ def _corner_failed(phi, lim: Limits):
     return jnp.any((et > lim.corner_tol_trans) | (er > lim.corner_tol_rot))
 
 
+def _corner_sweep(solve, failed_of, corners, keys, hopeless):
+    """The corner procedure of :func:`corner_ik` for any batch of legs: ``solve(x, q_prev,
+    keys_k, first, frozen) -> PoseIKResult`` (q_prev None at the first corner solved),
+    ``failed_of(phi) -> flags`` (per design), ``keys`` with a leading corner axis."""
+    first = solve(corners[-1], None, keys[-1], True, hopeless)
+
+    def step(carry, inp):
+        q_prev, failed = carry
+        x, k = inp
+        r = solve(x, q_prev, k, False, failed)
+        return (r.q, failed | failed_of(r.phi)), (r.q, r.phi)
+
+    init = (first.q, hopeless | failed_of(first.phi))
+    _, (qs, phis) = jax.lax.scan(step, init, (corners[:-1][::-1], keys[:-1][::-1]))
+    q = jnp.concatenate([qs[::-1], first.q[None]], 0)
+    phi = jnp.concatenate([phis[::-1], first.phi[None]], 0)
+    return q, phi
+
+
 def corner_ik(robot, corners, key, st: FitnessSettings, lim: Limits, hopeless=None):
     """IK at the corners, from the last corner backwards, each warm-started from the previous
     solution with random restarts (reference procedure).  Returns (q (K, m, n), phi (K, m, 6)).
@@ -207,24 +227,53 @@ def corner_ik(robot, corners, key, st: FitnessSettings, lim: Limits, hopeless=No
     Once a corner has failed (or the design is ``hopeless`` from the geometric checks) the
     remaining corners are not iterated: stage 3 is decided, and a failed design must not keep
     the swarm's batched loop running."""
-    K_ = corners.shape[0]
-    keys = jax.random.split(key, K_)
     hopeless = jnp.zeros((), bool) if hopeless is None else hopeless
-    first = pose_ik(robot, corners[-1], None, key=keys[-1],
-                    n_restarts=st.corner_restarts_first, settings=st.corner_ik, frozen=hopeless)
 
-    def step(carry, inp):
-        q_prev, failed = carry
-        x, k = inp
-        r = pose_ik(robot, x, q_prev, key=k, n_restarts=st.corner_restarts, settings=st.corner_ik,
-                    frozen=failed)
-        return (r.q, failed | _corner_failed(r.phi, lim)), (r.q, r.phi)
+    def solve(x, q_prev, k, first, frozen):
+        R = st.corner_restarts_first if first else st.corner_restarts
+        return pose_ik(robot, x, q_prev, key=k, n_restarts=R, settings=st.corner_ik,
+                       frozen=frozen)
 
-    init = (first.q, hopeless | _corner_failed(first.phi, lim))
-    _, (qs, phis) = jax.lax.scan(step, init, (corners[:-1][::-1], keys[:-1][::-1]))
-    q = jnp.concatenate([qs[::-1], first.q[None]], 0)
-    phi = jnp.concatenate([phis[::-1], first.phi[None]], 0)
-    return q, phi
+    return _corner_sweep(solve, lambda phi: _corner_failed(phi, lim), corners,
+                         jax.random.split(key, corners.shape[0]), hopeless)
+
+
+def swarm_corner_ik(robots, corners, keys, st: FitnessSettings, lim: Limits, hopeless):
+    """:func:`corner_ik` of every design of a swarm (robots: a batched pytree (P,), keys
+    (P, 2), hopeless (P,)) with the swarm's P * m legs as one leg axis.  Under ``vmap`` over
+    designs the IK's arrays are (P, starts, m), legs minor; here (starts, P * m), which XLA's
+    unfused CPU kernels process ~1.9x faster per element (BENCHMARKS.md, session 8).  The
+    legs are independent and converged ones are frozen, so the results equal those of
+    :func:`corner_ik` per design.  Returns q (P, K, m, n), phi (P, K, m, 6)."""
+    P, m, n = hopeless.shape[0], robots.n_legs, robots.n_joints
+    dtype = robots.dh_a.dtype
+
+    def flat(v):  # (P,) or (P, m) per design -> (P * m,) per leg
+        v = v.reshape(v.shape + (1,) * (2 - v.ndim))
+        return jnp.broadcast_to(v, (P, m)).reshape(P * m)
+
+    lp = jax.tree.map(flat, jax.vmap(K.leg_params)(robots))
+    pp = jax.tree.map(flat, jax.vmap(K.platform_params)(robots))
+    limits = jax.tree.map(flat, jax.vmap(lambda r: _step_limits(r, st.corner_ik))(robots))
+    pris = jnp.asarray(np.tile(robots.prismatic, (P, 1)), dtype)
+    to_legs = lambda d: jnp.repeat(d, m)  # per design (P,) -> per leg
+    per_design = lambda v: v.reshape((P, m) + v.shape[1:])
+
+    def solve(x, q_prev, k, first, frozen):
+        R = st.corner_restarts_first if first else st.corner_restarts
+        q0 = jnp.zeros((P * m, n), dtype) if q_prev is None else q_prev
+        # the same random starts as pose_ik draws per design from its key
+        qr = jax.vmap(lambda r, kk: random_joint_values(r, kk, (R,)))(robots, k)  # (P, R, m, n)
+        qr = jnp.moveaxis(qr, 0, 1).reshape(R, P * m, n)
+        starts = jnp.concatenate([q0[None], qr], 0) if R > 0 else q0[None]
+        return pose_ik_soa(lp, pp, limits, pris, starts, jnp.asarray(x, dtype), st.corner_ik,
+                           to_legs(frozen))
+
+    failed_of = lambda phi: jax.vmap(lambda p: _corner_failed(p, lim))(per_design(phi))
+    keys_k = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, corners.shape[0]))(keys), 0, 1)
+    q, phi = _corner_sweep(solve, failed_of, corners, keys_k, hopeless)  # (K, P * m, ...)
+    back = lambda v: jnp.moveaxis(v.reshape((v.shape[0], P, m) + v.shape[2:]), 1, 0)
+    return back(q), back(phi)
 
 
 class CornerStage(NamedTuple):
@@ -233,19 +282,39 @@ class CornerStage(NamedTuple):
     q: jax.Array  # (K, m, n) corner solutions
 
 
-def stage_corners(robot, task: Task, lim: Limits, st: FitnessSettings, key, r_base, r_plf):
-    """Stages 1-4: leg length, coupling reach, IK at the corners, joint range at the corners."""
+def reach_violations(robot, task: Task, r_base, r_plf):
+    """rho of stages 1-2: leg length and coupling reach (> 0 when violated)."""
     l_max = jnp.maximum(jnp.min(leg_reach_max(robot)), 1e-12)
     rho1 = (jnp.abs(r_base - r_plf) - l_max) / l_max
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     plat = K.platform_pose_soa(pp, S.from_last(task.corners))
     dist = S.vnorm(S.vsub(plat.rB, lp.base_pos))  # (K, m)
     rho2 = jnp.max(dist - leg_reach_max(robot)[None, :]) / l_max
-    qc, phic = corner_ik(robot, task.corners, key, st, lim, hopeless=(rho1 > 0) | (rho2 > 0))
+    return rho1, rho2
+
+
+def corner_stage(robot, lim: Limits, rho1, rho2, qc, phic) -> CornerStage:
+    """:class:`CornerStage` from the reach violations and the corner IK's q, phi."""
     v3 = _corner_failed(phic, lim)
     rho3 = jnp.mean(jnp.abs(phic))
     rho4 = range_excess(robot, qc, lim)
     return CornerStage((rho1, rho2, rho3, rho4), (rho1 > 0, rho2 > 0, v3, rho4 > 0), qc)
+
+
+def stage_corners(robot, task: Task, lim: Limits, st: FitnessSettings, key, r_base, r_plf):
+    """Stages 1-4: leg length, coupling reach, IK at the corners, joint range at the corners."""
+    rho1, rho2 = reach_violations(robot, task, r_base, r_plf)
+    qc, phic = corner_ik(robot, task.corners, key, st, lim, hopeless=(rho1 > 0) | (rho2 > 0))
+    return corner_stage(robot, lim, rho1, rho2, qc, phic)
+
+
+def swarm_corners(robots, task: Task, lim: Limits, st: FitnessSettings, keys, r_base, r_plf):
+    """:func:`stage_corners` of a swarm (batched robots, keys (P, 2), r_base, r_plf (P,)),
+    the corner IK on the swarm's legs as one axis (:func:`swarm_corner_ik`)."""
+    rho1, rho2 = jax.vmap(lambda r, a, b: reach_violations(r, task, a, b))(robots, r_base, r_plf)
+    qc, phic = swarm_corner_ik(robots, task.corners, keys, st, lim, (rho1 > 0) | (rho2 > 0))
+    return jax.vmap(lambda r, a, b, q, p: corner_stage(r, lim, a, b, q, p))(
+        robots, rho1, rho2, qc, phic)
 
 
 def stage_trajectory(robot, task: Task, st: FitnessSettings, lim: Limits, q_start):
@@ -398,18 +467,21 @@ def _chunk(n_designs: int, k, name: str, cpu_divisor: int) -> int:
 
 def trajectory_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     """Designs per batched call of the vectorised trajectory stages (solution pass of the
-    trajectory IK, kinematic checks, dynamics): ``settings.trajectory_chunk``, or ceil(P / 25)
-    on the CPU and P on other backends (parallel hardware wants width).  On the CPU their cost
-    is linear in the designs (about 0.08 s per design for 1216 samples, the same at 2 and at
-    30 designs per call), so small chunks only cut the padding of the last one."""
-    return _chunk(n_designs, settings.trajectory_chunk, "trajectory_chunk", 25)
+    trajectory IK, kinematic checks, dynamics): ``settings.trajectory_chunk``, or 1 on the CPU
+    and P on other backends (parallel hardware wants width).  On the CPU their cost is linear
+    in the designs, and one design per call was the cheapest per design (leg-major, 1216
+    samples: 34 ms at 1 design per call, 41 ms at 3-16, 66-74 ms at 2; BENCHMARKS.md,
+    session 8); it also wastes nothing on padding."""
+    if settings.trajectory_chunk is None and jax.default_backend() == "cpu":
+        return 1
+    return _chunk(n_designs, settings.trajectory_chunk, "trajectory_chunk", 1)
 
 
 def scan_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     """Designs per batched call of the sequential trajectory IK scan: ``settings.scan_chunk``,
-    or ceil(P / 6) on the CPU and P elsewhere.  A scan call costs a fixed ~0.25 s (1216 steps
-    of ~2100 small operations) plus ~0.05 s per design on the CPU (BENCHMARKS.md, session 7),
-    so it wants wider calls than the vectorised stages."""
+    or ceil(P / 6) on the CPU and P elsewhere.  A scan call costs a fixed ~0.12 s (1216 steps
+    of ~2100 small operations) plus ~0.03 s per design on the CPU (quiet host; BENCHMARKS.md,
+    sessions 7-8), so it wants wider calls than the vectorised stages."""
     return _chunk(n_designs, settings.scan_chunk, "scan_chunk", 6)
 
 
@@ -458,11 +530,8 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
         phys = paper.physical_parameters(spec, _sanitise_design(u), sc)
         return paper.build_robot(spec, phys, sc), phys
 
-    def corners(u, key):
-        robot, phys = build(u)
-        return robot, stage_corners(robot, task, lim, st, key, phys["r_base"], phys["r_plf"])
-
-    robots, cs = jax.vmap(corners)(pop, keys)
+    robots, phys = jax.vmap(build)(pop)
+    cs = swarm_corners(robots, task, lim, st, keys, phys["r_base"], phys["r_plf"])
     alive = ~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3])  # (P,)
     n_alive = jnp.sum(alive.astype(jnp.int32))
     order = jnp.argsort(~alive, stable=True)  # alive designs first

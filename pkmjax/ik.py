@@ -188,13 +188,22 @@ def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
         starts = jnp.concatenate([q0[None], qr], axis=0)
     else:
         starts = q0[None]
-    xs = jnp.broadcast_to(x, (starts.shape[0],) + x.shape)
-    lp, pp = K.leg_params(robot), K.platform_params(robot)
     if frozen is not None:
         frozen = jnp.asarray(frozen)[..., None]  # broadcast over legs
-    q, ev, conv, its = solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
-                                 _step_limits(robot, settings), settings, frozen,
-                                 starts_axis=True)
+    return pose_ik_soa(K.leg_params(robot), K.platform_params(robot),
+                       _step_limits(robot, settings), jnp.asarray(robot.prismatic, x.dtype),
+                       starts, x, settings, frozen)
+
+
+def pose_ik_soa(lp, pp, limits, prismatic, starts, x, settings: IKSettings,
+                frozen=None) -> PoseIKResult:
+    """Core of :func:`pose_ik` on leg parameters: lp, pp, limits (``_step_limits``) and
+    prismatic (m, n) for a leg axis of any length m (the fitness passes a whole swarm's legs
+    as one axis), starts (S, ..., m, n) (the first start first), x (..., 6), frozen
+    broadcastable to (..., m)."""
+    xs = jnp.broadcast_to(x, (starts.shape[0],) + x.shape)
+    q, ev, conv, its = solve_soa(lp, pp, S.from_last(starts), S.from_last(xs), limits,
+                                 settings, frozen, starts_axis=True)
     qa = S.to_last(q)
     phi = S.to_last(ev.phi)
     err = jnp.max(jnp.abs(phi), axis=-1)
@@ -205,9 +214,7 @@ def pose_ik(robot: ParallelRobot, x, q0=None, key=None, n_restarts: int = 0,
     score = jnp.where(conv, order - R, err)
     best = jnp.argmin(score, axis=0)
     take = lambda v: jnp.take_along_axis(v, best[None, ..., None], axis=0)[0]
-    q_best = take(qa)
-    pris = jnp.asarray(robot.prismatic, dtype=x.dtype)
-    q_best = _wrap(q_best, pris)
+    q_best = _wrap(take(qa), prismatic)
     q_best = jnp.where(jnp.isfinite(q_best), q_best, 0.0)
     phi_best = take(phi)
     phi_best = jnp.where(jnp.isfinite(phi_best), phi_best, 1e6)

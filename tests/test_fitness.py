@@ -154,7 +154,7 @@ def test_tiny_pso_finds_a_valid_design_deterministically(fit3):
 
 def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, task):
     """The fitness runs the trajectory stages only for designs that passed stages 1-4, packed
-    into chunks (scan: ceil(16 / 6) = 3 designs per chunk, vectorised stages: ceil(16 / 25) = 1,
+    into chunks (scan: ceil(16 / 6) = 3 designs per chunk, vectorised stages: 1 design per call,
     so several chunks of each, the last scan chunk padded); the reference is the plain
     per-design pipeline (evaluate_robot: every stage for every design) vmapped over the same
     swarm."""
