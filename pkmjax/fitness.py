@@ -33,7 +33,7 @@ from . import kinematics as K
 from . import mass, paper
 from . import soa as S
 from .ik import (IKSettings, _step_limits, pose_ik, pose_ik_soa, random_joint_values,
-                 trajectory_ik_soa, trajectory_scan_soa)
+                 trajectory_ik_soa, trajectory_scan_legs)
 from .legwise import trajectory_stages_legwise as legwise_stages
 from .scenario import Scenario, get_scenario
 from .trajectory import Trajectory, cube_corners, multipoint_trajectory
@@ -238,6 +238,21 @@ def corner_ik(robot, corners, key, st: FitnessSettings, lim: Limits, hopeless=No
                          jax.random.split(key, corners.shape[0]), hopeless)
 
 
+def swarm_legs(robots, ik_settings: IKSettings):
+    """Leg parameters, platform parameters and IK step limits of a batch of designs (robots:
+    batched pytree (P,)) with their P * m legs as one leg axis (design by design, m
+    consecutive legs each; per-design values repeated for each leg)."""
+    P, m = robots.dh_a.shape[0], robots.n_legs
+
+    def flat(v):  # (P,) or (P, m) -> (P * m,)
+        v = v.reshape(v.shape + (1,) * (2 - v.ndim))
+        return jnp.broadcast_to(v, (P, m)).reshape(P * m)
+
+    per_design = (jax.vmap(K.leg_params)(robots), jax.vmap(K.platform_params)(robots),
+                  jax.vmap(lambda r: _step_limits(r, ik_settings))(robots))
+    return jax.tree.map(flat, per_design)
+
+
 def swarm_corner_ik(robots, corners, keys, st: FitnessSettings, lim: Limits, hopeless):
     """:func:`corner_ik` of every design of a swarm (robots: a batched pytree (P,), keys
     (P, 2), hopeless (P,)) with the swarm's P * m legs as one leg axis.  Under ``vmap`` over
@@ -247,14 +262,7 @@ def swarm_corner_ik(robots, corners, keys, st: FitnessSettings, lim: Limits, hop
     :func:`corner_ik` per design.  Returns q (P, K, m, n), phi (P, K, m, 6)."""
     P, m, n = hopeless.shape[0], robots.n_legs, robots.n_joints
     dtype = robots.dh_a.dtype
-
-    def flat(v):  # (P,) or (P, m) per design -> (P * m,) per leg
-        v = v.reshape(v.shape + (1,) * (2 - v.ndim))
-        return jnp.broadcast_to(v, (P, m)).reshape(P * m)
-
-    lp = jax.tree.map(flat, jax.vmap(K.leg_params)(robots))
-    pp = jax.tree.map(flat, jax.vmap(K.platform_params)(robots))
-    limits = jax.tree.map(flat, jax.vmap(lambda r: _step_limits(r, st.corner_ik))(robots))
+    lp, pp, limits = swarm_legs(robots, st.corner_ik)
     pris = jnp.asarray(np.tile(robots.prismatic, (P, 1)), dtype)
     to_legs = lambda d: jnp.repeat(d, m)  # per design (P,) -> per leg
     per_design = lambda v: v.reshape((P, m) + v.shape[1:])
@@ -537,13 +545,16 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     order = jnp.argsort(~alive, stable=True)  # alive designs first
     pick = lambda idx: jax.tree.map(lambda v: v[idx], robots)
 
-    def scan_one(robot, q_start):
-        q_t, _ = trajectory_scan_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start),
-                                     task.dt, st.traj_ik, lim.traj_fail_tol)
-        return S.to_last(q_t)
+    m, n = robots.n_legs, robots.n_joints
 
     def scan_chunk(idx):
-        return jax.vmap(scan_one)(pick(idx), cs.q[idx, 0])
+        # the chunk's designs as one axis of legs (as swarm_corner_ik): arrays (k m,), not
+        # (k, m) with the 6 legs minor; a failing design stops iterating on its own
+        lp, pp, limits = swarm_legs(pick(idx), st.traj_ik)
+        q0 = S.from_last(cs.q[idx, 0].reshape(-1, n))
+        q_t, _ = trajectory_scan_legs(lp, pp, limits, task.x, task.xd, task.xdd, q0, task.dt,
+                                      st.traj_ik, lim.traj_fail_tol, group=m)
+        return jnp.moveaxis(S.to_last(q_t).reshape(-1, idx.shape[0], m, n), 1, 0)
 
     Ks = scan_chunk_size(P, st)
     q_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,

@@ -257,8 +257,20 @@ def trajectory_scan_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSe
     further (LM, ``while_loop``).  The prediction uses qd = J~^-1 xd and qdd = J~^-1 xdd from
     the Jacobian at the predicted point (the J~^-1-dot term is dropped there, as in the
     reference)."""
-    lp, pp = K.leg_params(robot), K.platform_params(robot)
-    step_lim, lo, hi = limits = _step_limits(robot, settings)
+    q_t, its = trajectory_scan_legs(K.leg_params(robot), K.platform_params(robot),
+                                    _step_limits(robot, settings), x, xd, xdd, q0, dt, settings,
+                                    fail_tol)
+    return q_t, jnp.max(its, axis=-1)
+
+
+def trajectory_scan_legs(lp, pp, limits, x, xd, xdd, q0, dt, settings: IKSettings,
+                         fail_tol: float, group: int | None = None):
+    """Core of :func:`trajectory_scan_soa` on leg parameters (lp, pp, ``_step_limits``) for a
+    leg axis of any length: the fitness passes the legs of several designs as one axis, in
+    groups of ``group`` consecutive legs per design (None: all legs are one design).  A design
+    whose residual exceeds ``fail_tol`` somewhere stops iterating from then on, all its legs
+    together.  Returns (q_t SoA batch (T, legs), iterations (T, legs))."""
+    step_lim, lo, hi = limits
     xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
     zeros = tuple(jnp.zeros_like(c) for c in q0)
     # what depends on the pose only is computed for all samples at once, outside the scan
@@ -314,7 +326,7 @@ def trajectory_scan_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSe
 
         q2, _, err2, its, _ = jax.lax.while_loop(
             cond, body, (q1, conv1, err1, jnp.zeros(conv1.shape, jnp.int32), jnp.int32(0)))
-        dead = dead | jnp.any(err2 > fail_tol)
+        dead = dead | design_any(err2 > fail_tol)
         fin = lambda new, old: tuple(jnp.where(jnp.isfinite(a), a, b) for a, b in zip(new, old))
         q2, qd1, qdd1 = fin(q2, q), fin(qd1, zeros), fin(qdd1, zeros)
         # The error of the plain prediction (mostly the dropped J~^-1-dot term) varies
@@ -323,9 +335,16 @@ def trajectory_scan_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSe
         # Newton step went 361 -> 30 (BENCHMARKS.md, session 5).
         err_pred = tuple(a - b + 2 * e - f for a, b, e, f in zip(q2, qp, corr, corr_old))
         corr_new = tuple(jnp.where(first | ~jnp.isfinite(e), 0.0, e) for e in err_pred)
-        return (q2, qd1, qdd1, (corr_new, corr), jnp.array(False), dead), (q2, jnp.max(its))
+        return (q2, qd1, qdd1, (corr_new, corr), jnp.array(False), dead), (q2, its)
 
-    init = (q0, zeros, zeros, (zeros, zeros), jnp.array(True), jnp.array(False))
+    def design_any(flags):  # any over the legs of each design, broadcast back to its legs
+        if group is None:
+            return jnp.any(flags)
+        g = jnp.any(flags.reshape(flags.shape[:-1] + (-1, group)), axis=-1)
+        return jnp.repeat(g, group, axis=-1)
+
+    dead0 = jnp.array(False) if group is None else jnp.zeros(q0[0].shape, bool)
+    init = (q0, zeros, zeros, (zeros, zeros), jnp.array(True), dead0)
     _, (q_t, its) = jax.lax.scan(step, init, (xs_all[0], plat_all) + rates)
     return q_t, its
 
