@@ -58,35 +58,52 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
 
 
 def time_stages(fit, task, U, repeats=2):
-    """Wall time of each fitness stage on the swarm U (P, n), compiled separately: the corner
-    IK (stages 1-4) on every design, the trajectory stages on the designs that pass stages 1-4
-    (on all designs if none does)."""
+    """Wall time of each fitness stage on the swarm U (P, n), compiled separately, by the code
+    paths the fitness runs: the corner IK (stages 1-4, :func:`pkmjax.fitness.swarm_corners`)
+    on every design; the trajectory stages on the designs that pass stages 1-4 (on all
+    designs if none does), as one batch: trajectory IK = the scan on their legs as one axis
+    plus the leg-major solution pass, then the kinematic checks, then dynamics + cut wrenches
+    + stress (:mod:`pkmjax.legwise`).  The fitness runs the trajectory stages in chunks
+    (``scan_chunk_size``, ``trajectory_chunk_size``)."""
     import jax
     import jax.numpy as jnp
-    from pkmjax import fitness as F, paper
+    from pkmjax import fitness as F, legwise, mass, paper, soa as S
     from pkmjax.compile import jit
+    from pkmjax.ik import trajectory_scan_legs
     spec, sc, st = fit.spec, fit.scenario, fit.settings
     lim = F.default_limits(sc, st)
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys
+    section = mass.tube_section(sc.mass_model)
 
-    def build(u):
-        phys = paper.physical_parameters(spec, u, sc)
-        return paper.build_robot(spec, phys, sc), phys
+    def build(U):
+        phys = jax.vmap(lambda u: paper.physical_parameters(spec, u, sc))(U)
+        return jax.vmap(lambda p: paper.build_robot(spec, p, sc))(phys), phys
 
     def corners(U):
-        def one(u, k):
-            r, ph = build(u)
-            return F.stage_corners(r, task, lim, st, k, ph["r_base"], ph["r_plf"])
-        return jax.vmap(one)(U, keys)
+        robots, ph = build(U)
+        return F.swarm_corners(robots, task, lim, st, keys, ph["r_base"], ph["r_plf"])
 
     def traj(U, q0):
-        return jax.vmap(lambda u, q: F.stage_trajectory(build(u)[0], task, st, lim, q))(U, q0)
+        robots = build(U)[0]
+        m, n = robots.n_legs, robots.n_joints
+        lp, pp, limits = F.swarm_legs(robots, st.traj_ik)
+        q_t, _ = trajectory_scan_legs(lp, pp, limits, task.x, task.xd, task.xdd,
+                                      S.from_last(q0.reshape(-1, n)), task.dt, st.traj_ik,
+                                      lim.traj_fail_tol, group=m)
+        q_t = jnp.moveaxis(S.to_last(q_t).reshape(-1, U.shape[0], m, n), 1, 0)
+        return jax.vmap(lambda r, q: legwise.trajectory_solution_legwise(
+            r, task.x, task.xd, task.xdd, S.from_last(q), lim.traj_fail_tol))(robots, q_t)
 
     def kin(U, sol):
-        return jax.vmap(lambda u, s: F.stage_kinematic_checks(build(u)[0], task, lim, s))(U, sol)
+        return jax.vmap(lambda r, s: F.kinematic_checks(
+            r, task, lim, legwise.joint_trajectory(s.q), legwise.joint_trajectory(s.qd),
+            s.first_failure))(build(U)[0], sol)
 
     def dyn(U, sol):
-        return jax.vmap(lambda u, s: F.stage_dynamics(build(u)[0], task, sc, lim, s))(U, sol)
+        def one(r, s):
+            out = legwise.trajectory_dynamics_legwise(r, task.x, task.xd, task.xdd, s, section)
+            return F.dynamic_stage(r, task, lim, *out)
+        return jax.vmap(one)(build(U)[0], sol)
 
     out = {}
 
@@ -104,9 +121,6 @@ def time_stages(fit, task, U, repeats=2):
         return res
 
     cs = run("corner_ik", corners, U)
-    # as in the fitness (evaluate_swarm), only the designs that pass stages 1-4 reach the
-    # trajectory stages; here they run as one batch (the fitness: chunks of
-    # scan_chunk_size and trajectory_chunk_size)
     alive = np.asarray(~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3]))
     idx = np.nonzero(alive)[0]
     if idx.size:

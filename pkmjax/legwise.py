@@ -24,6 +24,16 @@ from . import linalg
 from . import soa as S
 
 
+class LegwiseSolution(NamedTuple):
+    """Solution pass of the trajectory IK, leg-major: per-leg values have shape (m, T, 1)."""
+    q: tuple  # over joints; non-finite values -> 0
+    qd: tuple
+    qdd: tuple
+    ev: K.ConstraintEval  # at the scan's (unclean) q
+    factors: tuple  # LU of dPhi/dq
+    first_failure: jax.Array  # () first sample whose residual exceeds fail_tol (T if none)
+
+
 class LegwiseStages(NamedTuple):
     """Results of :func:`trajectory_stages_legwise` for one design."""
     q: jax.Array  # (T, m, n) joint trajectory, non-finite values -> 0
@@ -40,35 +50,29 @@ def _one_leg(tree):
     return jax.tree.map(lambda v: v[None], tree)
 
 
-def _samples(tree):
-    """A leg's per-sample slice (T,) as a one-leg batch (T, 1)."""
-    return jax.tree.map(lambda v: v[:, None], tree)
-
-
 def _legs_last(tree):
     """Outputs of the vmap over legs (m, T, 1) -> (T, m)."""
     return jax.tree.map(lambda v: v[..., 0].T, tree)
 
 
-def trajectory_stages_legwise(robot, x, xd, xdd, q_t, fail_tol, section) -> LegwiseStages:
-    """Solution pass of the trajectory IK (as :func:`pkmjax.ik.trajectory_solution_soa`:
-    constraints at the scan's solutions, failure flags, exact qd and qdd), inverse dynamics,
-    cut wrenches and link stress (as :func:`pkmjax.fitness.stage_dynamics`), leg-major.
-
-    x, xd, xdd (T, 6); q_t SoA tuple over joints of (T, m) (the scan's joint trajectory);
-    section: (A0, W) of the link tubes (:func:`pkmjax.mass.tube_section`)."""
-    dtype = robot.dh_a.dtype
+def _legs(robot):
+    """Everything per leg, every leaf (m,): leg parameters, platform coupling, inertia,
+    actuated-joint masks."""
     lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
-    e_act = D.actuated_mask_soa(robot, dtype)
-    g0 = D.gravity_base(robot)
+    return lp, pp.plf_pos, pp.plf_rot, li, D.actuated_mask_soa(robot, robot.dh_a.dtype)
+
+
+def trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol) -> LegwiseSolution:
+    """As :func:`pkmjax.ik.trajectory_solution_soa` (constraints at the scan's solutions,
+    failure flags, exact qd (eq. 5) and qdd (eq. 7)), leg-major.  x, xd, xdd (T, 6); q_t SoA
+    tuple over joints of (T, m) (the scan's joint trajectory)."""
+    pp = K.platform_params(robot)
     xs = tuple(S.from_last(v) for v in (x, xd, xdd))  # 6-tuples of (T,)
-    legs = (lp, pp.plf_pos, pp.plf_rot, li, e_act)  # every leaf (m,)
-    T = x.shape[0]
 
     def solve_leg(leg, q_leg):
-        lp1, plf_pos, plf_rot, li1, e1 = _one_leg(leg)
+        lp1, plf_pos, plf_rot, _, _ = _one_leg(leg)
         pp1 = pp._replace(plf_pos=plf_pos, plf_rot=plf_rot)
-        q = _samples(q_leg)
+        q = tuple(c[:, None] for c in q_leg)  # (T, 1): a one-leg batch
         plat = K.platform_pose_soa(pp1, xs[0])
         ev = K.evaluate_constraints_soa(lp1, pp1, q, xs[0], plat)
         fac = linalg.lu_factor(ev.phi_q)
@@ -79,11 +83,32 @@ def trajectory_stages_legwise(robot, x, xd, xdd, q_t, fail_tol, section) -> Legw
         finite = jnp.all(jnp.stack([jnp.isfinite(c) for v in (q, qd, qdd) for c in v], -1),
                          axis=-1)
         clean = lambda v: tuple(jnp.where(jnp.isfinite(a), a, 0.0) for a in v)
-        q, qd, qdd = clean(q), clean(qd), clean(qdd)
-        leg_dyn = D.leg_dynamics_soa(lp1, li1, ev, fac, qd, qdd, g0, e1)
-        return q, qd, phi_abs, finite, ev, leg_dyn
+        return clean(q), clean(qd), clean(qdd), ev, fac, phi_abs, finite
 
-    q, qd, phi_abs, finite, ev, leg_dyn = jax.vmap(solve_leg)(legs, tuple(c.T for c in q_t))
+    q, qd, qdd, ev, fac, phi_abs, finite = jax.vmap(solve_leg)(_legs(robot),
+                                                               tuple(c.T for c in q_t))
+    T = x.shape[0]
+    phi_max = jnp.max(phi_abs[..., 0], axis=0)
+    phi_max = jnp.where(jnp.isfinite(phi_max), phi_max, 1e6)
+    ok = (phi_max <= fail_tol) & jnp.all(finite[..., 0], axis=0)
+    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
+    return LegwiseSolution(q, qd, qdd, ev, fac, first_fail)
+
+
+def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section):
+    """Inverse dynamics, cut wrenches and link stress along the trajectory (as
+    :func:`pkmjax.fitness.stage_dynamics`), leg-major.  section: (A0, W) of the link tubes
+    (:func:`pkmjax.mass.tube_section`).  Returns (cond (T,) of J^-1, sigma (m, n) largest link
+    stress (eq. 29), power (T,) DC-link power (eq. 19), drive_power (T, m))."""
+    xs = tuple(S.from_last(v) for v in (x, xd, xdd))
+    g0 = D.gravity_base(robot)
+
+    def leg_part(leg, ev, fac, qd, qdd):
+        lp1, _, _, li1, e1 = _one_leg(leg)
+        return D.leg_dynamics_soa(lp1, li1, ev, fac, qd, qdd, g0, e1)
+
+    legs = _legs(robot)
+    leg_dyn = jax.vmap(leg_part)(legs, sol.ev, sol.factors, sol.qd, sol.qdd)
     # per sample over the legs (eq. 12-13)
     tau_P = D.platform_generalised_force_soa(robot, xs[0], xs[1], xs[2], robot.gravity)
     tau_a, _, Jinv = D.actuator_forces_soa(_legs_last(leg_dyn.legs_x), _legs_last(leg_dyn.jrow),
@@ -99,13 +124,21 @@ def trajectory_stages_legwise(robot, x, xd, xdd, q_t, fail_tol, section) -> Legw
         return jnp.stack([jnp.max(jnp.where(jnp.isfinite(s), s, jnp.inf))
                           for s in map(stress, jf, jm)])
 
-    sigma = jax.vmap(wrench_leg)(ev, leg_dyn, tau_a)  # (m, n)
-    qd_a = sum(e[:, None, None] * v for e, v in zip(e_act, qd))  # (m, T, 1)
+    sigma = jax.vmap(wrench_leg)(sol.ev, leg_dyn, tau_a)  # (m, n)
+    qd_a = sum(e[:, None, None] * v for e, v in zip(legs[4], sol.qd))  # (m, T, 1)
     drive_power = (tau_a * qd_a)[..., 0].T  # (T, m)
-    phi_max = jnp.max(phi_abs[..., 0], axis=0)
-    phi_max = jnp.where(jnp.isfinite(phi_max), phi_max, 1e6)
-    ok = (phi_max <= fail_tol) & jnp.all(finite[..., 0], axis=0)
-    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
-    to_tmn = lambda v: jnp.stack([c[..., 0].T for c in v], -1)  # (m, T, 1) over joints -> (T, m, n)
-    return LegwiseStages(to_tmn(q), to_tmn(qd), first_fail, D.condition_number_soa(Jinv),
-                         sigma, jnp.sum(drive_power, axis=-1), drive_power)
+    return D.condition_number_soa(Jinv), sigma, jnp.sum(drive_power, axis=-1), drive_power
+
+
+def joint_trajectory(v):
+    """Leg-major joint values (over joints of (m, T, 1)) -> (T, m, n)."""
+    return jnp.stack([c[..., 0].T for c in v], -1)
+
+
+def trajectory_stages_legwise(robot, x, xd, xdd, q_t, fail_tol, section) -> LegwiseStages:
+    """:func:`trajectory_solution_legwise` then :func:`trajectory_dynamics_legwise`."""
+    sol = trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol)
+    cond, sigma, power, drive_power = trajectory_dynamics_legwise(robot, x, xd, xdd, sol,
+                                                                  section)
+    return LegwiseStages(joint_trajectory(sol.q), joint_trajectory(sol.qd), sol.first_failure,
+                         cond, sigma, power, drive_power)
