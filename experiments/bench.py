@@ -7,11 +7,14 @@
 Default case: robot III (6-RRRS), nominal tilt 30 deg, the full reference trajectory (Ts =
 0.01 s), 100 particles, PSO, float64, every fitness stage.  ``compile_s`` is the wall time of
 generation 0 (compilation included); ``generation_s`` the median of further generations
-(ask + batched fitness + tell, one jitted call each).
+(ask + batched fitness + tell, one jitted call each).  ``peak_rss_mb`` is the peak resident
+memory of the whole process; every row after the main one starts with JAX's caches cleared
+(``jax.clear_caches``), so it is the largest single case's peak, not the sum of all programs.
 """
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import platform
 import resource
@@ -215,14 +218,23 @@ def main(argv=None):
     res["stages"] = {} if "stages" in a.skip else time_stages(fit, task, U)
     say(f"  stages {res['stages']}")
     res["robots"] = {a.robot: gen_s}
+
+    def row(*args):
+        # each further row is its own case: drop the compiled programs of the earlier ones
+        # (JAX keeps every executable alive otherwise, and peak_rss_mb would measure how
+        # many rows ran rather than what one case needs)
+        jax.clear_caches()
+        gc.collect()
+        return time_generations(*args, **opts)
+
     if "robots" not in a.skip:
         for r in others:
-            res["robots"][r] = time_generations(r, a.tilt, ts, P, G, **opts)[1]
+            res["robots"][r] = row(r, a.tilt, ts, P, G)[1]
             say(f"  robot {r}: {res['robots'][r]:.3f} s")
     res["scaling_particles"] = {}
     if "scaling_particles" not in a.skip:
         for n in scale_P:
-            res["scaling_particles"][n] = gen_s if n == P else time_generations(a.robot, a.tilt, ts, n, G, **opts)[1]
+            res["scaling_particles"][n] = gen_s if n == P else row(a.robot, a.tilt, ts, n, G)[1]
             say(f"  particles {n}: {res['scaling_particles'][n]:.3f} s")
     res["scaling_samples"] = {}
     if "scaling_samples" not in a.skip:
@@ -230,7 +242,7 @@ def main(argv=None):
             if t == ts:
                 res["scaling_samples"][n_samples] = gen_s
             else:
-                c, g, ns, *_ = time_generations(a.robot, a.tilt, t, P, G, **opts)
+                c, g, ns, *_ = row(a.robot, a.tilt, t, P, G)
                 res["scaling_samples"][ns] = g
             say(f"  Ts {t}: {list(res['scaling_samples'].values())[-1]:.3f} s")
     res["baseline_one_at_a_time_s"] = (None if "baseline" in a.skip
