@@ -465,9 +465,10 @@ def design_key(u, seed: int = 0):
     return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
 
 
-def _chunk(n_designs: int, k, name: str, cpu_divisor: int) -> int:
+def _chunk(n_designs: int, k, name: str, cpu_default: int) -> int:
+    """k validated and capped at n_designs; k None: cpu_default on the CPU, else n_designs."""
     if k is None:
-        k = -(-n_designs // cpu_divisor) if jax.default_backend() == "cpu" else n_designs
+        k = cpu_default if jax.default_backend() == "cpu" else n_designs
     if not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and k >= 1):
         raise ValueError(f"{name} must be None or an int >= 1, got {k!r}")
     return int(min(k, n_designs))
@@ -480,8 +481,6 @@ def trajectory_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     in the designs, and one design per call was the cheapest per design (leg-major, 1216
     samples: 34 ms at 1 design per call, 41 ms at 3-16, 66-74 ms at 2; BENCHMARKS.md,
     session 8); it also wastes nothing on padding."""
-    if settings.trajectory_chunk is None and jax.default_backend() == "cpu":
-        return 1
     return _chunk(n_designs, settings.trajectory_chunk, "trajectory_chunk", 1)
 
 
@@ -490,7 +489,7 @@ def scan_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     or ceil(P / 6) on the CPU and P elsewhere.  A scan call costs a fixed ~0.12 s (1216 steps
     of ~2100 small operations) plus ~0.03 s per design on the CPU (quiet host; BENCHMARKS.md,
     sessions 7-8), so it wants wider calls than the vectorised stages."""
-    return _chunk(n_designs, settings.scan_chunk, "scan_chunk", 6)
+    return _chunk(n_designs, settings.scan_chunk, "scan_chunk", -(-n_designs // 6))
 
 
 def _packed_loop(run, n_alive, order, P, K, template):

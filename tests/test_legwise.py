@@ -28,22 +28,27 @@ def test_legwise_stages_equal_the_reference_composition(name):
     broken = tuple(c.at[7, 2].set(jnp.nan) if j == 1 else c for j, c in enumerate(q_t))
     section = mass.tube_section(sc.mass_model)
 
+    # two programs, not one: with both paths in one program XLA's CPU runtime may run their
+    # two LAPACK SVDs (condition numbers) concurrently, and jaxlib 0.10.2 then hangs
+    # (reproduced here 3 of 3 times within 3 calls; BENCHMARKS.md, session 9)
     @pk.jit
-    def both(q_t, its):
+    def reference(q_t, its):
         sol = ik.trajectory_solution_soa(robot, task.x, task.xd, task.xdd, q_t,
                                          lim.traj_fail_tol, its)
-        ref = (S.to_last(sol.q), S.to_last(sol.qd), sol.first_failure,
-               F.stage_kinematic_checks(robot, task, lim, sol),
-               F.stage_dynamics(robot, task, sc, lim, sol))
+        return (S.to_last(sol.q), S.to_last(sol.qd), sol.first_failure,
+                F.stage_kinematic_checks(robot, task, lim, sol),
+                F.stage_dynamics(robot, task, sc, lim, sol))
+
+    @pk.jit
+    def leg_major(q_t):
         r = legwise.trajectory_stages_legwise(robot, task.x, task.xd, task.xdd, q_t,
                                               lim.traj_fail_tol, section)
-        new = (r.q, r.qd, r.first_failure,
-               F.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
-               F.dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power))
-        return ref, new
+        return (r.q, r.qd, r.first_failure,
+                F.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
+                F.dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power))
 
     for q, expect_fail in ((q_t, None), (broken, 7)):
-        ref, new = both(q, its)
+        ref, new = reference(q, its), leg_major(q)
         if expect_fail is None:
             assert int(ref[2]) == task.n_samples, "the example design should track the task"
         else:
