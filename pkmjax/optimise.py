@@ -81,7 +81,8 @@ class OptimiserConfig:
             On the CPU, devices forced with ``--xla_force_host_platform_device_count``
             share the cores and give no speed-up; at full size (100 particles, 1216
             samples) the sharded generation deadlocked in XLA's CPU runtime (jaxlib 0.10.2,
-            BENCHMARKS.md session 7), so a warning is issued there.
+            BENCHMARKS.md sessions 7 and 9: two LAPACK SVDs running at once, one per
+            device, never complete), so a warning is issued there.
         xla_fusion: compile the generation step with XLA's fusion pass.  Default ``False``
             (:func:`pkmjax.jit`): on the CPU the full-size generation (robot III, 100 x 1216
             samples) then compiles in about half the time, runs ~20 % faster and needs ~25 %
@@ -268,7 +269,8 @@ def swarm_mesh(n_devices: int):
     if n_devices > 1 and devs[0].platform == "cpu":
         warnings.warn(f"sharding the swarm over {n_devices} forced CPU devices: they share the "
                       "cores (no speed-up), and at full size XLA's CPU runtime has deadlocked "
-                      "running such programs (pkmjax BENCHMARKS.md, session 7)", RuntimeWarning,
+                      "running such programs (concurrent LAPACK SVDs; pkmjax BENCHMARKS.md, "
+                      "sessions 7 and 9)", RuntimeWarning,
                       stacklevel=2)
     return jax.sharding.Mesh(np.array(devs[:n_devices]), ("swarm",))
 
