@@ -79,7 +79,8 @@ class OptimiserConfig:
             dropped before ``tell``, so results equal the unsharded ones.  Under
             ``jax.distributed.initialize`` the devices are those of every process.
             On the CPU, devices forced with ``--xla_force_host_platform_device_count``
-            share the cores and give no speed-up; at full size (100 particles, 1216
+            share the cores (1.28x on 2 cores, measured only with a LAPACK-free
+            stand-in for the SVD: session 9); at full size (100 particles, 1216
             samples) the sharded generation deadlocked in XLA's CPU runtime (jaxlib 0.10.2,
             BENCHMARKS.md sessions 7 and 9: two LAPACK SVDs running at once, one per
             device, never complete), so a warning is issued there.
@@ -268,7 +269,7 @@ def swarm_mesh(n_devices: int):
                          f"--xla_force_host_platform_device_count={n_devices} fakes more")
     if n_devices > 1 and devs[0].platform == "cpu":
         warnings.warn(f"sharding the swarm over {n_devices} forced CPU devices: they share the "
-                      "cores (no speed-up), and at full size XLA's CPU runtime has deadlocked "
+                      "cores, and at full size XLA's CPU runtime has deadlocked "
                       "running such programs (concurrent LAPACK SVDs; pkmjax BENCHMARKS.md, "
                       "sessions 7 and 9)", RuntimeWarning,
                       stacklevel=2)
