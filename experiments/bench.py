@@ -181,6 +181,7 @@ def main(argv=None):
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: stages robots scaling_particles scaling_samples baseline")
     a = p.parse_args(argv)
+    import pkmjax  # noqa: F401  (first: it sets XLA's CPU flags, see pkmjax.compile)
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp

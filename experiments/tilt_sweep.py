@@ -331,6 +331,7 @@ def merge(out: Path, settings: dict):
 def main(argv=None):
     a = parse_args(argv)
     validate(a)
+    import pkmjax  # noqa: F401  (first: it sets XLA's CPU flags, see pkmjax.compile)
     import jax
     jax.config.update("jax_enable_x64", True)
     if a.cache_dir:

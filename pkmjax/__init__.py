@@ -2,13 +2,18 @@
 
 Importing pkmjax enables float64 (``jax_enable_x64``), the default of every entry point; the
 kernels are dtype-generic, so a robot cast with :func:`pkmjax.robot.astype` to float32 runs in
-float32 (e.g. on accelerators).
+float32 (e.g. on accelerators).  On AVX-512 hosts it also caps XLA's CPU instruction set at
+AVX2 (:func:`pkmjax.compile.cap_cpu_isa`: XLA's AVX-512 elementwise loops are about 2x slower
+on them), so import pkmjax before computing anything with JAX.
 """
-import jax
+from .compile import cap_cpu_isa, jit  # noqa: E402
+
+cap_cpu_isa()  # before XLA reads XLA_FLAGS, i.e. before the first computation
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from .compile import jit  # noqa: E402
 from . import soa, linalg, kinematics, ik, mass, dynamics  # noqa: E402
 from .robot import (  # noqa: E402
     LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,

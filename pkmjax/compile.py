@@ -16,17 +16,76 @@ elementwise code fast, XLA's defaults always stay.
 
 ``PKMJAX_XLA_FUSION=1`` in the environment keeps XLA's default pipeline on every backend (for
 A/B comparisons: run ``python -m experiments.bench`` with and without it).
+
+On hosts with AVX-512, importing pkmjax also caps the instruction set of XLA's CPU code at
+AVX2 (:func:`cap_cpu_isa`, ``--xla_cpu_max_isa=AVX2`` appended to ``XLA_FLAGS``).  The reason
+is a code-generation defect of XLA's CPU emitters in jaxlib 0.10.2 (BENCHMARKS.md, session
+10): with AVX-512 the elementwise loop of a flat array moves every 8-double vector through
+the stack as two 32-byte stores and one 64-byte load, which the CPU cannot forward, so each
+vector waits for the store to retire.  Capped at AVX2 the same loop uses one register width
+throughout: a chain of elementwise operations on 7296 doubles ran 18.5 -> 8.2 us per
+operation, the fitness of a 100-design swarm 7.2 -> 5.0 s, with bit-identical results.  The
+flag only counts if it is set before XLA reads ``XLA_FLAGS`` (at the first computation), so
+import pkmjax before computing anything with JAX; ``PKMJAX_CPU_MAX_ISA=native`` keeps XLA's
+choice, any other value (``AVX``, ``AVX512``, ...) is passed on as the cap.
 """
 from __future__ import annotations
 
 import functools
 import os
+import warnings
 
 import jax
 
-__all__ = ["CPU_COMPILER_OPTIONS", "compiler_options", "jit"]
+__all__ = ["CPU_COMPILER_OPTIONS", "compiler_options", "jit", "cap_cpu_isa"]
 
 CPU_COMPILER_OPTIONS = {"xla_disable_hlo_passes": "fusion"}
+
+
+def _cpu_flags(cpuinfo: str) -> set:
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
+def cap_cpu_isa(environ=None, cpuinfo: str = "/proc/cpuinfo") -> str | None:
+    """Append ``--xla_cpu_max_isa=AVX2`` to ``XLA_FLAGS`` in ``environ`` (default
+    ``os.environ``) if the host has AVX-512 (``avx512f`` in ``cpuinfo``'s flags) and neither
+    ``XLA_FLAGS`` nor ``PKMJAX_CPU_MAX_ISA`` already decide the instruction set (see the
+    module doc for why).  ``PKMJAX_CPU_MAX_ISA=native`` disables the cap; another value is
+    used as the cap on any host.  Returns the flag added, or None."""
+    environ = os.environ if environ is None else environ
+    flags = environ.get("XLA_FLAGS", "")
+    if "xla_cpu_max_isa" in flags:
+        return None
+    isa = environ.get("PKMJAX_CPU_MAX_ISA", "").strip()
+    if isa.lower() == "native":
+        return None
+    if not isa:
+        if "avx512f" not in _cpu_flags(cpuinfo):
+            return None
+        isa = "AVX2"
+    flag = f"--xla_cpu_max_isa={isa}"
+    environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
+    if environ is os.environ and _backends_initialised():
+        warnings.warn(f"pkmjax was imported after JAX's first computation, so XLA has already "
+                      f"read XLA_FLAGS and ignores {flag} (see pkmjax.compile.cap_cpu_isa: "
+                      f"elementwise CPU code then runs up to ~2x slower on AVX-512 hosts); "
+                      f"import pkmjax first, or start Python with XLA_FLAGS={flag}", RuntimeWarning, stacklevel=2)
+    return flag
+
+
+def _backends_initialised() -> bool:
+    try:
+        from jax._src import xla_bridge
+        return bool(xla_bridge.backends_are_initialized())
+    except Exception:  # a private API: if it moves, say nothing rather than fail
+        return False
 
 
 def compiler_options(backend: str | None = None, fusion: bool = False) -> dict:

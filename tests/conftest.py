@@ -1,8 +1,7 @@
 """Shared fixtures: random leg chains, robots, and independent oracles (Pinocchio, energy)."""
 import os
 
-
-
+import pkmjax  # noqa: F401  (before any computation: it sets XLA's CPU flags, pkmjax.compile)
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)

@@ -1,4 +1,5 @@
 """pkmjax.jit: XLA fusion off on the CPU (see pkmjax/compile.py), same numbers as jax.jit."""
+import os
 import re
 from functools import partial
 
@@ -9,6 +10,7 @@ import pytest
 
 import pkmjax as pk
 from pkmjax import compile as C, kinematics as K, soa as S
+from pkmjax.compile import _cpu_flags, cap_cpu_isa
 from pkmjax.sensitivity import newton_polish
 from conftest import random_chain
 
@@ -99,3 +101,47 @@ def test_usable_under_other_transformations():
     np.testing.assert_allclose(pk.jit(lambda w: jax.grad(f)(w))(v), expect, rtol=1e-12)
     np.testing.assert_allclose(jax.vmap(f)(jnp.stack([v, 2 * v])),
                                [f(v), f(2 * v)], rtol=1e-12)
+
+
+def _cpuinfo(tmp_path, flags):
+    p = tmp_path / "cpuinfo"
+    p.write_text(f"processor\t: 0\nmodel name\t: test\nflags\t\t: {flags}\n\n")
+    return str(p)
+
+
+def test_cpu_isa_capped_at_avx2_only_on_avx512_hosts(tmp_path):
+    avx512 = _cpuinfo(tmp_path, "fpu sse2 avx avx2 fma avx512f avx512bw")
+    env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    assert cap_cpu_isa(env, avx512) == "--xla_cpu_max_isa=AVX2"
+    assert env["XLA_FLAGS"] == "--xla_force_host_platform_device_count=2 --xla_cpu_max_isa=AVX2"
+    # idempotent: the flag is there now
+    assert cap_cpu_isa(env, avx512) is None
+    assert env["XLA_FLAGS"].count("xla_cpu_max_isa") == 1
+    env = {}
+    assert cap_cpu_isa(env, avx512) == "--xla_cpu_max_isa=AVX2"
+    assert env == {"XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
+    # no AVX-512, or no cpuinfo at all: XLA's choice stays
+    env = {}
+    assert cap_cpu_isa(env, _cpuinfo(tmp_path, "fpu sse2 avx avx2 fma")) is None
+    assert cap_cpu_isa(env, str(tmp_path / "missing")) is None
+    assert env == {}
+
+
+def test_cpu_isa_user_choice_wins(tmp_path):
+    avx512 = _cpuinfo(tmp_path, "avx2 avx512f")
+    env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX512"}
+    assert cap_cpu_isa(env, avx512) is None
+    assert env == {"XLA_FLAGS": "--xla_cpu_max_isa=AVX512"}
+    env = {"PKMJAX_CPU_MAX_ISA": "native"}
+    assert cap_cpu_isa(env, avx512) is None and "XLA_FLAGS" not in env
+    env = {"PKMJAX_CPU_MAX_ISA": "SSE4_2"}
+    assert cap_cpu_isa(env, _cpuinfo(tmp_path, "avx2")) == "--xla_cpu_max_isa=SSE4_2"
+    assert env["XLA_FLAGS"] == "--xla_cpu_max_isa=SSE4_2"
+
+
+def test_importing_pkmjax_sets_the_cap_on_this_host():
+    # the process-wide effect of `import pkmjax` (conftest imports it before any computation)
+    has_avx512 = "avx512f" in _cpu_flags("/proc/cpuinfo")
+    flags = os.environ.get("XLA_FLAGS", "")
+    if has_avx512 and "PKMJAX_CPU_MAX_ISA" not in os.environ:
+        assert "--xla_cpu_max_isa=" in flags
