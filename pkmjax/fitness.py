@@ -32,6 +32,7 @@ from . import dynamics as D
 from . import kinematics as K
 from . import mass, paper
 from . import soa as S
+from .compile import jit
 from .ik import (IKSettings, _step_limits, pose_ik, pose_ik_soa, random_joint_values,
                  trajectory_ik_soa, trajectory_scan_legs)
 from .legwise import trajectory_stages_legwise as legwise_stages
@@ -555,9 +556,13 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
                                       st.traj_ik, lim.traj_fail_tol, group=m)
         return jnp.moveaxis(S.to_last(q_t).reshape(-1, idx.shape[0], m, n), 1, 0)
 
+    # jitted (inlined into the caller's program) so that the eval_shape of the buffers'
+    # template and the call in the loop body share one trace: tracing is a third of the
+    # generation step's compile time (BENCHMARKS.md, session 10)
+    scan_chunk = jax.jit(scan_chunk)
     Ks = scan_chunk_size(P, st)
     q_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,
-                         jax.eval_shape(scan_chunk, jnp.zeros((Ks,), jnp.int32)))
+                         jax.eval_shape(scan_chunk, jnp.zeros((Ks,), order.dtype)))
 
     section = mass.tube_section(sc.mass_model)
 
@@ -570,6 +575,7 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
         ds = dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power)
         return ks, ds, r.first_failure
 
+    @jax.jit  # one trace for the template and the loop body, as scan_chunk
     def stages_chunk(idx):
         return jax.vmap(vectorised_stages)(pick(idx), q_all[idx])
 
@@ -578,7 +584,7 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     # (no sample solved); their fitness comes from stages 1-4
     ks, ds, first_failure = _packed_loop(
         stages_chunk, n_alive, order, P, Kc,
-        jax.eval_shape(stages_chunk, jnp.zeros((Kc,), jnp.int32)))
+        jax.eval_shape(stages_chunk, jnp.zeros((Kc,), order.dtype)))
     diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
         robots, cs, ks, ds, first_failure)
     if not with_solution:
@@ -598,13 +604,21 @@ def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
     sc = get_scenario(scenario)
     trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)  # validate early
 
+    # A jitted core, created once per evaluator: traced again with the same shapes (the
+    # optimiser traces the fitness for its state template and then for the generation step)
+    # it is not re-traced, which saves ~13 s of the step's ~85 s compile on the CPU
+    # (BENCHMARKS.md, session 10).  Called inside another jit it is inlined into that program.
+    @jit
+    def swarm(pop, task: Task, limits: Limits):
+        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
+        return evaluate_swarm(spec, sc, settings, pop, keys, task, limits, with_solution)
+
     def evaluate(pop, task: Task, limits: Limits):
         pop = jnp.asarray(pop)
         if pop.ndim != 2 or pop.shape[-1] != len(spec.variables):
             raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
                              f"{spec.key} ({spec.label}), got {pop.shape}")
-        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
-        return evaluate_swarm(spec, sc, settings, pop, keys, task, limits, with_solution)
+        return swarm(pop, task, limits)
 
     evaluate.spec = spec
     evaluate.scenario = sc
