@@ -25,9 +25,10 @@ the stack as two 32-byte stores and one 64-byte load, which the CPU cannot forwa
 vector waits for the store to retire.  Capped at AVX2 the same loop uses one register width
 throughout: a chain of elementwise operations on 7296 doubles ran 18.5 -> 8.2 us per
 operation, the fitness of a 100-design swarm 7.2 -> 5.0 s, with the same fitness (its sum
-agreed in all 17 digits).  The flag only counts if it is set before XLA reads ``XLA_FLAGS`` (at the first computation), so
-import pkmjax before computing anything with JAX; ``PKMJAX_CPU_MAX_ISA=native`` keeps XLA's
-choice, any other value (``AVX``, ``AVX512``, ...) is passed on as the cap.
+agreed in all 17 digits).  The flag only counts if it is set before XLA reads ``XLA_FLAGS``
+(at the first computation), so import pkmjax before computing anything with JAX;
+``PKMJAX_CPU_MAX_ISA=native`` keeps XLA's choice, any other value (``AVX``, ``AVX512``, ...)
+is passed on as the cap.
 """
 from __future__ import annotations
 
