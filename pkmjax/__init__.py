@@ -6,7 +6,7 @@ float32 (e.g. on accelerators).  On AVX-512 hosts it also caps XLA's CPU instruc
 AVX2 (:func:`pkmjax.compile.cap_cpu_isa`: XLA's AVX-512 elementwise loops are about 2x slower
 on them), so import pkmjax before computing anything with JAX.
 """
-from .compile import cap_cpu_isa, jit  # noqa: E402
+from .compile import cap_cpu_isa, jit
 
 cap_cpu_isa()  # before XLA reads XLA_FLAGS, i.e. before the first computation
 

@@ -77,7 +77,8 @@ def cap_cpu_isa(environ=None, cpuinfo: str = "/proc/cpuinfo") -> str | None:
         warnings.warn(f"pkmjax was imported after JAX's first computation, so XLA has already "
                       f"read XLA_FLAGS and ignores {flag} (see pkmjax.compile.cap_cpu_isa: "
                       f"elementwise CPU code then runs up to ~2x slower on AVX-512 hosts); "
-                      f"import pkmjax first, or start Python with XLA_FLAGS={flag}", RuntimeWarning, stacklevel=2)
+                      f"import pkmjax first, or start Python with XLA_FLAGS={flag}",
+                      RuntimeWarning, stacklevel=2)
     return flag
 
 

@@ -547,6 +547,10 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
 
     m, n = robots.n_legs, robots.n_joints
 
+    # jitted (inlined into the caller's program) so that the eval_shape of the buffers'
+    # template and the call in the loop body share one trace: tracing is a third of the
+    # generation step's compile time (BENCHMARKS.md, session 10)
+    @jax.jit
     def scan_chunk(idx):
         # the chunk's designs as one axis of legs (as swarm_corner_ik): arrays (k m,), not
         # (k, m) with the 6 legs minor; a failing design stops iterating on its own
@@ -556,10 +560,6 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
                                       st.traj_ik, lim.traj_fail_tol, group=m)
         return jnp.moveaxis(S.to_last(q_t).reshape(-1, idx.shape[0], m, n), 1, 0)
 
-    # jitted (inlined into the caller's program) so that the eval_shape of the buffers'
-    # template and the call in the loop body share one trace: tracing is a third of the
-    # generation step's compile time (BENCHMARKS.md, session 10)
-    scan_chunk = jax.jit(scan_chunk)
     Ks = scan_chunk_size(P, st)
     q_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,
                          jax.eval_shape(scan_chunk, jnp.zeros((Ks,), order.dtype)))

@@ -141,7 +141,6 @@ def test_cpu_isa_user_choice_wins(tmp_path):
 
 def test_importing_pkmjax_sets_the_cap_on_this_host():
     # the process-wide effect of `import pkmjax` (conftest imports it before any computation)
-    has_avx512 = "avx512f" in _cpu_flags("/proc/cpuinfo")
-    flags = os.environ.get("XLA_FLAGS", "")
-    if has_avx512 and "PKMJAX_CPU_MAX_ISA" not in os.environ:
-        assert "--xla_cpu_max_isa=" in flags
+    if "avx512f" not in _cpu_flags("/proc/cpuinfo") or "PKMJAX_CPU_MAX_ISA" in os.environ:
+        pytest.skip("no AVX-512 on this host (or the cap set by hand): nothing to cap")
+    assert "--xla_cpu_max_isa=" in os.environ.get("XLA_FLAGS", "")
