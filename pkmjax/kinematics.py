@@ -144,11 +144,12 @@ class PlatformPose(NamedTuple):
     R0T_rBE: tuple  # R0^T (r_B - r_E(x)) in frame 0 (lever arm of the coupling point)
 
 
-def platform_pose_soa(pp: PlatformParams, x):
-    """x: tuple of six arrays (...,) -> :class:`PlatformPose` broadcast against the leg axis."""
-    xt, xr = x[:3], x[3:]
-    xt = tuple(c[..., None] for c in xt)
-    xr = tuple(c[..., None] for c in xr)
+def platform_pose_soa(pp: PlatformParams, x, x_aligned: bool = False):
+    """x: tuple of six arrays (...,) -> :class:`PlatformPose` broadcast against the leg axis.
+    ``x_aligned``: x's arrays already have the legs' batch shape (see
+    :func:`pkmjax.soa.against_legs`)."""
+    xt = S.against_legs(x[:3], x_aligned)
+    xr = S.against_legs(x[3:], x_aligned)
     RE = S.euler_xyz_to_rot(xr)
     RP = S.mm(RE, S.mT(pp.ee_rot))
     rP = S.vsub(xt, S.mv(RP, pp.ee_pos))
@@ -210,7 +211,8 @@ def evaluate_constraints_soa(lp, pp, q, x, plat: PlatformPose | None = None) -> 
     return ConstraintEval(phit + phir, tuple(rows_q), tuple(rows_x), frames, A)
 
 
-def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | None = None):
+def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | None = None,
+                                     plat: PlatformPose | None = None, x_aligned: bool = False):
     """h = d^2/ds^2 Phi(q + s qd, x + s xd) at s = 0, i.e. (dPhi_q/dt) qd + (dPhi_x/dt) xd.
 
     Gives the term J~^-1-dot xd of eq. (7) as -Phi_q^-1 h (see
@@ -227,12 +229,13 @@ def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | 
       h_r = T(Phi_r)^-1 (R_B^T (dw_E - dw_B - w_B x w_E) - Tdot(Phi_r) phidot_r),
             phidot_r = T(Phi_r)^-1 R_B^T (w_E - w_B)   (from d/dt R_B^T R_E, eq. 3).
 
-    ``ev``: an evaluation of the constraints at (q, x) to reuse (frames and Phi_r).  About
-    3x cheaper than forward-over-forward autodiff of the residual, which the tests compare
-    it with."""
+    ``ev``: an evaluation of the constraints at (q, x) to reuse (frames and Phi_r); ``plat``:
+    the platform pose of x; ``x_aligned`` as in :func:`platform_pose_soa`.  About 3x cheaper
+    than forward-over-forward autodiff of the residual, which the tests compare it with."""
+    if plat is None:
+        plat = platform_pose_soa(pp, x, x_aligned)
     if ev is None:
-        ev = evaluate_constraints_soa(lp, pp, q, x)
-    plat = platform_pose_soa(pp, x)
+        ev = evaluate_constraints_soa(lp, pp, q, x, plat)
     zero = jnp.zeros_like(ev.phi[0])
     w = dw = a = (zero, zero, zero)
     p_prev = lp.base_pos
@@ -248,8 +251,8 @@ def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | 
         w = tuple(w[k] + (1.0 - s) * qd[j] * z[k] for k in range(3))
         p_prev = p
     # platform: w = T(x_r) xd_r in the world frame, rotated into frame 0
-    xr = tuple(c[..., None] for c in x[3:])
-    xdr = tuple(c[..., None] for c in xd[3:])
+    xr = S.against_legs(x[3:], x_aligned)
+    xdr = S.against_legs(xd[3:], x_aligned)
     R0 = pp.world_rot
     w_B = S.mtv(R0, S.mv(plat.T, xdr))
     dw_B = S.mtv(R0, S.mv(_euler_rate_matrix_dot(xr, xdr), xdr))
@@ -285,8 +288,8 @@ class PoseRates(NamedTuple):
 def pose_rates_soa(pp: PlatformParams, plat: PlatformPose, xd) -> PoseRates:
     """:class:`PoseRates` of the pose velocity (or acceleration) xd: 6-tuple of (...,)."""
     R0 = pp.world_rot
-    lin = S.mtv(R0, tuple(c[..., None] for c in xd[:3]))
-    ang = S.mtv(R0, S.mv(plat.T, tuple(c[..., None] for c in xd[3:])))
+    lin = S.mtv(R0, S.against_legs(xd[:3]))
+    ang = S.mtv(R0, S.mv(plat.T, S.against_legs(xd[3:])))
     return PoseRates(lin, ang)
 
 
@@ -298,15 +301,17 @@ def constraint_rate_soa(ev: ConstraintEval, plat: PlatformPose, rates: PoseRates
     return tuple(b - a for a, b in zip(rates.lin, lw)) + tuple(-r for r in rot)
 
 
-def joint_velocities_soa(factors, phi_x, xd):
-    """qd = J~^-1 xd = -Phi_q^-1 Phi_x xd (eq. 5), per leg."""
-    rhs = linalg.matvec(phi_x, tuple(c[..., None] for c in xd))
+def joint_velocities_soa(factors, phi_x, xd, x_aligned: bool = False):
+    """qd = J~^-1 xd = -Phi_q^-1 Phi_x xd (eq. 5), per leg (``x_aligned``: see
+    :func:`platform_pose_soa`)."""
+    rhs = linalg.matvec(phi_x, S.against_legs(xd, x_aligned))
     return tuple(-v for v in linalg.lu_solve(factors, rhs))
 
 
-def joint_accelerations_soa(factors, phi_x, xdd, h):
-    """qdd = J~^-1 xdd + J~^-1-dot xd = -Phi_q^-1 (Phi_x xdd + h) (eq. 7), per leg."""
-    rhs = linalg.matvec(phi_x, tuple(c[..., None] for c in xdd))
+def joint_accelerations_soa(factors, phi_x, xdd, h, x_aligned: bool = False):
+    """qdd = J~^-1 xdd + J~^-1-dot xd = -Phi_q^-1 (Phi_x xdd + h) (eq. 7), per leg
+    (``x_aligned``: see :func:`platform_pose_soa`)."""
+    rhs = linalg.matvec(phi_x, S.against_legs(xdd, x_aligned))
     rhs = tuple(r + hh for r, hh in zip(rhs, h))
     return tuple(-v for v in linalg.lu_solve(factors, rhs))
 

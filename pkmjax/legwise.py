@@ -5,9 +5,12 @@ their arrays are (T, m): XLA lays them out with the 6 legs as the minor dimensio
 CPU, where pkmjax compiles without XLA's fusion pass (:mod:`pkmjax.compile`) and every
 elementwise operation is its own loop over memory, such a loop costs about 1.7x one over a
 long minor axis (BENCHMARKS.md, session 8).  Here everything that concerns one leg runs
-under ``vmap`` over the legs on one-leg views of the robot (m = 1), so its arrays are
-(m, T, 1), samples minor; only the coupling of the legs (tau_x, J^-1, actuator forces, the
-condition number) runs per sample.  The kernels are the same as in
+under ``vmap`` over the legs, and for one leg its T samples are the kernels' leg axis: the
+leg's parameters (shape (1,)) broadcast over them and the poses come in aligned with them
+(``x_aligned``, :func:`pkmjax.soa.against_legs`).  So its arrays are (m, T), samples minor,
+with no trailing unit axis (which XLA's loops handle worse: BENCHMARKS.md, session 11);
+only the coupling of the legs (tau_x, J^-1, actuator forces, the condition number) runs per
+sample.  The kernels are the same as in
 :func:`pkmjax.ik.trajectory_solution_soa` and :func:`pkmjax.dynamics.inverse_dynamics_soa`,
 so the results equal theirs (the fitness tests compare the two paths).
 """
@@ -25,7 +28,7 @@ from . import soa as S
 
 
 class LegwiseSolution(NamedTuple):
-    """Solution pass of the trajectory IK, leg-major: per-leg values have shape (m, T, 1)."""
+    """Solution pass of the trajectory IK, leg-major: per-leg values have shape (m, T)."""
     q: tuple  # over joints; non-finite values -> 0
     qd: tuple
     qdd: tuple
@@ -46,13 +49,14 @@ class LegwiseStages(NamedTuple):
 
 
 def _one_leg(tree):
-    """A leg's slice under vmap (scalars) as a one-leg batch (1,)."""
+    """A leg's slice under vmap (scalars) as parameters of shape (1,), which broadcast over
+    the leg's samples."""
     return jax.tree.map(lambda v: v[None], tree)
 
 
 def _legs_last(tree):
-    """Outputs of the vmap over legs (m, T, 1) -> (T, m)."""
-    return jax.tree.map(lambda v: v[..., 0].T, tree)
+    """Outputs of the vmap over legs (m, T) -> (T, m)."""
+    return jax.tree.map(lambda v: v.T, tree)
 
 
 def _legs(robot):
@@ -72,14 +76,15 @@ def trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol) -> LegwiseSolu
     def solve_leg(leg, q_leg):
         lp1, plf_pos, plf_rot, _, _ = _one_leg(leg)
         pp1 = pp._replace(plf_pos=plf_pos, plf_rot=plf_rot)
-        q = tuple(c[:, None] for c in q_leg)  # (T, 1): a one-leg batch
-        plat = K.platform_pose_soa(pp1, xs[0])
+        q = tuple(q_leg)  # (T,): the samples are the leg axis
+        plat = K.platform_pose_soa(pp1, xs[0], x_aligned=True)
         ev = K.evaluate_constraints_soa(lp1, pp1, q, xs[0], plat)
         fac = linalg.lu_factor(ev.phi_q)
-        qd = K.joint_velocities_soa(fac, ev.phi_x, xs[1])
-        h = K.constraint_second_derivative_soa(lp1, pp1, q, qd, xs[0], xs[1], ev)
-        qdd = K.joint_accelerations_soa(fac, ev.phi_x, xs[2], h)
-        phi_abs = jnp.max(jnp.stack([jnp.abs(p) for p in ev.phi], -1), axis=-1)  # (T, 1)
+        qd = K.joint_velocities_soa(fac, ev.phi_x, xs[1], x_aligned=True)
+        h = K.constraint_second_derivative_soa(lp1, pp1, q, qd, xs[0], xs[1], ev, plat,
+                                               x_aligned=True)
+        qdd = K.joint_accelerations_soa(fac, ev.phi_x, xs[2], h, x_aligned=True)
+        phi_abs = jnp.max(jnp.stack([jnp.abs(p) for p in ev.phi], -1), axis=-1)  # (T,)
         finite = jnp.all(jnp.stack([jnp.isfinite(c) for v in (q, qd, qdd) for c in v], -1),
                          axis=-1)
         clean = lambda v: tuple(jnp.where(jnp.isfinite(a), a, 0.0) for a in v)
@@ -88,9 +93,9 @@ def trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol) -> LegwiseSolu
     q, qd, qdd, ev, fac, phi_abs, finite = jax.vmap(solve_leg)(_legs(robot),
                                                                tuple(c.T for c in q_t))
     T = x.shape[0]
-    phi_max = jnp.max(phi_abs[..., 0], axis=0)
+    phi_max = jnp.max(phi_abs, axis=0)
     phi_max = jnp.where(jnp.isfinite(phi_max), phi_max, 1e6)
-    ok = (phi_max <= fail_tol) & jnp.all(finite[..., 0], axis=0)
+    ok = (phi_max <= fail_tol) & jnp.all(finite, axis=0)
     first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
     return LegwiseSolution(q, qd, qdd, ev, fac, first_fail)
 
@@ -113,7 +118,7 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
     tau_P = D.platform_generalised_force_soa(robot, xs[0], xs[1], xs[2], robot.gravity)
     tau_a, _, Jinv = D.actuator_forces_soa(_legs_last(leg_dyn.legs_x), _legs_last(leg_dyn.jrow),
                                            tau_P)
-    tau_a = jnp.stack(tau_a, axis=0)[..., None]  # (m, T, 1)
+    tau_a = jnp.stack(tau_a, axis=0)  # (m, T)
 
     def wrench_leg(ev_leg, leg_leg, tau_a_leg):
         _, _, jf, jm = D.cut_wrenches_soa(ev_leg, leg_leg, tau_a_leg)
@@ -125,14 +130,14 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
                           for s in map(stress, jf, jm)])
 
     sigma = jax.vmap(wrench_leg)(sol.ev, leg_dyn, tau_a)  # (m, n)
-    qd_a = sum(e[:, None, None] * v for e, v in zip(legs[4], sol.qd))  # (m, T, 1)
-    drive_power = (tau_a * qd_a)[..., 0].T  # (T, m)
+    qd_a = sum(e[:, None] * v for e, v in zip(legs[4], sol.qd))  # (m, T)
+    drive_power = (tau_a * qd_a).T  # (T, m)
     return D.condition_number_soa(Jinv), sigma, jnp.sum(drive_power, axis=-1), drive_power
 
 
 def joint_trajectory(v):
-    """Leg-major joint values (over joints of (m, T, 1)) -> (T, m, n)."""
-    return jnp.stack([c[..., 0].T for c in v], -1)
+    """Leg-major joint values (over joints of (m, T)) -> (T, m, n)."""
+    return jnp.stack([c.T for c in v], -1)
 
 
 def trajectory_stages_legwise(robot, x, xd, xdd, q_t, fail_tol, section) -> LegwiseStages:

@@ -43,6 +43,13 @@ def vnorm(a, eps=0.0):
     return jnp.sqrt(vdot(a, a) + eps)
 
 
+def against_legs(v, aligned: bool = False):
+    """Per-pose values (a tuple of arrays (...,)) broadcast against a trailing leg axis:
+    (..., 1).  ``aligned``: their batch already ends in the leg axis (e.g. one leg's samples
+    used as the leg axis, :mod:`pkmjax.legwise`), so they are returned as they are."""
+    return tuple(v) if aligned else tuple(c[..., None] for c in v)
+
+
 def from_last(x, k=None):
     """Split the last axis of an array into a tuple of arrays (AoS -> SoA)."""
     k = x.shape[-1] if k is None else k
