@@ -17,6 +17,17 @@ elementwise code fast, XLA's defaults always stay.
 ``PKMJAX_XLA_FUSION=1`` in the environment keeps XLA's default pipeline on every backend (for
 A/B comparisons: run ``python -m experiments.bench`` with and without it).
 
+On the CPU pkmjax also asks XLA to run elementwise operations through YNNPACK
+(``xla_cpu_experimental_ynn_fusion_type=LIBRARY_FUSION_TYPE_ELTWISE``, where this jaxlib
+accepts it).  XLA's own loops for them (jaxlib 0.10.2) keep every vector of a loop iteration
+in a stack slot allocated inside the loop, so a multiply of two 7296-element arrays costs
+about 0.85 ns per element; YNNPACK's kernels did a chain of such products over (6, 1216)
+arrays about 4x faster (BENCHMARKS.md, session 11).  They handle arrays with a trailing unit
+axis badly (10x slower), which is why :mod:`pkmjax.legwise` keeps its arrays (m, T).  On the
+fitness of the bench's saved 100-design swarm the results were bit-identical, and the
+vectorised trajectory stages of one design ran about 15-25 % faster; ``PKMJAX_XLA_YNN=0``
+leaves the option out (for A/B comparisons).
+
 On hosts with AVX-512, importing pkmjax also caps the instruction set of XLA's CPU code at
 AVX2 (:func:`cap_cpu_isa`, ``--xla_cpu_max_isa=AVX2`` appended to ``XLA_FLAGS``).  The reason
 is a code-generation defect of XLA's CPU emitters in jaxlib 0.10.2 (BENCHMARKS.md, session
@@ -38,9 +49,12 @@ import warnings
 
 import jax
 
-__all__ = ["CPU_COMPILER_OPTIONS", "compiler_options", "jit", "cap_cpu_isa"]
+__all__ = ["CPU_COMPILER_OPTIONS", "CPU_YNN_OPTIONS", "compiler_options", "xla_accepts", "jit",
+           "cap_cpu_isa"]
 
 CPU_COMPILER_OPTIONS = {"xla_disable_hlo_passes": "fusion"}
+# elementwise operations through YNNPACK (module doc); added only where XLA accepts it
+CPU_YNN_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": "LIBRARY_FUSION_TYPE_ELTWISE"}
 
 
 def _cpu_flags(cpuinfo: str) -> set:
@@ -59,10 +73,13 @@ def cap_cpu_isa(environ=None, cpuinfo: str = "/proc/cpuinfo") -> str | None:
     ``os.environ``) if the host has AVX-512 (``avx512f`` in ``cpuinfo``'s flags) and neither
     ``XLA_FLAGS`` nor ``PKMJAX_CPU_MAX_ISA`` already decide the instruction set (see the
     module doc for why).  ``PKMJAX_CPU_MAX_ISA=native`` disables the cap; another value is
-    used as the cap on any host.  Returns the flag added, or None."""
+    used as the cap on any host.  Returns the flag added, or None.
+
+    Nothing is added with a jaxlib older than 0.4.34: XLA gained the flag in autumn 2024, and
+    an XLA that does not know a flag in ``XLA_FLAGS`` aborts the process."""
     environ = os.environ if environ is None else environ
     flags = environ.get("XLA_FLAGS", "")
-    if "xla_cpu_max_isa" in flags:
+    if "xla_cpu_max_isa" in flags or _jaxlib_version() < (0, 4, 34):
         return None
     isa = environ.get("PKMJAX_CPU_MAX_ISA", "").strip()
     if isa.lower() == "native":
@@ -82,6 +99,15 @@ def cap_cpu_isa(environ=None, cpuinfo: str = "/proc/cpuinfo") -> str | None:
     return flag
 
 
+def _jaxlib_version() -> tuple:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        parts = version("jaxlib").split(".")[:3]
+        return tuple(int("".join(ch for ch in p if ch.isdigit()) or 0) for p in parts)
+    except (PackageNotFoundError, ValueError):
+        return (0,)
+
+
 def _backends_initialised() -> bool:
     try:
         from jax._src import xla_bridge
@@ -97,7 +123,29 @@ def compiler_options(backend: str | None = None, fusion: bool = False) -> dict:
     if fusion or os.environ.get("PKMJAX_XLA_FUSION", "") not in ("", "0"):
         return {}
     backend = backend or jax.default_backend()
-    return dict(CPU_COMPILER_OPTIONS) if backend == "cpu" else {}
+    if backend != "cpu":
+        return {}
+    opts = dict(CPU_COMPILER_OPTIONS)
+    if os.environ.get("PKMJAX_XLA_YNN", "") != "0" and xla_accepts(CPU_YNN_OPTIONS, "cpu"):
+        opts.update(CPU_YNN_OPTIONS)
+    return opts
+
+
+@functools.lru_cache(maxsize=None)
+def _accepts(items: tuple, backend: str) -> bool:
+    try:
+        jax.jit(lambda v: v + 1, compiler_options=dict(items), backend=backend).lower(
+            jax.numpy.zeros(2)).compile()
+        return True
+    except Exception:  # an option this XLA does not know: it rejects the compilation
+        return False
+
+
+def xla_accepts(options: dict, backend: str = "cpu") -> bool:
+    """Whether XLA on ``backend`` compiles a trivial program with these compiler options
+    (options are version-specific; one XLA does not know makes every compilation fail).
+    Cached per option set."""
+    return _accepts(tuple(sorted(options.items())), backend)
 
 
 class _LazyJit:

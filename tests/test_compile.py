@@ -31,7 +31,8 @@ def problem(rng):
 def test_cpu_programs_compile_without_fusion(problem, monkeypatch):
     f, q, x = problem
     assert jax.default_backend() == "cpu"
-    assert C.compiler_options() == C.CPU_COMPILER_OPTIONS
+    opts = C.compiler_options()
+    assert opts["xla_disable_hlo_passes"] == "fusion"
     # multi-op fusions are "%fused_computation..."; without the pass XLA's CPU thunk runtime
     # still wraps every single op in a kernel ("%wrapped_<op>_computation")
     n_fusions = lambda j: len(re.findall(r"^%fused_computation", j.lower(q, x).compile().as_text(),
@@ -127,6 +128,16 @@ def test_cpu_isa_capped_at_avx2_only_on_avx512_hosts(tmp_path):
     assert env == {}
 
 
+def test_cpu_isa_not_capped_with_a_jaxlib_that_lacks_the_flag(tmp_path, monkeypatch):
+    # an XLA that does not know a flag in XLA_FLAGS aborts the process
+    avx512 = _cpuinfo(tmp_path, "avx2 avx512f")
+    monkeypatch.setattr(C, "_jaxlib_version", lambda: (0, 4, 30))
+    env = {}
+    assert cap_cpu_isa(env, avx512) is None and env == {}
+    monkeypatch.setattr(C, "_jaxlib_version", lambda: (0, 4, 34))
+    assert cap_cpu_isa(env, avx512) == "--xla_cpu_max_isa=AVX2"
+
+
 def test_cpu_isa_user_choice_wins(tmp_path):
     avx512 = _cpuinfo(tmp_path, "avx2 avx512f")
     env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX512"}
@@ -144,3 +155,15 @@ def test_importing_pkmjax_sets_the_cap_on_this_host():
     if "avx512f" not in _cpu_flags("/proc/cpuinfo") or "PKMJAX_CPU_MAX_ISA" in os.environ:
         pytest.skip("no AVX-512 on this host (or the cap set by hand): nothing to cap")
     assert "--xla_cpu_max_isa=" in os.environ.get("XLA_FLAGS", "")
+
+
+def test_ynn_option_where_xla_accepts_it(monkeypatch):
+    """The YNNPACK option is added on the CPU only if this XLA compiles with it, and
+    PKMJAX_XLA_YNN=0 leaves it out; an option XLA does not know is detected, not passed on."""
+    assert not C.xla_accepts({"xla_no_such_option_pkmjax": "1"})
+    ynn = C.xla_accepts(C.CPU_YNN_OPTIONS)
+    key = next(iter(C.CPU_YNN_OPTIONS))
+    assert (key in C.compiler_options()) == ynn
+    monkeypatch.setenv("PKMJAX_XLA_YNN", "0")
+    assert key not in C.compiler_options()
+    assert C.compiler_options()["xla_disable_hlo_passes"] == "fusion"
