@@ -134,8 +134,8 @@ def compiler_options(backend: str | None = None, fusion: bool = False) -> dict:
 @functools.lru_cache(maxsize=None)
 def _accepts(items: tuple, backend: str) -> bool:
     try:
-        jax.jit(lambda v: v + 1, compiler_options=dict(items), backend=backend).lower(
-            jax.numpy.zeros(2)).compile()
+        v = jax.device_put(jax.numpy.zeros(2), jax.local_devices(backend=backend)[0])
+        jax.jit(lambda v: v + 1, compiler_options=dict(items)).lower(v).compile()
         return True
     except Exception:  # an option this XLA does not know: it rejects the compilation
         return False
