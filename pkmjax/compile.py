@@ -17,16 +17,17 @@ elementwise code fast, XLA's defaults always stay.
 ``PKMJAX_XLA_FUSION=1`` in the environment keeps XLA's default pipeline on every backend (for
 A/B comparisons: run ``python -m experiments.bench`` with and without it).
 
-On the CPU pkmjax also asks XLA to run elementwise operations through YNNPACK
+``PKMJAX_XLA_YNN=1`` (opt-in) has XLA run elementwise operations on the CPU through YNNPACK
 (``xla_cpu_experimental_ynn_fusion_type=LIBRARY_FUSION_TYPE_ELTWISE``, where this jaxlib
 accepts it).  XLA's own loops for them (jaxlib 0.10.2) keep every vector of a loop iteration
 in a stack slot allocated inside the loop, so a multiply of two 7296-element arrays costs
-about 0.85 ns per element; YNNPACK's kernels did a chain of such products over (6, 1216)
-arrays about 4x faster (BENCHMARKS.md, session 11).  They handle arrays with a trailing unit
-axis badly (10x slower), which is why :mod:`pkmjax.legwise` keeps its arrays (m, T).  On the
-fitness of the bench's saved 100-design swarm the results were bit-identical, and the
-vectorised trajectory stages of one design ran about 15-25 % faster; ``PKMJAX_XLA_YNN=0``
-leaves the option out (for A/B comparisons).
+about 0.85 ns per element; YNNPACK's kernels did a chain of such products about 3-4x faster,
+and the main bench row ran 4.4-4.6 s per generation instead of 4.9 s (BENCHMARKS.md, session
+11), with bit-identical fitness values.  It is not the default because the option is
+experimental in XLA and fails at run time on some programs: the design-derivative programs
+of :mod:`pkmjax.refine` stop with "Instruction with unsupported layout in YNN fusion" (an
+array with a non-default layout).  YNNPACK also handles arrays with a trailing unit axis
+badly (10x slower), which is why :mod:`pkmjax.legwise` keeps its arrays (m, T).
 
 On hosts with AVX-512, importing pkmjax also caps the instruction set of XLA's CPU code at
 AVX2 (:func:`cap_cpu_isa`, ``--xla_cpu_max_isa=AVX2`` appended to ``XLA_FLAGS``).  The reason
@@ -53,7 +54,7 @@ __all__ = ["CPU_COMPILER_OPTIONS", "CPU_YNN_OPTIONS", "compiler_options", "xla_a
            "cap_cpu_isa"]
 
 CPU_COMPILER_OPTIONS = {"xla_disable_hlo_passes": "fusion"}
-# elementwise operations through YNNPACK (module doc); added only where XLA accepts it
+# elementwise operations through YNNPACK (opt-in, module doc); added only where XLA accepts it
 CPU_YNN_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": "LIBRARY_FUSION_TYPE_ELTWISE"}
 
 
@@ -126,7 +127,7 @@ def compiler_options(backend: str | None = None, fusion: bool = False) -> dict:
     if backend != "cpu":
         return {}
     opts = dict(CPU_COMPILER_OPTIONS)
-    if os.environ.get("PKMJAX_XLA_YNN", "") != "0" and xla_accepts(CPU_YNN_OPTIONS, "cpu"):
+    if os.environ.get("PKMJAX_XLA_YNN", "") == "1" and xla_accepts(CPU_YNN_OPTIONS, "cpu"):
         opts.update(CPU_YNN_OPTIONS)
     return opts
 

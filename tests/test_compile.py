@@ -157,13 +157,13 @@ def test_importing_pkmjax_sets_the_cap_on_this_host():
     assert "--xla_cpu_max_isa=" in os.environ.get("XLA_FLAGS", "")
 
 
-def test_ynn_option_where_xla_accepts_it(monkeypatch):
-    """The YNNPACK option is added on the CPU only if this XLA compiles with it, and
-    PKMJAX_XLA_YNN=0 leaves it out; an option XLA does not know is detected, not passed on."""
+def test_ynn_option_opt_in_where_xla_accepts_it(monkeypatch):
+    """The YNNPACK option is off by default; PKMJAX_XLA_YNN=1 adds it on the CPU only if this
+    XLA compiles with it; an option XLA does not know is detected, not passed on."""
     assert not C.xla_accepts({"xla_no_such_option_pkmjax": "1"})
-    ynn = C.xla_accepts(C.CPU_YNN_OPTIONS)
     key = next(iter(C.CPU_YNN_OPTIONS))
-    assert (key in C.compiler_options()) == ynn
-    monkeypatch.setenv("PKMJAX_XLA_YNN", "0")
+    monkeypatch.delenv("PKMJAX_XLA_YNN", raising=False)
     assert key not in C.compiler_options()
+    monkeypatch.setenv("PKMJAX_XLA_YNN", "1")
+    assert (key in C.compiler_options()) == C.xla_accepts(C.CPU_YNN_OPTIONS)
     assert C.compiler_options()["xla_disable_hlo_passes"] == "fusion"
