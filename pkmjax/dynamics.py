@@ -76,10 +76,11 @@ def rnea_soa(lp: K.LegParams, li: LegInertia, frames, qd, qdd, g0):
         # origin acceleration: moves with body j-1, plus the prismatic slide
         acc = S.vadd(acc, S.vadd(S.vcross(dw, r), S.vcross(w, S.vcross(w, r))))
         wz = S.vcross(w, zj)
-        acc = tuple(acc[k] + s * (qdd[j] * zj[k] + 2 * qd[j] * wz[k]) for k in range(3))
-        rs = 1.0 - s
-        dw = tuple(dw[k] + rs * (qdd[j] * zj[k] + qd[j] * wz[k]) for k in range(3))
-        w = tuple(w[k] + rs * qd[j] * zj[k] for k in range(3))
+        if s is not None:  # a prismatic joint in some leg (K.LegParams)
+            acc = tuple(acc[k] + s * (qdd[j] * zj[k] + 2 * qd[j] * wz[k]) for k in range(3))
+        mix = lambda v: K.joint_kind_mix(s, v, None)
+        dw = tuple(dw[k] + mix(qdd[j] * zj[k] + qd[j] * wz[k]) for k in range(3))
+        w = tuple(w[k] + mix(qd[j] * zj[k]) for k in range(3))
         c = S.mv(R, li.com[j])
         ac = S.vadd(acc, S.vadd(S.vcross(dw, c), S.vcross(w, S.vcross(w, c))))
         m = li.mass[j]
@@ -99,7 +100,7 @@ def rnea_soa(lp: K.LegParams, li: LegInertia, frames, qd, qdd, g0):
         forces[j], moments[j] = f, mom
         zj = S.col(R, 2)
         s = lp.prismatic[j]
-        tau[j] = (1.0 - s) * S.vdot(zj, mom) + s * S.vdot(zj, f)
+        tau[j] = K.joint_kind_mix(s, S.vdot(zj, mom), None if s is None else S.vdot(zj, f))
         f_next, n_next, p_next = f, mom, p
     return tuple(tau), forces, moments
 

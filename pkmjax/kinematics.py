@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import linalg
 from . import soa as S
@@ -31,7 +32,12 @@ from .robot import ParallelRobot
 
 
 class LegParams(NamedTuple):
-    """Per-joint SoA parameters of all legs: each field is a tuple over joints j of arrays (m,)."""
+    """Per-joint SoA parameters of all legs: each field is a tuple over joints j of arrays (m,).
+
+    ``prismatic[j]`` is None where joint j is revolute in every leg (the robot's static
+    structure), else the (m,) mask, 1.0 for prismatic legs: the kernels then leave out the
+    prismatic terms of revolute joints at trace time instead of multiplying them by zero
+    (:func:`joint_kind_mix`)."""
     ca: tuple
     sa: tuple
     a: tuple
@@ -55,11 +61,13 @@ class PlatformParams(NamedTuple):
 def leg_params(robot: ParallelRobot) -> LegParams:
     n = robot.n_joints
     cols = lambda arr: tuple(arr[..., j] for j in range(n))
-    pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
+    pris_np = np.asarray(robot.prismatic)
+    pris = jnp.asarray(pris_np, dtype=robot.dh_a.dtype)
+    prismatic = tuple(None if not pris_np[..., j].any() else pris[..., j] for j in range(n))
     return LegParams(
         ca=cols(jnp.cos(robot.dh_alpha)), sa=cols(jnp.sin(robot.dh_alpha)),
         a=cols(robot.dh_a), theta=cols(robot.dh_theta), d=cols(robot.dh_d),
-        offset=cols(robot.dh_offset), prismatic=cols(pris),
+        offset=cols(robot.dh_offset), prismatic=prismatic,
         base_pos=S.from_last(robot.base_pos), base_rot=S.mat_from_last(robot.base_rot))
 
 
@@ -72,10 +80,26 @@ def platform_params(robot: ParallelRobot) -> PlatformParams:
 
 # ----------------------------------------------------------------------------- legs
 
+def joint_kind_mix(s, revolute, prismatic):
+    """``(1 - s) revolute + s prismatic`` for the prismatic mask s of a joint
+    (``LegParams.prismatic[j]``); just ``revolute`` where s is None (revolute in every leg).
+    Either term may be None for zero."""
+    if s is None:
+        return revolute
+    if prismatic is None:
+        return (1.0 - s) * revolute
+    if revolute is None:
+        return s * prismatic
+    return (1.0 - s) * revolute + s * prismatic
+
+
 def _joint_values(lp: LegParams, j: int, qj):
     """cos and sin of the DH angle theta_j and the DH offset d_j of joint j at value qj
     (a revolute joint turns theta, a prismatic one slides d)."""
     s = lp.prismatic[j]
+    if s is None:  # revolute in every leg
+        th = lp.theta[j] + (qj + lp.offset[j])
+        return jnp.cos(th), jnp.sin(th), lp.d[j]
     qv = qj + lp.offset[j]
     th = lp.theta[j] + (1.0 - s) * qv
     return jnp.cos(th), jnp.sin(th), lp.d[j] + s * qv
@@ -129,8 +153,8 @@ def geometric_jacobian_soa(lp: LegParams, frames, point=None):
         z = S.col(R, 2)
         s = lp.prismatic[j]
         lin = S.vcross(z, S.vsub(pE, p))
-        Jv.append(tuple((1.0 - s) * lin[k] + s * z[k] for k in range(3)))
-        Jw.append(tuple((1.0 - s) * z[k] for k in range(3)))
+        Jv.append(tuple(joint_kind_mix(s, lin[k], z[k]) for k in range(3)))
+        Jw.append(tuple(joint_kind_mix(s, z[k], None) for k in range(3)))
     return Jv, Jw
 
 
@@ -245,10 +269,10 @@ def constraint_second_derivative_soa(lp, pp, q, qd, x, xd, ev: ConstraintEval | 
         r = S.vsub(p, p_prev)
         wz = S.vcross(w, z)
         wr = S.vcross(w, r)
-        a = tuple(a[k] + c1 + c2 + 2.0 * s * qd[j] * c3 for k, (c1, c2, c3) in
-                  enumerate(zip(S.vcross(dw, r), S.vcross(w, wr), wz)))
-        dw = tuple(dw[k] + (1.0 - s) * qd[j] * wz[k] for k in range(3))
-        w = tuple(w[k] + (1.0 - s) * qd[j] * z[k] for k in range(3))
+        a = tuple(a[k] + c1 + c2 if s is None else a[k] + c1 + c2 + 2.0 * s * qd[j] * c3
+                  for k, (c1, c2, c3) in enumerate(zip(S.vcross(dw, r), S.vcross(w, wr), wz)))
+        dw = tuple(dw[k] + joint_kind_mix(s, qd[j] * wz[k], None) for k in range(3))
+        w = tuple(w[k] + joint_kind_mix(s, qd[j] * z[k], None) for k in range(3))
         p_prev = p
     # platform: w = T(x_r) xd_r in the world frame, rotated into frame 0
     xr = S.against_legs(x[3:], x_aligned)

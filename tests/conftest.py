@@ -38,6 +38,16 @@ def random_chain(rng, types="RRRRRR", name="rand"):
                       tuple(rng.uniform(-0.5, 0.5, n)), tuple(rng.uniform(-0.3, 0.3, n)))
 
 
+# joint types that differ between legs at joints 0, 1 and 3: the kernels then take the
+# masked (mixed) path of pkmjax.kinematics.joint_kind_mix for those joints
+MIXED_LEGS = ("RRRRRR", "PRRPRR", "RRRRRR", "PRRPRR", "RPRRRR", "RRRRRR")
+
+
+def leg_types(types, m=6):
+    """One joint-type string per leg: ``types`` for every leg, or a sequence of m of them."""
+    return [types] * m if isinstance(types, str) else list(types)
+
+
 def random_inertia(rng, m, n):
     mass = rng.uniform(0.1, 2.0, (m, n))
     com = rng.normal(0, 0.1, (m, n, 3))

@@ -8,13 +8,14 @@ import pytest
 import pkmjax as pk
 from pkmjax import dynamics as D, fitness as F, mass, paper
 from pkmjax import robot as R
-from conftest import UPS_HOME, energy_oracle, pin_leg_model, random_chain, random_inertia, ups_robot
+from conftest import (MIXED_LEGS, UPS_HOME, energy_oracle, leg_types, pin_leg_model, random_chain,
+                      random_inertia, ups_robot)
 
 
-@pytest.mark.parametrize("types", ["RRRRRR", "PRRRRR", "RRPRRR"])
+@pytest.mark.parametrize("types", ["RRRRRR", "PRRRRR", "RRPRRR", MIXED_LEGS])
 def test_leg_rnea_matches_pinocchio(rng, types):
     import pinocchio as pin
-    legs = [random_chain(rng, types, f"l{i}") for i in range(6)]
+    legs = [random_chain(rng, t, f"l{i}") for i, t in enumerate(leg_types(types))]
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     robot = pk.make_robot(legs, base, base)
     robot = pk.with_inertia(robot, *random_inertia(rng, 6, 6), 1.0, np.zeros(3), np.eye(3))

@@ -7,13 +7,14 @@ import pytest
 
 import pkmjax as pk
 from pkmjax import robot as R
-from conftest import UPS_HOME, pin_leg_model, random_chain, ups_robot
+from conftest import MIXED_LEGS, UPS_HOME, leg_types, pin_leg_model, random_chain, ups_robot
 
-CHAINS = ["RRRRRR", "PRRRRR", "RRPRRR", "RPRPRR"]
+# the last entry gives each leg its own joint types
+CHAINS = ["RRRRRR", "PRRRRR", "RRPRRR", "RPRPRR", MIXED_LEGS]
 
 
 def _random_robot(rng, types):
-    legs = [random_chain(rng, types, name=f"leg{i}") for i in range(6)]
+    legs = [random_chain(rng, t, name=f"leg{i}") for i, t in enumerate(leg_types(types))]
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     return pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3))
@@ -69,7 +70,7 @@ def _central(f, x0, h):
     return np.stack(cols, -1)
 
 
-@pytest.mark.parametrize("types", ["RRRRRR", "PRRRRR"])
+@pytest.mark.parametrize("types", ["RRRRRR", "PRRRRR", MIXED_LEGS])
 def test_constraint_gradients_match_finite_differences(rng, types):
     robot = _random_robot(rng, types)
     q = rng.uniform(-1, 1, (6, 6))
@@ -125,7 +126,7 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
 
 def _rotated_robot(rng, types):
     """A random robot whose base (world), end-effector and coupling frames are all rotated."""
-    legs = [random_chain(rng, types, name=f"leg{i}") for i in range(6)]
+    legs = [random_chain(rng, t, name=f"leg{i}") for i, t in enumerate(leg_types(types))]
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     return pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
