@@ -203,14 +203,16 @@ def main(argv=None):
         a.robot, a.tilt, ts, P, G, devices=a.devices, xla_fusion=fusion,
         trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk)
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
-    from pkmjax.fitness import scan_chunk_size, trajectory_chunk_size
+    from pkmjax.fitness import scan_chunk_size, scan_chunk_wide_size, trajectory_chunk_size
     fusion_on = fusion or not compiler_options()
     chunk = trajectory_chunk_size(P, fit.settings)
     scan_chunk = scan_chunk_size(P, fit.settings)
+    scan_wide = scan_chunk_wide_size(P, fit.settings)
     res = dict(device=f"{jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
                       f"{jax.local_device_count()} device(s), swarm sharded over "
                       f"{a.devices or 1}, generation step compiled with XLA fusion "
-                      f"{'on' if fusion_on else 'off'}, scan chunk {scan_chunk}, trajectory chunk {chunk})",
+                      f"{'on' if fusion_on else 'off'}, scan chunk {scan_chunk} (wide {scan_wide}), "
+                      f"trajectory chunk {chunk})",
                dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
                compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))

@@ -101,6 +101,9 @@ class FitnessSettings(NamedTuple):
     # designs per batched call of the sequential trajectory IK scan; None: ceil(P / 6) on the
     # CPU, P elsewhere
     scan_chunk: int | None = None
+    # width of the wider scan calls that take the alive designs first (see scan_chunk_plan);
+    # None: 2 scan_chunk on the CPU (at most P), scan_chunk elsewhere; <= scan_chunk: off
+    scan_chunk_wide: int | None = None
 
 
 class Limits(NamedTuple):
@@ -493,15 +496,42 @@ def scan_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     return _chunk(n_designs, settings.scan_chunk, "scan_chunk", -(-n_designs // 6))
 
 
-def _packed_loop(run, n_alive, order, P, K, template):
-    """Run ``run(idx (K,)) -> pytree with leading axis K`` over the alive designs ``order[:n_alive]``
-    in chunks of K (a ``while_loop`` with ceil(n_alive / K) trips), scattering each result
-    into zero buffers of ``template``'s shapes with leading axis P."""
-    buffers = jax.tree.map(lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
+def scan_chunk_wide_size(n_designs: int, settings: FitnessSettings) -> int:
+    """Designs per wide call of the trajectory IK scan (:func:`scan_chunk_plan`):
+    ``settings.scan_chunk_wide``, or 2 :func:`scan_chunk_size` on the CPU (at most P) and
+    :func:`scan_chunk_size` elsewhere.  A value <= the scan chunk turns wide calls off."""
+    K = scan_chunk_size(n_designs, settings)
+    return max(K, _chunk(n_designs, settings.scan_chunk_wide, "scan_chunk_wide",
+                         min(2 * K, n_designs)))
 
+
+def scan_chunk_plan(n_alive, K: int, K_wide: int):
+    """(wide calls, narrow calls) of the trajectory IK scan for n_alive designs: wide calls
+    of K_wide designs first, then calls of K.  A scan call costs a fixed part (its 1216 steps
+    of ~2000 small operations) plus a part per design, so with K_wide = 2 K a remainder of
+    more than K designs takes one wide call instead of two narrow ones (in-process, 32 designs
+    of the bench swarm: one call of 32 0.47 s, two of 16 0.58 s; BENCHMARKS.md, session 12).
+    n_alive may be traced; K_wide <= K: narrow calls only."""
+    if K_wide <= K:
+        return n_alive * 0, (n_alive + K - 1) // K
+    n_wide = n_alive // K_wide
+    rem = n_alive - n_wide * K_wide
+    extra = rem > K
+    return n_wide + extra, jnp.where(extra, 0, (rem + K - 1) // K)
+
+
+def _zero_buffers(template, P):
+    """Zeros of ``template``'s shapes (leading axis K) with leading axis P."""
+    return jax.tree.map(lambda t: jnp.zeros((P,) + t.shape[1:], t.dtype), template)
+
+
+def _packed_loop(run, n_chunks, first, n_alive, order, P, K, buffers):
+    """Run ``run(idx (K,)) -> pytree with leading axis K`` on ``n_chunks`` chunks of K of the
+    alive designs ``order[:n_alive]``, from position ``first`` on (a ``while_loop``),
+    scattering each result into ``buffers`` (leading axis P)."""
     def body(carry):
         i, buf = carry
-        slot = i * K + jnp.arange(K)
+        slot = first + i * K + jnp.arange(K)
         idx = order[jnp.minimum(slot, P - 1)]
         # slots past the last alive design repeat one; their results are dropped (index P)
         target = jnp.where(slot < n_alive, idx, P)
@@ -509,7 +539,6 @@ def _packed_loop(run, n_alive, order, P, K, template):
         buf = jax.tree.map(lambda b, o: b.at[target].set(o, mode="drop"), buf, out)
         return i + 1, buf
 
-    n_chunks = (n_alive + K - 1) // K
     return jax.lax.while_loop(lambda c: c[0] < n_chunks, body, (jnp.int32(0), buffers))[1]
 
 
@@ -523,8 +552,8 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     decided by the masked ladder.  Those designs are packed (alive first, stable order) and
     evaluated chunk by chunk in ``lax.while_loop``s whose trip counts are the numbers of chunks
     needed, so the whole swarm is still one batched, jittable call: first the sequential
-    trajectory IK scan (chunks of :func:`scan_chunk_size`, its joint trajectories kept in a
-    (P, T, m, n) buffer), then the vectorised stages (chunks of :func:`trajectory_chunk_size`),
+    trajectory IK scan (wide chunks then chunks of :func:`scan_chunk_size`, as
+    :func:`scan_chunk_plan`; its joint trajectories kept in a (P, T, m, n) buffer), then the vectorised stages (chunks of :func:`trajectory_chunk_size`),
     leg-major (:func:`pkmjax.legwise.trajectory_stages_legwise`).
     Results equal those of :func:`evaluate_robot` per design; for designs that failed stages
     1-4 the trajectory diagnostics are not computed and read 0 (energy, max_cond,
@@ -560,9 +589,12 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
                                       st.traj_ik, lim.traj_fail_tol, group=m)
         return jnp.moveaxis(S.to_last(q_t).reshape(-1, idx.shape[0], m, n), 1, 0)
 
-    Ks = scan_chunk_size(P, st)
-    q_all = _packed_loop(scan_chunk, n_alive, order, P, Ks,
-                         jax.eval_shape(scan_chunk, jnp.zeros((Ks,), order.dtype)))
+    Ks, Kw = scan_chunk_size(P, st), scan_chunk_wide_size(P, st)
+    n_wide, n_narrow = scan_chunk_plan(n_alive, Ks, Kw)
+    q_all = _zero_buffers(jax.eval_shape(scan_chunk, jnp.zeros((Ks,), order.dtype)), P)
+    if Kw > Ks:
+        q_all = _packed_loop(scan_chunk, n_wide, 0, n_alive, order, P, Kw, q_all)
+    q_all = _packed_loop(scan_chunk, n_narrow, n_wide * Kw, n_alive, order, P, Ks, q_all)
 
     section = mass.tube_section(sc.mass_model)
 
@@ -583,8 +615,8 @@ def evaluate_swarm(spec, sc: Scenario, st: FitnessSettings, pop, keys, task: Tas
     # designs not run keep the zero buffers: no violated trajectory stage flag, first_failure 0
     # (no sample solved); their fitness comes from stages 1-4
     ks, ds, first_failure = _packed_loop(
-        stages_chunk, n_alive, order, P, Kc,
-        jax.eval_shape(stages_chunk, jnp.zeros((Kc,), order.dtype)))
+        stages_chunk, (n_alive + Kc - 1) // Kc, 0, n_alive, order, P, Kc,
+        _zero_buffers(jax.eval_shape(stages_chunk, jnp.zeros((Kc,), order.dtype)), P))
     diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
         robots, cs, ks, ds, first_failure)
     if not with_solution:
@@ -602,7 +634,9 @@ def make_design_evaluator(robot_name: str, scenario: Scenario | str = "paper",
     what gradient refinement (:mod:`pkmjax.refine`) differentiates around."""
     spec = paper.robot_spec(robot_name)
     sc = get_scenario(scenario)
-    trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)  # validate early
+    # validate early
+    trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)
+    scan_chunk_wide_size(1, settings)
 
     # A jitted core, created once per evaluator: traced again with the same shapes (the
     # optimiser traces the fitness for its state template and then for the generation step)

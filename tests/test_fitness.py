@@ -187,10 +187,38 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
                                    err_msg=name)
         assert np.all(np.asarray(getattr(packed, name))[~ran] == 0), name
     assert ran.sum() % 3 != 0, "the last scan chunk should be padded"
+    # the scan took both wide (6 designs) and narrow (3) calls
+    assert F.scan_chunk_wide_size(16, st) == 6
+    assert all(int(c) > 0 for c in F.scan_chunk_plan(int(ran.sum()), 3, 6)), ran.sum()
     with pytest.raises(ValueError, match="trajectory_chunk"):
         F.make_fitness("III", settings=F.FitnessSettings(trajectory_chunk=0))
     with pytest.raises(ValueError, match="scan_chunk"):
         F.make_fitness("III", settings=F.FitnessSettings(scan_chunk=2.5))
+
+
+def test_scan_chunk_plan_covers_the_designs_at_least_cost():
+    """Wide calls then narrow ones: every alive design gets a slot, and with K_wide = 2 K the
+    plan has the least cost under the cost model of a scan call (fixed part F plus v per
+    design), by brute force over all combinations, for small and large fixed parts."""
+    for K in (1, 3, 17):
+        for n in range(0, 8 * K + 1):
+            for F_over_v in (0.1, K, 10.0 * K):
+                cost = lambda a, b: a * (F_over_v + 2 * K) + b * (F_over_v + K)
+                a, b = (int(c) for c in F.scan_chunk_plan(n, K, 2 * K))
+                assert a * 2 * K + b * K >= n
+                best = min(cost(i, j) for i in range(n + 1) for j in range(n + 1)
+                           if i * 2 * K + j * K >= n)
+                assert cost(a, b) <= best + 1e-9, (K, n, F_over_v, a, b)
+        for Kw in (K, K + 1, 3 * K):  # other widths: every design still gets a slot
+            for n in range(0, 8 * K + 1):
+                a, b = (int(c) for c in F.scan_chunk_plan(n, K, Kw))
+                assert (a * Kw if Kw > K else 0) + b * K >= n and (Kw > K or a == 0)
+    st16 = F.FitnessSettings()
+    assert F.scan_chunk_wide_size(100, st16) == 34 and F.scan_chunk_size(100, st16) == 17
+    assert F.scan_chunk_wide_size(3, st16) == 2  # capped at P
+    assert F.scan_chunk_wide_size(100, F.FitnessSettings(scan_chunk_wide=5)) == 17  # off
+    with pytest.raises(ValueError, match="scan_chunk_wide"):
+        F.scan_chunk_wide_size(100, F.FitnessSettings(scan_chunk_wide=0))
 
 
 unit = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1.0),
