@@ -30,15 +30,17 @@ def _peak_rss_mb():
 
 
 def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
-                     xla_fusion=False, trajectory_chunk=None, scan_chunk=None):
+                     xla_fusion=False, trajectory_chunk=None, scan_chunk=None,
+                     scan_chunk_wide=None):
     """(compile_s, median generation_s, n_samples) of a PSO on one robot (``devices``: shard
     the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
-    ``trajectory_chunk``, ``scan_chunk``: see FitnessSettings)."""
+    ``trajectory_chunk``, ``scan_chunk``, ``scan_chunk_wide``: see FitnessSettings)."""
     import jax
     from pkmjax import fitness as F, optimise
     task = F.make_task(tilt, ts=ts)
     fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk,
-                                                           scan_chunk=scan_chunk))
+                                                           scan_chunk=scan_chunk,
+                                                           scan_chunk_wide=scan_chunk_wide))
     cfg = optimise.OptimiserConfig(method=method, population_size=particles, generations=n_gen,
                                    seed=seed, devices=devices, xla_fusion=xla_fusion)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
@@ -178,6 +180,10 @@ def main(argv=None):
     p.add_argument("--scan-chunk", type=int, default=None,
                    help="designs per batched call of the trajectory IK scan (default: "
                         "FitnessSettings' choice, ceil(P / 6) on the CPU)")
+    p.add_argument("--scan-chunk-wide", type=int, default=None,
+                   help="designs per wide call of the trajectory IK scan (default: "
+                        "FitnessSettings' choice, 2 scan chunks up to 68 designs on the CPU; "
+                        "1 turns wide calls off)")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: stages robots scaling_particles scaling_samples baseline")
     a = p.parse_args(argv)
@@ -198,10 +204,12 @@ def main(argv=None):
 
     say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations")
     fusion = a.xla_fusion == "on"
-    opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk)
+    opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
+                scan_chunk_wide=a.scan_chunk_wide)
     compile_s, gen_s, n_samples, fit, task, state = time_generations(
         a.robot, a.tilt, ts, P, G, devices=a.devices, xla_fusion=fusion,
-        trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk)
+        trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
+        scan_chunk_wide=a.scan_chunk_wide)
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
     from pkmjax.fitness import scan_chunk_size, scan_chunk_wide_size, trajectory_chunk_size
     fusion_on = fusion or not compiler_options()

@@ -102,7 +102,8 @@ class FitnessSettings(NamedTuple):
     # CPU, P elsewhere
     scan_chunk: int | None = None
     # width of the wider scan calls that take the alive designs first (see scan_chunk_plan);
-    # None: 2 scan_chunk on the CPU (at most P), scan_chunk elsewhere; <= scan_chunk: off
+    # None: 2 scan_chunk on the CPU (at most P) up to SCAN_WIDE_MAX designs, else off;
+    # <= scan_chunk: off
     scan_chunk_wide: int | None = None
 
 
@@ -496,13 +497,22 @@ def scan_chunk_size(n_designs: int, settings: FitnessSettings) -> int:
     return _chunk(n_designs, settings.scan_chunk, "scan_chunk", -(-n_designs // 6))
 
 
+# Widest default wide scan call (designs).  A scan call's fixed part is worth ~10 designs on
+# the CPU, so doubling a chunk of more than ~34 designs saves under 15 % of the wide call,
+# while its run-time buffers (the pose-dependent arrays of every leg and sample, the joint
+# trajectories) grow with the width: at 400 particles (chunks of 67, wide 134) the
+# generation's peak RSS rose 2.4 -> 3.1 GB (BENCHMARKS.md, session 12).
+SCAN_WIDE_MAX = 68
+
+
 def scan_chunk_wide_size(n_designs: int, settings: FitnessSettings) -> int:
     """Designs per wide call of the trajectory IK scan (:func:`scan_chunk_plan`):
-    ``settings.scan_chunk_wide``, or 2 :func:`scan_chunk_size` on the CPU (at most P) and
-    :func:`scan_chunk_size` elsewhere.  A value <= the scan chunk turns wide calls off."""
+    ``settings.scan_chunk_wide``, or on the CPU 2 :func:`scan_chunk_size` (at most P) where
+    that is at most :data:`SCAN_WIDE_MAX`, else (and on other backends)
+    :func:`scan_chunk_size`.  A value <= the scan chunk turns wide calls off."""
     K = scan_chunk_size(n_designs, settings)
-    return max(K, _chunk(n_designs, settings.scan_chunk_wide, "scan_chunk_wide",
-                         min(2 * K, n_designs)))
+    default = min(2 * K, n_designs) if 2 * K <= SCAN_WIDE_MAX else K
+    return max(K, _chunk(n_designs, settings.scan_chunk_wide, "scan_chunk_wide", default))
 
 
 def scan_chunk_plan(n_alive, K: int, K_wide: int):

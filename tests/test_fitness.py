@@ -216,6 +216,8 @@ def test_scan_chunk_plan_covers_the_designs_at_least_cost():
     st16 = F.FitnessSettings()
     assert F.scan_chunk_wide_size(100, st16) == 34 and F.scan_chunk_size(100, st16) == 17
     assert F.scan_chunk_wide_size(3, st16) == 2  # capped at P
+    assert F.scan_chunk_wide_size(204, st16) == 68 and F.scan_chunk_wide_size(400, st16) == 67
+    assert F.scan_chunk_wide_size(400, F.FitnessSettings(scan_chunk_wide=100)) == 100
     assert F.scan_chunk_wide_size(100, F.FitnessSettings(scan_chunk_wide=5)) == 17  # off
     with pytest.raises(ValueError, match="scan_chunk_wide"):
         F.scan_chunk_wide_size(100, F.FitnessSettings(scan_chunk_wide=0))
