@@ -61,7 +61,7 @@ def rnea_soa(lp: K.LegParams, li: LegInertia, frames, qd, qdd, g0):
     origin of joint frame j, for the free chain (no coupling wrench).
     """
     n = len(frames)
-    like = frames[0][1][0]
+    like = frames[0][0][0][0]  # a rotation entry: it has q's batch shape (origins may not)
     z = jnp.zeros_like(like)
     w = (z, z, z)
     dw = (z, z, z)

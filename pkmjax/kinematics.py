@@ -112,6 +112,7 @@ def joint_transforms_soa(lp: LegParams, q):
     out = []
     for j, qj in enumerate(q):
         ct, st, dj = _joint_values(lp, j, qj)
+        dj = jnp.broadcast_to(dj, jnp.broadcast_shapes(jnp.shape(dj), jnp.shape(ct)))
         R = S.rotx_rotz(lp.ca[j], lp.sa[j], ct, st)
         p = (lp.a[j] + 0 * dj, -lp.sa[j] * dj, lp.ca[j] * dj)
         out.append((R, p))
@@ -120,6 +121,8 @@ def joint_transforms_soa(lp: LegParams, q):
 
 def leg_frames_soa(lp: LegParams, q):
     """Joint frames j = 1..n of every leg in the robot base frame 0: list of (R, p).
+    An origin that does not depend on q (joint 1's, where joint 1 is revolute in every leg)
+    keeps the parameters' shape (m,) instead of q's batch shape; it broadcasts.
 
     R_j = R_{j-1} Rx(alpha_j) Rz(theta_j) and p_j = p_{j-1} + R_{j-1} (a_j, -sa_j d_j, ca_j d_j)
     (modified DH, :func:`joint_transforms_soa`), written column by column: the columns of
@@ -380,7 +383,11 @@ def leg_forward_kinematics(robot: ParallelRobot, q):
     q (..., m, n) -> (rot (..., m, n, 3, 3), pos (..., m, n, 3))."""
     frames = leg_frames_soa(leg_params(robot), _q_soa(robot, q))
     rot = jnp.stack([S.mat_to_last(R) for R, _ in frames], axis=-3)
-    pos = jnp.stack([S.to_last(p) for _, p in frames], axis=-2)
+    # a frame origin that does not move with q (joint 1's, for a revolute joint 1) has only
+    # the leg axis: broadcast it to the batch
+    batch = jnp.shape(frames[-1][0][0][0])
+    pos = jnp.stack([S.to_last(tuple(jnp.broadcast_to(c, batch) for c in p))
+                     for _, p in frames], axis=-2)
     return rot, pos
 
 

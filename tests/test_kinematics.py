@@ -42,6 +42,28 @@ def test_leg_fk_and_jacobian_match_pinocchio(rng, types):
         np.testing.assert_allclose(J[leg], Jp, atol=1e-10)
 
 
+@pytest.mark.parametrize("types", ["RRRRRR", MIXED_LEGS])
+def test_joint_transforms_compose_to_the_leg_frames(rng, types):
+    """The relative DH transforms of every joint, chained from the base frame, give the joint
+    frames of leg_frames_soa (checked against Pinocchio above), for a batch of poses."""
+    from pkmjax import kinematics as K, soa as S
+    robot = _random_robot(rng, types)
+    lp = K.leg_params(robot)
+    q = S.from_last(jnp.asarray(rng.uniform(-1, 1, (3, 6, 6))))
+    frames = K.leg_frames_soa(lp, q)
+    R, p = lp.base_rot, lp.base_pos
+    for (Rj, pj), (Rf, pf) in zip(K.joint_transforms_soa(lp, q), frames):
+        R, p = S.mm(R, Rj), S.vadd(p, S.mv(R, pj))
+        assert jnp.shape(p[0]) == (3, 6)
+        np.testing.assert_allclose(S.mat_to_last(R), S.mat_to_last(Rf), atol=1e-12)
+        np.testing.assert_allclose(S.to_last(p), np.broadcast_to(S.to_last(pf), (3, 6, 3)),
+                                   atol=1e-12)
+    # the public API has the batch shape everywhere (frame 1's origin does not move with q)
+    rot, pos = pk.leg_forward_kinematics(robot, S.to_last(q))
+    assert rot.shape == (3, 6, 6, 3, 3) and pos.shape == (3, 6, 6, 3)
+    np.testing.assert_allclose(pos[1], pk.leg_forward_kinematics(robot, S.to_last(q)[1])[1])
+
+
 def test_ups_actuated_joints_equal_closed_form_leg_lengths():
     robot = ups_robot(inertia=False)
     key = jax.random.PRNGKey(0)
