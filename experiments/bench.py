@@ -207,9 +207,7 @@ def main(argv=None):
     opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
                 scan_chunk_wide=a.scan_chunk_wide)
     compile_s, gen_s, n_samples, fit, task, state = time_generations(
-        a.robot, a.tilt, ts, P, G, devices=a.devices, xla_fusion=fusion,
-        trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
-        scan_chunk_wide=a.scan_chunk_wide)
+        a.robot, a.tilt, ts, P, G, devices=a.devices, **opts)
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
     from pkmjax.fitness import scan_chunk_size, scan_chunk_wide_size, trajectory_chunk_size
     fusion_on = fusion or not compiler_options()
