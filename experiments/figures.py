@@ -26,29 +26,70 @@ def load(out: Path):
     return rows
 
 
-def _vs_tilt(rows, key, ylabel, path, log=True):
-    fig, ax = plt.subplots(figsize=(6, 4))
-    robots = sorted({r["robot"] for r in rows}, key=["I", "II", "III", "IV"].index)
+ROBOT_ORDER = ["I", "II", "III", "IV"]
+
+
+def _robots(rows):
+    return sorted({r["robot"] for r in rows},
+                  key=lambda k: ROBOT_ORDER.index(k) if k in ROBOT_ORDER else len(ROBOT_ORDER))
+
+
+def plot_vs_tilt(rows, key, ylabel, ax=None, log=True):
+    """One quantity of the valid runs against the nominal tilt (the paper's Fig. 9 and 10).
+
+    The tilt axis is categorical: one slot per angle present in ``rows``, labelled with the
+    angle in degrees, the robots side by side within a slot (as in the paper's figure), every
+    valid repetition as a marker and each robot's median as a bar.  Any subset of angles (one
+    angle included) thus gets an axis that holds exactly its data.
+
+    Args:
+      rows: results rows (:func:`load`).
+      key: the column to plot (e.g. ``"energy_J"``).
+      ylabel: the axis label, with unit.
+      ax: an axes to draw into (default: a new figure).
+      log: a logarithmic value axis when there is data to draw.
+
+    Returns:
+      The axes.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    angles = sorted({r["nominal_tilt_deg"] for r in rows})
+    slot = {a: i for i, a in enumerate(angles)}
+    robots = _robots(rows)
+    width = 0.8 / max(len(robots), 1)
     for i, rob in enumerate(robots):
-        pts = [(r["nominal_tilt_deg"], r[key]) for r in rows if r["robot"] == rob and r["valid"]]
-        label = next(r["label"] for r in rows if r["robot"] == rob)
-        shift = (i - (len(robots) - 1) / 2) * 1.0  # horizontal offsets as in the paper's Fig. 9
-        if pts:
-            t, v = np.array(pts).T
-            ax.scatter(t + shift, v, marker=MARKERS.get(rob, "o"), color=COLORS.get(rob),
-                       label=f"{rob} {label}")
-        else:
-            ax.scatter([], [], marker=MARKERS.get(rob, "o"), color=COLORS.get(rob),
-                       label=f"{rob} {label} (no valid run)")
+        mine = [r for r in rows if r["robot"] == rob]
+        label = f"{rob} {mine[0]['label']}"
+        n_valid = sum(r["valid"] for r in mine)
+        offset = (i - (len(robots) - 1) / 2) * width
+        pts = np.array([(slot[r["nominal_tilt_deg"]] + offset, r[key]) for r in mine
+                        if r["valid"]]).reshape(-1, 2)
+        ax.scatter(pts[:, 0], pts[:, 1], marker=MARKERS.get(rob, "o"), color=COLORS.get(rob),
+                   s=14, alpha=0.6, label=f"{label} ({n_valid}/{len(mine)} valid)")
+        for a in angles:
+            v = [r[key] for r in mine if r["valid"] and r["nominal_tilt_deg"] == a]
+            if v:
+                x0 = slot[a] + offset
+                ax.plot([x0 - 0.4 * width, x0 + 0.4 * width], [np.median(v)] * 2,
+                        color=COLORS.get(rob), lw=2.5)
     any_valid = any(r["valid"] and r[key] > 0 for r in rows)
     if log and any_valid:  # a log axis with no data point cannot be drawn
         ax.set_yscale("log")
     if not any_valid:
         ax.text(0.5, 0.5, "no valid run yet", transform=ax.transAxes, ha="center")
-    ax.set_xlabel("nominal tilt angle [deg]")
+    ax.set_xticks(range(len(angles)), [f"{a:g}" for a in angles])
+    ax.set_xlim(-0.5, len(angles) - 0.5)
+    ax.set_xlabel("nominal tilt angle [deg] (bars: median of the valid runs)")
     ax.set_ylabel(ylabel)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.grid(True, which="both", axis="y", alpha=0.3)
+    ax.legend(fontsize=7)
+    return ax
+
+
+def _vs_tilt(rows, key, ylabel, path, log=True):
+    ax = plot_vs_tilt(rows, key, ylabel, log=log)
+    fig = ax.figure
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -57,7 +98,7 @@ def _vs_tilt(rows, key, ylabel, path, log=True):
 
 def fig8(rows, path):
     fig, ax = plt.subplots(figsize=(6, 4))
-    for rob in sorted({r["robot"] for r in rows}):
+    for rob in _robots(rows):
         pts = [(r["max_cond"], r["stress_ratio"]) for r in rows if r["robot"] == rob and r["valid"]]
         if pts:
             c, s = np.array(pts).T
@@ -99,7 +140,7 @@ def fig5(out: Path, rows, settings, path):
     """Each robot's best design (lowest fitness over the study) drawn at the trajectory start."""
     from pkmjax import fitness as F, paper
     from pkmjax.plot import draw_robot
-    robots = sorted({r["robot"] for r in rows}, key=["I", "II", "III", "IV"].index)
+    robots = _robots(rows)
     fig = plt.figure(figsize=(5 * min(len(robots), 2), 4.5 * ((len(robots) + 1) // 2)))
     for i, rob in enumerate(robots):
         r = min((r for r in rows if r["robot"] == rob), key=lambda r: r["best_fitness"])

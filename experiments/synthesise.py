@@ -229,7 +229,7 @@ def main(argv=None):
         every = max(1, opt["generations"] // 5)
         res = problem.run(cfg_o, optimise.progress_printer(opt["generations"], every=every))
         wall = time.perf_counter() - t0
-        rep_ = problem.evaluate(res.best_x)
+        rep_ = problem.report(res)
         fit_all = np.asarray(res.fitness)
         row = dict(repetition=rep, seed=seed, optimiser=opt["method"],
                    best_fitness=float(res.best_fitness), valid=rep_.valid, stage=rep_.stage,

@@ -39,8 +39,12 @@ FIELDS = ["robot", "label", "nominal_tilt_deg", "max_tilt_deg", "repetition", "s
           "best_fitness", "valid", "stage", "energy_J", "energy_drives_J", "max_cond",
           "stress_ratio", "mass_kg", "valid_share", "evaluations", "wall_s", "cpu_s",
           "energy_refined_J", "valid_refined", "refine_s"]
-QUICK = dict(robots=list(ROBOT_KEYS), angles=[0.0, 30.0], repetitions=1, particles=16,
-             generations=4, ts=0.04)
+# The quick study (make run): every robot at tilt 0 with nearly the paper's swarm budget on a
+# coarser trajectory, which finds a valid design for each of the four robots in about five
+# minutes from a cold compilation cache on 2 cores (robot IV, the hardest, needs about 20
+# generations; tests/test_sweep.py checks that every robot's run is valid).
+QUICK = dict(robots=list(ROBOT_KEYS), angles=[0.0], repetitions=1, particles=100,
+             generations=25, ts=0.04)
 
 
 def parse_args(argv=None):

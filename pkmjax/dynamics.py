@@ -234,21 +234,86 @@ def gravity_base(robot: ParallelRobot):
     return S.mtv(S.mat_from_last(robot.world_rot), S.from_last(robot.gravity))
 
 
-def inverse_dynamics_soa(robot: ParallelRobot, lp, pp, li, q, qd, qdd, x, xd, xdd,
-                         ev: K.ConstraintEval | None = None, fac=None, with_cond=False):
-    """Core of :func:`inverse_dynamics` on SoA values (q etc. tuples over joints of
-    (..., m); x tuples of 6 arrays (...)).  ``ev``/``fac``: constraint evaluation and LU of
-    Phi_q at (q, x) if the caller has them (the trajectory IK does).
+class DynamicsModel(NamedTuple):
+    """The constants of the inverse dynamics in the kernels' structure-of-arrays form (the
+    role of Pinocchio's ``Model``), built once per robot by :func:`dynamics_model`.
+
+    Attributes:
+      robot: the :class:`~pkmjax.robot.ParallelRobot` (gravity, platform inertia, actuation).
+      legs: its legs' MDH parameters, :class:`~pkmjax.kinematics.LegParams` (batch (m,)).
+      platform: its couplings, :class:`~pkmjax.kinematics.PlatformParams`.
+      inertia: its links' mass, centre of mass and inertia, :class:`LegInertia` (batch (m,)).
+    """
+    robot: ParallelRobot
+    legs: K.LegParams
+    platform: K.PlatformParams
+    inertia: LegInertia
+
+
+def dynamics_model(robot: ParallelRobot) -> DynamicsModel:
+    """The :class:`DynamicsModel` of ``robot``."""
+    return DynamicsModel(robot, K.leg_params(robot), K.platform_params(robot), leg_inertia(robot))
+
+
+class MotionSoA(NamedTuple):
+    """Joint and platform motion at a batch of samples, structure of arrays.
+
+    Attributes:
+      q, qd, qdd: joint positions [rad or m], velocities and accelerations: tuples over the n
+        joints of arrays (..., m).
+      x, xd, xdd: platform pose (position [m], XYZ Euler angles [rad]), its time derivatives:
+        tuples of 6 arrays (...).
+    """
+    q: tuple
+    qd: tuple
+    qdd: tuple
+    x: tuple
+    xd: tuple
+    xdd: tuple
+
+    @classmethod
+    def from_arrays(cls, q, qd, qdd, x, xd, xdd) -> "MotionSoA":
+        """From arrays q, qd, qdd (..., m, n) and x, xd, xdd (..., 6)."""
+        return cls(*(S.from_last(jnp.asarray(v)) for v in (q, qd, qdd, x, xd, xdd)))
+
+
+class ConstraintFactors(NamedTuple):
+    """What the kinematics computed at the motion's samples and the dynamics reuses (the role
+    of Pinocchio's ``Data`` here): the constraint evaluation at (q, x) and the LU factors of
+    Phi_q (see :func:`pkmjax.linalg.lu_factor`)."""
+    ev: K.ConstraintEval
+    factors: tuple
+
+
+def constraint_factors(model: DynamicsModel, motion: MotionSoA) -> ConstraintFactors:
+    """Evaluate the kinematic constraints (eq. 1-4) at the motion's (q, x) and factor Phi_q."""
+    ev = K.evaluate_constraints_soa(model.legs, model.platform, motion.q, motion.x)
+    return ConstraintFactors(ev, linalg.lu_factor(ev.phi_q))
+
+
+def inverse_dynamics_soa(model: DynamicsModel, motion: MotionSoA,
+                         kin: ConstraintFactors | None = None, with_cond=False):
+    """Core of :func:`inverse_dynamics` on structure-of-arrays values (eq. 9-18, 19-20).
 
     Composes :func:`leg_dynamics_soa` (per leg), :func:`actuator_forces_soa` (the coupling)
-    and :func:`cut_wrenches_soa` (per leg)."""
-    if ev is None:
-        ev = K.evaluate_constraints_soa(lp, pp, q, x)
-    if fac is None:
-        fac = linalg.lu_factor(ev.phi_q)
+    and :func:`cut_wrenches_soa` (per leg).
+
+    Args:
+      model: the robot's :class:`DynamicsModel`.
+      motion: the samples, :class:`MotionSoA` (batch (...)).
+      kin: the constraint evaluation and LU factors of Phi_q at the samples if the caller has
+        them (the trajectory IK does); computed here otherwise.
+      with_cond: also compute the condition number of J^-1 (stage 9).
+
+    Returns:
+      (:class:`DynamicsSoA`, J^-1 as an m x 6 nested tuple of arrays (...)).
+    """
+    robot, q, qd, qdd = model.robot, motion.q, motion.qd, motion.qdd
+    ev, fac = kin if kin is not None else constraint_factors(model, motion)
     e_act = actuated_mask_soa(robot, q[0].dtype)
-    leg = leg_dynamics_soa(lp, li, ev, fac, qd, qdd, gravity_base(robot), e_act)
-    tau_P = platform_generalised_force_soa(robot, x, xd, xdd, robot.gravity)
+    leg = leg_dynamics_soa(model.legs, model.inertia, ev, fac, qd, qdd, gravity_base(robot),
+                           e_act)
+    tau_P = platform_generalised_force_soa(robot, motion.x, motion.xd, motion.xdd, robot.gravity)
     tau_a_list, tau_x, Jinv = actuator_forces_soa(leg.legs_x, leg.jrow, tau_P)
     tau_a = jnp.stack(tau_a_list, axis=-1)  # (..., m)
     fB, mB, jf, jm = cut_wrenches_soa(ev, leg, tau_a)
@@ -304,10 +369,7 @@ def leg_rnea(robot: ParallelRobot, q, qd, qdd, gravity=True):
 def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd) -> DynamicsResult:
     """Implicit inverse dynamics (eq. 9-18) at samples: q, qd, qdd (..., m, n); x, xd, xdd
     (..., 6).  See :class:`DynamicsResult`."""
-    lp, pp, li = K.leg_params(robot), K.platform_params(robot), leg_inertia(robot)
-    qs, qds, qdds = (S.from_last(jnp.asarray(v)) for v in (q, qd, qdd))
-    xs, xds, xdds = (S.from_last(jnp.asarray(v)) for v in (x, xd, xdd))
-    d, _ = inverse_dynamics_soa(robot, lp, pp, li, qs, qds, qdds, xs, xds, xdds)
+    d, _ = inverse_dynamics_soa(dynamics_model(robot), MotionSoA.from_arrays(q, qd, qdd, x, xd, xdd))
     stack = lambda vs: jnp.stack([S.to_last(v) for v in vs], axis=-2)
     return DynamicsResult(
         tau_a=jnp.stack(d.tau_a, -1), tau_x=S.to_last(d.tau_x), tau_legs=S.to_last(d.tau_legs),

@@ -24,13 +24,17 @@ def robot_points(robot: ParallelRobot, q, x):
 
 
 def draw_robot(ax, robot: ParallelRobot, q, x, trajectory=None, color="C0", title=None):
-    """Draw legs, base and platform on a 3D axis; optionally the trajectory (T, 6)."""
+    """Draw the legs link by link, base and platform as plates through their coupling points,
+    on a 3D axis; optionally the trajectory (T, 6)."""
     legs, A, B = robot_points(robot, q, x)
     for leg in legs:
         ax.plot(leg[:, 0], leg[:, 1], leg[:, 2], "-o", color=color, ms=2, lw=1.5)
-    for poly, c in ((A, "k"), (B, color)):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    for poly, c in ((A, "k"), (B, color)):  # base and platform as plates
         p = np.vstack([poly, poly[:1]])
         ax.plot(p[:, 0], p[:, 1], p[:, 2], "-", color=c, lw=1)
+        ax.add_collection3d(Poly3DCollection([np.asarray(poly)], facecolor=c, alpha=0.15,
+                                             edgecolor="none"))
     if trajectory is not None:
         t = np.asarray(trajectory)
         ax.plot(t[:, 0], t[:, 1], t[:, 2], "-", color="C3", lw=0.8)

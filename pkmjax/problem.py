@@ -164,7 +164,16 @@ class Problem:
             q = np.asarray(q[0])
         else:
             diag = self._evaluate(u[None], task, self.limits)
-        diag = jax.tree.map(lambda v: np.asarray(v[0]), diag)
+        return self._report(u, jax.tree.map(lambda v: np.asarray(v[0]), diag), q)
+
+    def report(self, result: optimise.OptimiserResult) -> Report:
+        """The :class:`Report` of a run's best design from the diagnostics the swarm computed
+        for it (``result.best_aux``): equal to ``evaluate(result.best_x)`` on the problem's
+        task, without compiling the evaluator for one design."""
+        u = jnp.asarray(result.best_x, jnp.result_type(float))
+        return self._report(u, jax.tree.map(np.asarray, result.best_aux), None)
+
+    def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}
         norm = {}
         for n in self.objective_names:

@@ -8,7 +8,6 @@ import jax
 import jax.numpy as jnp
 
 from . import dynamics as D
-from . import kinematics as K
 from . import mass
 from . import soa as S
 from .checks import (corner_failed, dynamic_stage, finite_or_inf, kinematic_checks,
@@ -96,10 +95,10 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
 def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol):
     """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
     from the cut wrenches, grid energy (eq. 19-21)."""
-    lp, pp, li = K.leg_params(robot), K.platform_params(robot), D.leg_inertia(robot)
-    xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
-    dyn, _ = D.inverse_dynamics_soa(robot, lp, pp, li, sol.q, sol.qd, sol.qdd, xs, xds, xdds,
-                                    ev=sol.ev, fac=sol.factors, with_cond=True)
+    motion = D.MotionSoA(sol.q, sol.qd, sol.qdd,
+                         *(S.from_last(v) for v in (task.x, task.xd, task.xdd)))
+    dyn, _ = D.inverse_dynamics_soa(D.dynamics_model(robot), motion,
+                                    D.ConstraintFactors(sol.ev, sol.factors), with_cond=True)
     A0, W = mass.tube_section(sc.mass_model)
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)  # (T, m, n, 3)
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)

@@ -16,14 +16,14 @@ if _cache:
     jax.config.update("jax_compilation_cache_dir", os.path.abspath(_cache))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-# The longest test files first (summed test durations of the session-5 CI run: sweep 506 s,
-# notebooks 430 s, fitness 325 s, bench 281 s, refine 273 s, sensitivity 235 s, dynamics
-# 169 s, kinematics 132 s, sharding 81 s; the rest < 30 s each).  `make test` runs two xdist
-# workers that take one file at a time in collection order (--no-loadscope-reorder), so
-# longest-first keeps them busy until the end instead of leaving one long file for last.
-_LONGEST_FIRST = ("test_sweep.py", "test_notebooks.py", "test_fitness.py", "test_bench.py",
-                  "test_refine.py", "test_sensitivity.py", "test_dynamics.py",
-                  "test_kinematics.py", "test_sharding.py")
+# The longest test files first, by their summed test durations on the 2-core host (the
+# order, not the numbers, matters).  `make test` runs two xdist workers that take one file at
+# a time in collection order (--no-loadscope-reorder), so longest-first keeps both busy until
+# the end instead of leaving one long file for last.
+_LONGEST_FIRST = ("test_synthesis.py", "test_sweep.py", "test_notebooks.py", "test_problem.py",
+                  "test_fitness.py", "test_sensitivity.py", "test_bench.py", "test_refine.py",
+                  "test_pso.py", "test_dynamics.py", "test_kinematics.py", "test_legwise.py",
+                  "test_sharding.py")
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402

@@ -141,7 +141,8 @@ def test_fitness_finite_for_random_vectors_and_box_corners(fit3, task):
     assert bool(jnp.all(val > 0))
 
 
-def test_tiny_pso_finds_a_valid_design_deterministically(fit3):
+@pytest.mark.slow  # the same properties run in CI through test_synthesis (a valid design by PSO)
+def test_tiny_pso_finds_a_valid_design_deterministically(fit3):  # and test_sweep (same seed, same numbers)
     f, _ = fit3
     short = F.make_task(corners=SHORT_CORNERS, ts=0.04)
     cfg = optimise.OptimiserConfig(population_size=32, generations=12, seed=3)

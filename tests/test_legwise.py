@@ -30,7 +30,7 @@ def test_legwise_stages_equal_the_reference_composition(name):
 
     # two programs, not one: with both paths in one program XLA's CPU runtime may run their
     # two LAPACK SVDs (condition numbers) concurrently, and jaxlib 0.10.2 then hangs
-    # (reproduced here 3 of 3 times within 3 calls; BENCHMARKS.md, session 9)
+    # (reproduced here 3 of 3 times within 3 calls; BENCHMARKS.md, "Forced CPU devices")
     @pk.jit
     def reference(q_t, its):
         sol = ik.trajectory_solution_soa(robot, task.x, task.xd, task.xdd, q_t,

@@ -98,7 +98,7 @@ def test_output_directory_of_a_different_study(tmp_path):
     b = ts.parse_args(["--quick", "--particles", "8", "--out", str(tmp_path)])
     ts.validate(b)
     with pytest.raises(ValueError, match=r"holds results of a different study \(differs in "
-                                         r"particles: 16 there vs 8 now\)"):
+                                         rf"particles: {ts.QUICK['particles']} there vs 8 now\)"):
         ts.check_study(tmp_path, ts.study_settings(b))
 
 

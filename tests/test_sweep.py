@@ -2,8 +2,11 @@
 SIGKILL at a random moment and restarted finishes with every run exactly once and the same
 results as an uninterrupted one (same seed, same machine: identical numbers).
 
-All runs share one tiny study (robot III, tilt 0, 3 repetitions, 4 particles x 1 generation,
-Ts 0.08) and one persistent compilation cache, so only the first sweep compiles."""
+All runs share one small study (robot III, tilt 0, 3 repetitions, 1 generation) with the
+swarm and trajectory shapes of the quick study (``--quick``: 100 particles, Ts 0.04) and one
+persistent compilation cache, so only the first sweep compiles robot III; the quick study
+(``make test-slow``) then compiles the other three robots and must find a valid design for
+every robot."""
 import csv
 import json
 import os
@@ -18,8 +21,9 @@ import pytest
 
 from experiments import tilt_sweep as ts
 
-STUDY = ["--robots", "III", "--angles", "0", "--repetitions", "3", "--particles", "4",
-         "--generations", "1", "--ts", "0.08", "--no-figures"]
+STUDY = ["--robots", "III", "--angles", "0", "--repetitions", "3",
+         "--particles", str(ts.QUICK["particles"]), "--generations", "1",
+         "--ts", str(ts.QUICK["ts"]), "--no-figures"]
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -132,8 +136,20 @@ def test_merge_from_sub_studies(reference, tmp_path, cache_dir):
     ref = _comparable(_rows(reference / "results.csv"))
     got = _comparable(_rows(out / "results.csv"))
     assert len(got) == 2 and all(got[k] == ref[k] for k in got)
-    other = [a if a != "4" else "6" for a in small]  # --particles 6: another study
+    other = [a if a != str(ts.QUICK["particles"]) else "6" for a in small]  # another study
     with pytest.raises(ValueError, match="differs in particles"):
         ts.main(other + ["--out", str(tmp_path / "x"), "--cache-dir", cache_dir,
                          "--merge-from", str(reference)])
 
+
+
+@pytest.mark.slow  # three more generation programs: about 12 minutes of a 2-core suite
+def test_quick_study_finds_a_valid_design_for_every_robot(reference, tmp_path, cache_dir):
+    """``make run``'s study (``--quick``): every robot at every quick tilt ends valid."""
+    out = tmp_path / "quick"
+    assert ts.main(["--quick", "--out", str(out), "--cache-dir", cache_dir, "--no-figures"]) == 0
+    rows = _rows(out / "results.csv")
+    assert {r["robot"] for r in rows} == set(ts.ROBOT_KEYS)
+    assert len(rows) == len(ts.ROBOT_KEYS) * len(ts.QUICK["angles"])
+    bad = [(r["robot"], r["nominal_tilt_deg"], r["stage"]) for r in rows if r["valid"] != "True"]
+    assert not bad, f"runs without a valid design (robot, tilt, stage): {bad}"

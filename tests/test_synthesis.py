@@ -5,6 +5,7 @@ and the synthesis CLI runs on the example files, resumes, and rejects malformed 
 import json
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -62,14 +63,18 @@ def test_best_energy_equals_the_energy_balance(synthesis):
     power = np.asarray(energy_rate(robot, tr.q, tr.qd, tr.qdd, TASK.x, TASK.xd, TASK.xdd))
     e = np.trapezoid(np.maximum(power, 0.0), dx=TS)
     assert float(res.best_aux.energy) == pytest.approx(e, rel=1e-6)
+    rep = problem.report(res)  # the report a run prints and stores, from the same diagnostics
+    assert rep.valid and rep.objectives["energy"] == pytest.approx(e, rel=1e-6)
 
 
 def test_cli_runs_resumes_and_reports(tmp_path):
     out = tmp_path / "rus"
     # the example's design space equals SPACES["6-RUS"] and the shapes are those of the
-    # synthesis fixture (40 designs, Ts 0.04), so the compiled programs are shared
+    # synthesis fixture (40 designs, Ts 0.04), so with the suite's compilation cache the
+    # compiled programs are shared
+    cache = jax.config.jax_compilation_cache_dir or ""
     args = [str(REPO / "examples" / "6-RUS.toml"), "--out", str(out), "--particles", "40",
-            "--generations", "1", "--ts", str(TS), "--no-figures"]
+            "--generations", "1", "--ts", str(TS), "--no-figures", "--cache-dir", cache]
     assert syn.main(args + ["--repetitions", "1"]) == 0
     rows = syn.read_results(out / "results.csv")
     assert len(rows) == 1 and float(rows[0]["energy"]) >= 0 and rows[0]["stage_name"]
