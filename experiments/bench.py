@@ -91,9 +91,8 @@ def time_stages(fit, task, U, repeats=2):
     def traj(U, q0):
         robots = build(U)[0]
         m, n = robots.n_legs, robots.n_joints
-        lp, pp, limits = F.swarm_legs(robots, st.traj_ik)
-        q_t, _ = trajectory_scan_legs(lp, pp, limits, task.x, task.xd, task.xdd,
-                                      S.from_last(q0.reshape(-1, n)), task.dt, st.traj_ik,
+        q_t, _ = trajectory_scan_legs(F.swarm_legs(robots, st.traj_ik), task,
+                                      S.from_last(q0.reshape(-1, n)), st.traj_ik,
                                       lim.traj_fail_tol, group=m)
         q_t = jnp.moveaxis(S.to_last(q_t).reshape(-1, U.shape[0], m, n), 1, 0)
         return jax.vmap(lambda r, q: legwise.trajectory_solution_legwise(

@@ -257,20 +257,54 @@ def trajectory_scan_soa(robot: ParallelRobot, x, xd, xdd, q0, dt, settings: IKSe
     further (LM, ``while_loop``).  The prediction uses qd = J~^-1 xd and qdd = J~^-1 xdd from
     the Jacobian at the predicted point (the J~^-1-dot term is dropped there, as in the
     reference)."""
-    q_t, its = trajectory_scan_legs(K.leg_params(robot), K.platform_params(robot),
-                                    _step_limits(robot, settings), x, xd, xdd, q0, dt, settings,
-                                    fail_tol)
+    legs = ScanLegs(K.leg_params(robot), K.platform_params(robot), _step_limits(robot, settings))
+    q_t, its = trajectory_scan_legs(legs, PosePath(x, xd, xdd, dt), q0, settings, fail_tol)
     return q_t, jnp.max(its, axis=-1)
 
 
-def trajectory_scan_legs(lp, pp, limits, x, xd, xdd, q0, dt, settings: IKSettings,
+class ScanLegs(NamedTuple):
+    """The legs a trajectory scan solves, as one leg axis of any length (the fitness lines up
+    the legs of several designs).
+
+    Attributes:
+      params: the legs' MDH parameters, :class:`~pkmjax.kinematics.LegParams` (batch (legs,)).
+      platform: their couplings, :class:`~pkmjax.kinematics.PlatformParams` (batch (legs,)).
+      limits: (largest step, q_min, q_max) per joint, tuples over joints of (legs,)
+        (``_step_limits``): rad or m.
+    """
+    params: K.LegParams
+    platform: K.PlatformParams
+    limits: tuple
+
+
+class PosePath(NamedTuple):
+    """Platform poses along a trajectory: x, xd, xdd (T, 6) (position [m], XYZ Euler angles
+    [rad], their derivatives) at the sample time dt [s].  A :class:`~pkmjax.task.Task` has
+    these fields too and serves wherever a PosePath is asked for."""
+    x: jax.Array
+    xd: jax.Array
+    xdd: jax.Array
+    dt: float
+
+
+def trajectory_scan_legs(legs: ScanLegs, path: PosePath, q0, settings: IKSettings,
                          fail_tol: float, group: int | None = None):
-    """Core of :func:`trajectory_scan_soa` on leg parameters (lp, pp, ``_step_limits``) for a
-    leg axis of any length: the fitness passes the legs of several designs as one axis, in
-    groups of ``group`` consecutive legs per design (None: all legs are one design).  A design
-    whose residual exceeds ``fail_tol`` somewhere stops iterating from then on, all its legs
-    together.  Returns (q_t SoA batch (T, legs), iterations (T, legs))."""
-    step_lim, lo, hi = limits
+    """Core of :func:`trajectory_scan_soa` for a leg axis of any length.
+
+    Args:
+      legs: the legs, :class:`ScanLegs`; in groups of ``group`` consecutive legs per design
+        (None: all legs are one design).  A design whose residual exceeds ``fail_tol``
+        somewhere stops iterating from then on, all its legs together.
+      path: the poses, :class:`PosePath` (or a Task).
+      q0: joint values at the first sample, tuple over joints of (legs,).
+      settings: the trajectory IK's :class:`IKSettings`.
+      fail_tol: residual above which a sample fails (eq. 2-4 norm, as the reference: 1e-3).
+
+    Returns:
+      (q_t SoA batch (T, legs), iterations (T, legs)).
+    """
+    lp, pp, (step_lim, lo, hi) = legs
+    x, xd, xdd, dt = path.x, path.xd, path.xdd, path.dt
     xs_all = tuple(S.from_last(v) for v in (x, xd, xdd))
     zeros = tuple(jnp.zeros_like(c) for c in q0)
     # what depends on the pose only is computed for all samples at once, outside the scan

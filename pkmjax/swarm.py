@@ -16,7 +16,8 @@ from . import soa as S
 from .checks import corner_failed, dynamic_stage, kinematic_checks, reach_violations
 from .config import FitnessSettings, Limits
 from .design import DesignSpace
-from .ik import IKSettings, _step_limits, pose_ik_soa, random_joint_values, trajectory_scan_legs
+from .ik import (IKSettings, ScanLegs, _step_limits, pose_ik_soa, random_joint_values,
+                 trajectory_scan_legs)
 from .ladder import combine_stages
 from .legwise import trajectory_stages_legwise as legwise_stages
 from .scenario import Scenario
@@ -114,9 +115,9 @@ def _packed_loop(run, n_chunks, first, n_alive, order, P, K, buffers):
 
 
 def swarm_legs(robots, ik_settings: IKSettings):
-    """Leg parameters, platform parameters and IK step limits of a batch of designs (robots:
-    batched pytree (P,)) with their P * m legs as one leg axis (design by design, m
-    consecutive legs each; per-design values repeated for each leg)."""
+    """:class:`~pkmjax.ik.ScanLegs` (leg parameters, platform parameters, IK step limits) of
+    a batch of designs (robots: batched pytree (P,)) with their P * m legs as one leg axis
+    (design by design, m consecutive legs each; per-design values repeated for each leg)."""
     P, m = robots.dh_a.shape[0], robots.n_legs
 
     def flat(v):  # (P,) or (P, m) -> (P * m,)
@@ -125,7 +126,7 @@ def swarm_legs(robots, ik_settings: IKSettings):
 
     per_design = (jax.vmap(K.leg_params)(robots), jax.vmap(K.platform_params)(robots),
                   jax.vmap(lambda r: _step_limits(r, ik_settings))(robots))
-    return jax.tree.map(flat, per_design)
+    return ScanLegs(*jax.tree.map(flat, per_design))
 
 
 def swarm_corner_ik(robots, corners, keys, st: FitnessSettings, lim: Limits, hopeless):
@@ -209,10 +210,9 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
     def scan_chunk(idx):
         # the chunk's designs as one axis of legs (as swarm_corner_ik): arrays (k m,), not
         # (k, m) with the 6 legs minor; a failing design stops iterating on its own
-        lp, pp, limits = swarm_legs(pick(idx), st.traj_ik)
         q0 = S.from_last(cs.q[idx, 0].reshape(-1, n))
-        q_t, _ = trajectory_scan_legs(lp, pp, limits, task.x, task.xd, task.xdd, q0, task.dt,
-                                      st.traj_ik, lim.traj_fail_tol, group=m)
+        q_t, _ = trajectory_scan_legs(swarm_legs(pick(idx), st.traj_ik), task, q0, st.traj_ik,
+                                      lim.traj_fail_tol, group=m)
         return jnp.moveaxis(S.to_last(q_t).reshape(-1, idx.shape[0], m, n), 1, 0)
 
     Ks, Kw = scan_chunk_size(P, st), scan_chunk_wide_size(P, st)
