@@ -28,7 +28,7 @@ TEST_WORKERS ?= 2
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder)
 
-# the checks too slow for CI (gradients of robots I, II, IV, ...)
+# the checks too slow for CI (gradients of robots I, II, IV, the quick study, ...)
 test-slow: $(VENV)/.installed-test
 	RUN_SLOW=1 $(BIN)/python -m pytest -q -m slow
 
