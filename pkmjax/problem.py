@@ -97,7 +97,10 @@ class Problem:
         self.task = make_task(0.0, self.scenario) if task is None else task
         self._evaluate = make_design_evaluator(self.space, self.scenario, settings,
                                                with_solution=False)
-        self._evaluate_q = None
+        # one design's evaluation always returns the joint trajectory as well: one compiled
+        # program serves evaluate() with and without it
+        self._evaluate_q = make_design_evaluator(self.space, self.scenario, settings,
+                                                 with_solution=True)
 
         def fitness(pop, task=None, limits=None):
             diag = self._evaluate(pop, self.task if task is None else task,
@@ -155,15 +158,8 @@ class Problem:
             raise ValueError(f"design must have shape ({self.num_dims},) for {self.space.name} "
                              f"({', '.join(self.space.variables)}), got {u.shape}")
         task = self.task if task is None else task
-        q = None
-        if with_trajectory:
-            if self._evaluate_q is None:
-                self._evaluate_q = make_design_evaluator(
-                    self.space, self.scenario, self.settings, with_solution=True)
-            diag, q = self._evaluate_q(u[None], task, self.limits)
-            q = np.asarray(q[0])
-        else:
-            diag = self._evaluate(u[None], task, self.limits)
+        diag, q = self._evaluate_q(u[None], task, self.limits)
+        q = np.asarray(q[0]) if with_trajectory else None
         return self._report(u, jax.tree.map(lambda v: np.asarray(v[0]), diag), q)
 
     def report(self, result: optimise.OptimiserResult) -> Report:

@@ -86,7 +86,7 @@ def make_refiner(robot: str | DesignSpace, scenario: Scenario | str = "paper",
     sc = get_scenario(scenario)
     spec = resolve_space(robot, sc)
     opt = optax.adam(0.01) if optimizer is None else optimizer
-    evaluate = jit(make_design_evaluator(spec, sc, settings))
+    evaluate = make_design_evaluator(spec, sc, settings)  # jitted inside, shared
 
     # Forward mode (n <= 19 tangents), compiled as two programs: kinematics (implicit IK,
     # qd, qdd) and dynamics + metrics.  One program for both made XLA's CPU compiler use

@@ -19,9 +19,10 @@ if _cache:
 # The longest test files first, by their summed test durations on the 2-core host (the
 # order, not the numbers, matters).  `make test` runs two xdist workers that take one file at
 # a time in collection order (--no-loadscope-reorder), so longest-first keeps both busy until
-# the end instead of leaving one long file for last.
-_LONGEST_FIRST = ("test_synthesis.py", "test_sweep.py", "test_notebooks.py", "test_problem.py",
-                  "test_fitness.py", "test_sensitivity.py", "test_bench.py", "test_refine.py",
+# the end instead of leaving one long file for last.  test_sweep.py and test_refine.py come
+# before test_notebooks.py: notebooks 03 and 04 load the programs they compile from the cache.
+_LONGEST_FIRST = ("test_sweep.py", "test_refine.py", "test_synthesis.py", "test_notebooks.py",
+                  "test_problem.py", "test_fitness.py", "test_sensitivity.py", "test_bench.py",
                   "test_pso.py", "test_dynamics.py", "test_kinematics.py", "test_legwise.py",
                   "test_sharding.py")
 

@@ -29,7 +29,10 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("jax_cache"))
+    """The suite's persistent compilation cache (conftest.py), else a fresh one: notebook 03's
+    smoke run has this study's shapes and loads its generation program from there."""
+    import jax
+    return jax.config.jax_compilation_cache_dir or str(tmp_path_factory.mktemp("jax_cache"))
 
 
 def _rows(path):
