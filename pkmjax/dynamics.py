@@ -276,6 +276,12 @@ class MotionSoA(NamedTuple):
         """From arrays q, qd, qdd (..., m, n) and x, xd, xdd (..., 6)."""
         return cls(*(S.from_last(jnp.asarray(v)) for v in (q, qd, qdd, x, xd, xdd)))
 
+    @classmethod
+    def on_path(cls, q, qd, qdd, path) -> "MotionSoA":
+        """From joint motion q, qd, qdd (SoA tuples over the joints of (T, m)) along a pose
+        path: anything with arrays x, xd, xdd (T, 6), e.g. a fitness Task or a PosePath."""
+        return cls(q, qd, qdd, *(S.from_last(jnp.asarray(v)) for v in (path.x, path.xd, path.xdd)))
+
 
 class ConstraintFactors(NamedTuple):
     """What the kinematics computed at the motion's samples and the dynamics reuses (the role

@@ -154,9 +154,8 @@ def motion_metrics(motion: DesignMotion, task, limits, scenario: Scenario | str 
     E_grid (eq. 19-21), stress (eq. 29-30), condition number, joint ranges and velocities."""
     sc = get_scenario(scenario)
     robot, q, qd, qdd = motion.robot, motion.q, motion.qd, motion.qdd
-    dyn, Jinv = D.inverse_dynamics_soa(
-        D.dynamics_model(robot),
-        D.MotionSoA(q, qd, qdd, *(S.from_last(v) for v in (task.x, task.xd, task.xdd))))
+    dyn, Jinv = D.inverse_dynamics_soa(D.dynamics_model(robot),
+                                       D.MotionSoA.on_path(q, qd, qdd, task))
     energy = D.grid_energy(dyn.power, task.dt)
     q_l, qd_l = S.to_last(q), S.to_last(qd)
     rho6 = range_excess(robot, q_l, limits)

@@ -95,9 +95,8 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
 def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol):
     """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
     from the cut wrenches, grid energy (eq. 19-21)."""
-    motion = D.MotionSoA(sol.q, sol.qd, sol.qdd,
-                         *(S.from_last(v) for v in (task.x, task.xd, task.xdd)))
-    dyn, _ = D.inverse_dynamics_soa(D.dynamics_model(robot), motion,
+    dyn, _ = D.inverse_dynamics_soa(D.dynamics_model(robot),
+                                    D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
                                     D.ConstraintFactors(sol.ev, sol.factors), with_cond=True)
     A0, W = mass.tube_section(sc.mass_model)
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)  # (T, m, n, 3)
