@@ -126,3 +126,39 @@ def test_invalid_designs_are_returned_unchanged(task):
         ref(np.zeros((1, 5)), task, 1)
     with pytest.raises(ValueError, match="non-finite"):
         ref(np.full((1, 12), np.nan), task, 1)
+
+
+def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys):
+    """experiments.refine_study on a study directory of two runs (robot III, tilt 0, Ts 0.04,
+    6 steps: the programs and the case of the test above): the valid run's refined energy is what the refiner gives, the
+    invalid run is copied unrefined, and a second call has nothing left to do."""
+    import json
+    from experiments import refine_study, study_io
+    from experiments.tilt_sweep import FIELDS
+    src = tmp_path / "study"
+    (src / "runs").mkdir(parents=True)
+    (src / "study.json").write_text(json.dumps(dict(
+        robots=["III"], angles=[0.0], repetitions=2, optimiser="pso", particles=4,
+        generations=1, ts=0.04, scenario="paper", seed=0)))
+    diag, _ = refiner("III").evaluate(jnp.asarray(paper.EXAMPLE_DESIGNS["III"])[None], task, lim)
+    rows = [dict(robot="III", nominal_tilt_deg="0.0", repetition=str(k), valid=str(k == 0),
+                 energy_J=str(float(diag.energy[0]) if k == 0 else 1e30)) for k in range(2)]
+    study_io.write_results(src / "results.csv", rows, FIELDS)
+    for k, u in enumerate((paper.EXAMPLE_DESIGNS["III"], np.zeros(12))):
+        (src / "runs" / f"III_0_{k}.json").write_text(json.dumps(dict(u=list(map(float, u)))))
+    out = tmp_path / "refined"
+    assert refine_study.main([str(src), "--out", str(out), "--steps", "6"]) == 0
+    got = {r["repetition"]: r for r in study_io.read_results(out / "results.csv")}
+    expect = refiner("III")(np.asarray(paper.EXAMPLE_DESIGNS["III"])[None], task, 6)
+    assert float(got["0"]["energy_refined_J"]) == pytest.approx(float(expect.energy[0]),
+                                                               rel=1e-12)
+    assert float(got["0"]["energy_refined_J"]) < float(got["0"]["energy_J"])
+    assert got["0"]["valid_refined"] == "True"
+    assert got["1"]["valid_refined"] == "False" and got["1"]["energy_refined_J"] == "1e+30"
+    run0 = json.loads((out / "runs" / "III_0_0.json").read_text())
+    assert len(run0["u_refined"]) == 12 and len(run0["refine_history_energy"]) == 7
+    capsys.readouterr()
+    assert refine_study.main([str(src), "--out", str(out), "--steps", "6"]) == 0
+    assert "0 of 2 runs to refine (2 already done)" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="different study"):
+        refine_study.main([str(src), "--out", str(out), "--steps", "3"])
