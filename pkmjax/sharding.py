@@ -1,0 +1,56 @@
+"""The swarm axis of a fitness evaluation over several devices: :func:`swarm_mesh` (a 1-D
+``Mesh`` with axis ``"swarm"``) and :func:`sharded_fitness` (``shard_map`` over it, with padding
+for a population the devices do not divide); :class:`pkmjax.optimise.OptimiserConfig`
+``devices`` turns it on."""
+from __future__ import annotations
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .optimiser_config import FitnessFn
+
+__all__ = ["swarm_mesh", "sharded_fitness"]
+
+
+def swarm_mesh(n_devices: int):
+    """1-D device mesh with axis ``"swarm"`` over the first ``n_devices`` of ``jax.devices()``."""
+    devs = jax.devices()
+    if n_devices > len(devs):
+        raise ValueError(f"devices={n_devices} but only {len(devs)} devices are visible "
+                         f"({devs[0].platform}); on CPU, XLA_FLAGS="
+                         f"--xla_force_host_platform_device_count={n_devices} fakes more")
+    if n_devices > 1 and devs[0].platform == "cpu":
+        warnings.warn(f"sharding the swarm over {n_devices} forced CPU devices: they share the "
+                      "cores, and at full size XLA's CPU runtime has deadlocked "
+                      "running such programs (concurrent LAPACK SVDs; pkmjax BENCHMARKS.md, "
+                      "'Forced CPU devices')", RuntimeWarning,
+                      stacklevel=2)
+    return jax.sharding.Mesh(np.array(devs[:n_devices]), ("swarm",))
+
+
+def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
+    """``fitness_fn`` evaluated with its population axis split over ``n_devices`` devices.
+
+    Each device evaluates its block of the (padded) swarm independently (``shard_map``: no
+    communication inside the fitness, so per-design ``while_loop``s do not synchronise across
+    devices); the padding rows (copies of particle 0) are removed from the outputs."""
+    from jax.sharding import NamedSharding, PartitionSpec as PS
+    mesh = swarm_mesh(n_devices)
+
+    def f(population, *args):
+        P = population.shape[0]
+        pad = (-P) % n_devices
+        if pad:
+            population = jnp.concatenate(
+                [population, jnp.broadcast_to(population[:1], (pad,) + population.shape[1:])])
+        population = jax.lax.with_sharding_constraint(population, NamedSharding(mesh, PS("swarm")))
+        args = jax.lax.with_sharding_constraint(args, NamedSharding(mesh, PS()))
+        body = jax.shard_map(lambda pop, a: fitness_fn(pop, *a), mesh=mesh,
+                             in_specs=(PS("swarm"), PS()), out_specs=PS("swarm"), check_vma=False)
+        raw, aux = body(population, args)
+        return jax.tree.map(lambda v: v[:P], (raw, aux))
+
+    return f
