@@ -21,6 +21,7 @@ Designs that are invalid at the start are returned unchanged.
 """
 from __future__ import annotations
 
+import functools
 from typing import Callable, NamedTuple
 
 import jax
@@ -79,12 +80,20 @@ def make_refiner(robot: str | DesignSpace, scenario: Scenario | str = "paper",
     """Build ``refine(u0 (B, n), task, steps, limits=None, callback=None) -> RefineResult``
     for a design space (or a paper robot name).  The jitted pieces live in the returned
     closure, so calling it again
-    (other designs, other tasks of the same shapes) does not recompile.
+    (other designs, other tasks of the same shapes) does not recompile; refiners are shared
+    per (design space, scenario, settings, optimizer, mu, newton_steps), so building the same
+    refiner twice does not trace and compile its programs again either.
 
     optimizer: an optax transformation in the normalised design space (default
     ``optax.adam(0.01)``: about 1 % of each variable's range per step); mu: barrier weight."""
     sc = get_scenario(scenario)
-    spec = resolve_space(robot, sc)
+    return _refiner(resolve_space(robot, sc), sc, settings, optimizer, float(mu),
+                    int(newton_steps))
+
+
+@functools.lru_cache(maxsize=32)
+def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
+             optimizer: optax.GradientTransformation | None, mu: float, newton_steps: int):
     opt = optax.adam(0.01) if optimizer is None else optimizer
     evaluate = make_design_evaluator(spec, sc, settings)  # jitted inside, shared
 
@@ -191,6 +200,6 @@ def make_refiner(robot: str | DesignSpace, scenario: Scenario | str = "paper",
 def refine(robot_name: str, u0, task: Task, steps: int = 20, scenario: Scenario | str = "paper",
            settings: FitnessSettings = FitnessSettings(), optimizer=None, mu: float = 1e-3,
            limits: Limits | None = None) -> RefineResult:
-    """One-shot convenience around :func:`make_refiner` (compiles on every call; build a
-    refiner once for repeated use)."""
+    """One-shot convenience around :func:`make_refiner` (the refiner is built once per
+    settings and reused by later calls)."""
     return make_refiner(robot_name, scenario, settings, optimizer, mu)(u0, task, steps, limits)
