@@ -402,13 +402,23 @@ def trajectory_solution_soa(robot: ParallelRobot, x, xd, xdd, q_t, fail_tol: flo
     phi_abs = jnp.max(jnp.stack([jnp.abs(p) for p in ev.phi], -1), axis=(-2, -1))
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(jnp.stack(v, -1)), axis=(-2, -1))
                                 for v in (q_t, qd, qdd)]), axis=0)
+    phi_max, ok, first_fail = failure_flags(phi_abs, finite, fail_tol)
+    return TrajectorySolution(zero_non_finite(q_t), zero_non_finite(qd), zero_non_finite(qdd),
+                              ev, fac, phi_max, ok, first_fail, its)
+
+
+def failure_flags(phi_abs, finite, fail_tol: float):
+    """Which samples of a trajectory fail: phi_abs (T,) largest constraint residual over the
+    legs, finite (T,) whether every joint value is finite.  Returns (phi_max (T,) with
+    non-finite residuals as 1e6, ok (T,), first failing sample () or T if none)."""
     phi_max = jnp.where(jnp.isfinite(phi_abs), phi_abs, 1e6)
     ok = (phi_max <= fail_tol) & finite
-    clean = lambda v: tuple(jnp.where(jnp.isfinite(a), a, 0.0) for a in v)
-    T = x.shape[0]
-    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
-    return TrajectorySolution(clean(q_t), clean(qd), clean(qdd), ev, fac, phi_max, ok,
-                              first_fail, its)
+    return phi_max, ok, jnp.where(jnp.all(ok), ok.shape[-1], jnp.argmin(ok))
+
+
+def zero_non_finite(v: tuple) -> tuple:
+    """The SoA tuple v with non-finite entries replaced by 0 (what later stages read)."""
+    return tuple(jnp.where(jnp.isfinite(a), a, 0.0) for a in v)
 
 
 def trajectory_ik(robot: ParallelRobot, x, xd, xdd, q0, dt,

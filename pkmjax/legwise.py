@@ -25,6 +25,7 @@ from . import dynamics as D
 from . import kinematics as K
 from . import linalg
 from . import soa as S
+from .ik import failure_flags, zero_non_finite
 
 
 class LegwiseSolution(NamedTuple):
@@ -88,16 +89,13 @@ def trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol) -> LegwiseSolu
         phi_abs = jnp.max(jnp.stack([jnp.abs(p) for p in ev.phi], -1), axis=-1)  # (T,)
         finite = jnp.all(jnp.stack([jnp.isfinite(c) for v in (q, qd, qdd) for c in v], -1),
                          axis=-1)
-        clean = lambda v: tuple(jnp.where(jnp.isfinite(a), a, 0.0) for a in v)
-        return clean(q), clean(qd), clean(qdd), ev, fac, phi_abs, finite
+        return (zero_non_finite(q), zero_non_finite(qd), zero_non_finite(qdd), ev, fac,
+                phi_abs, finite)
 
     q, qd, qdd, ev, fac, phi_abs, finite = jax.vmap(solve_leg)(_legs(robot),
                                                                tuple(c.T for c in q_t))
-    T = x.shape[0]
-    phi_max = jnp.max(phi_abs, axis=0)
-    phi_max = jnp.where(jnp.isfinite(phi_max), phi_max, 1e6)
-    ok = (phi_max <= fail_tol) & jnp.all(finite, axis=0)
-    first_fail = jnp.where(jnp.all(ok), T, jnp.argmin(ok))
+    _, _, first_fail = failure_flags(jnp.max(phi_abs, axis=0), jnp.all(finite, axis=0),
+                                     fail_tol)
     return LegwiseSolution(q, qd, qdd, ev, fac, first_fail)
 
 
