@@ -81,14 +81,15 @@ def markdown(rows: list[dict]) -> str:
             return "-"
         return f"{v:.{digits}g}" if isinstance(v, float) else str(v)
     head = ("| optimiser | robot | tilt | valid / runs | median E [J] | best | worst | "
-            "median / best | evals to first valid |")
-    lines = [head, "|" + "---|" * 9]
+            "median / best | evals to first valid | median refined | best refined |")
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         lines.append(f"| {r['optimiser']} | {r['robot']} | {r['tilt_deg']:g} | "
                      f"{r['valid_runs']} / {r['runs']} | {fmt(r.get('median_J'))} | "
                      f"{fmt(r.get('best_J'))} | {fmt(r.get('worst_J'))} | "
                      f"{fmt(r.get('median_over_best'), 3)} | "
-                     f"{fmt(r.get('median_evals_to_first_valid'))} |")
+                     f"{fmt(r.get('median_evals_to_first_valid'))} | "
+                     f"{fmt(r.get('median_refined_J'))} | {fmt(r.get('best_refined_J'))} |")
     return "\n".join(lines) + "\n"
 
 

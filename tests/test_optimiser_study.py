@@ -1,0 +1,57 @@
+"""experiments.optimiser_study on a hand-made study directory: medians, best, worst, the
+ratio, evaluations to the first valid design and the refined columns, computed by hand."""
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from experiments import optimiser_study as osd
+from experiments import study_io
+from experiments.tilt_sweep import FIELDS
+
+
+def _study(path, energies, valid, refined=None, particles=10):
+    (path / "runs").mkdir(parents=True)
+    (path / "study.json").write_text(json.dumps(dict(particles=particles)))
+    rows = []
+    for k, (e, ok) in enumerate(zip(energies, valid)):
+        row = dict(robot="III", nominal_tilt_deg="30.0", repetition=str(k), valid=str(ok),
+                   energy_J=str(e))
+        if refined is not None:
+            row["energy_refined_J"] = str(refined[k])
+        rows.append(row)
+        # best-so-far fitness per generation: valid (< 1e3) from generation k + 1 on
+        hist = [1e5] * (k + 1) + [500.0] * 3 if ok else [1e5] * 5
+        (path / "runs" / f"III_30_{k}.json").write_text(json.dumps(dict(history_best=hist)))
+    study_io.write_results(path / "results.csv", rows, FIELDS)
+
+
+def test_summary_of_a_hand_made_study(tmp_path):
+    e = [90.0, 80.0, 120.0, 100.0, 1e30]
+    _study(tmp_path / "a", e, [True, True, True, True, False], refined=[85, 79, 110, 99, 1e30])
+    _study(tmp_path / "b", [70.0, 75.0], [True, True])
+    assert osd.main(["--study", f"a={tmp_path / 'a'}", "--study", f"b={tmp_path / 'b'}",
+                     "--out", str(tmp_path / "out")]) == 0
+    with open(tmp_path / "out" / "summary.csv") as f:
+        rows = {r["optimiser"]: r for r in csv.DictReader(f)}
+    a, b = rows["a"], rows["b"]
+    assert (a["runs"], a["valid_runs"]) == ("5", "4")
+    assert float(a["median_J"]) == pytest.approx(95.0)  # median of 80, 90, 100, 120
+    assert (float(a["best_J"]), float(a["worst_J"])) == (80.0, 120.0)
+    assert float(a["median_over_best"]) == pytest.approx(95.0 / 80.0)
+    # valid from generation k + 1 (0-based index k + 1) for run k: (k + 2) * 10 evaluations
+    assert float(a["median_evals_to_first_valid"]) == np.median([20, 30, 40, 50])
+    assert float(a["median_refined_J"]) == pytest.approx(92.0)  # median of 79, 85, 99, 110
+    assert float(a["best_refined_J"]) == 79.0
+    assert b["median_refined_J"] == "" and float(b["median_J"]) == 72.5  # 72.5 / 70 = 1.036
+    md = (tmp_path / "out" / "summary.md").read_text()
+    assert "| a | III | 30 | 4 / 5 | 95 | 80 | 120 | 1.19 | 35 | 92 | 79 |" in md
+    assert "| b | III | 30 | 2 / 2 | 72.5 | 70 | 75 | 1.04 | 25 | - | - |" in md
+
+
+def test_bad_study_arguments(tmp_path):
+    with pytest.raises(ValueError, match="give NAME=DIR"):
+        osd.main(["--study", str(tmp_path), "--out", str(tmp_path / "o")])
+    with pytest.raises(ValueError, match="results.csv does not exist"):
+        osd.main(["--study", f"x={tmp_path}", "--out", str(tmp_path / "o")])
