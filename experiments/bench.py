@@ -74,7 +74,7 @@ def time_stages(fit, task, U, repeats=2):
     import jax.numpy as jnp
     from pkmjax import fitness as F, legwise, mass, soa as S
     from pkmjax.compile import jit
-    from pkmjax.ik import trajectory_scan_legs
+    from pkmjax.ik_trajectory import trajectory_scan_legs
     spec, sc, st = fit.spec, fit.scenario, fit.settings
     lim = F.default_limits(sc, st)
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys

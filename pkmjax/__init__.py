@@ -13,7 +13,7 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from . import soa, linalg, kinematics, ik, mass, dynamics  # noqa: E402
+from . import soa, linalg, kinematics, ik, ik_trajectory, mass, dynamics  # noqa: E402
 from .robot import (  # noqa: E402
     LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
     base_circular, base_pairwise_pyramid, platform_circular, platform_pairwise, frames_from_list,
@@ -24,7 +24,8 @@ from .kinematics import (  # noqa: E402
     full_inverse_jacobian, inverse_jacobian, joint_velocities, joint_accelerations,
     inverse_jacobian_dot_xd,
 )
-from .ik import IKSettings, pose_ik, trajectory_ik  # noqa: E402
+from .ik import IKSettings, pose_ik  # noqa: E402
+from .ik_trajectory import trajectory_ik  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -38,7 +39,7 @@ __all__ = [
     # configuration
     "cap_cpu_isa", "jit",
     # modules, in pipeline order
-    "soa", "linalg", "kinematics", "ik", "mass", "dynamics", "couplings", "optimise",
+    "soa", "linalg", "kinematics", "ik", "ik_trajectory", "mass", "dynamics", "couplings", "optimise",
     # the robot model
     "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",
     "astype", "base_circular", "base_pairwise_pyramid", "platform_circular",

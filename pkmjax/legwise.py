@@ -11,7 +11,7 @@ leg's parameters (shape (1,)) broadcast over them and the poses come in aligned 
 with no trailing unit axis (which XLA's loops handle worse: BENCHMARKS.md, "Array layout");
 only the coupling of the legs (tau_x, J^-1, actuator forces, the condition number) runs per
 sample.  The kernels are the same as in
-:func:`pkmjax.ik.trajectory_solution_soa` and :func:`pkmjax.dynamics.inverse_dynamics_soa`,
+:func:`pkmjax.ik_trajectory.trajectory_solution_soa` and :func:`pkmjax.dynamics.inverse_dynamics_soa`,
 so the results equal theirs (the fitness tests compare the two paths).
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ from . import dynamics as D
 from . import kinematics as K
 from . import linalg
 from . import soa as S
-from .ik import failure_flags, zero_non_finite
+from .ik_trajectory import failure_flags, zero_non_finite
 
 
 class LegwiseSolution(NamedTuple):
@@ -69,7 +69,7 @@ def _legs(robot):
 
 
 def trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol) -> LegwiseSolution:
-    """As :func:`pkmjax.ik.trajectory_solution_soa` (constraints at the scan's solutions,
+    """As :func:`pkmjax.ik_trajectory.trajectory_solution_soa` (constraints at the scan's solutions,
     failure flags, exact qd (eq. 5) and qdd (eq. 7)), leg-major.  x, xd, xdd (T, 6); q_t SoA
     tuple over joints of (T, m) (the scan's joint trajectory)."""
     pp = K.platform_params(robot)

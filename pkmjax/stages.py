@@ -13,7 +13,8 @@ from . import soa as S
 from .checks import (corner_failed, dynamic_stage, finite_or_inf, kinematic_checks,
                      range_excess, reach_violations)
 from .config import FitnessSettings, Limits
-from .ik import pose_ik, trajectory_ik_soa
+from .ik import pose_ik
+from .ik_trajectory import trajectory_ik_soa
 from .ladder import combine_stages
 from .scenario import Scenario
 from .task import Task

@@ -16,8 +16,8 @@ from . import soa as S
 from .checks import corner_failed, dynamic_stage, kinematic_checks, reach_violations
 from .config import FitnessSettings, Limits
 from .design import DesignSpace
-from .ik import (IKSettings, ScanLegs, _step_limits, pose_ik_soa, random_joint_values,
-                 trajectory_scan_legs)
+from .ik import IKSettings, _step_limits, pose_ik_soa, random_joint_values
+from .ik_trajectory import ScanLegs, trajectory_scan_legs
 from .ladder import combine_stages
 from .legwise import trajectory_stages_legwise as legwise_stages
 from .scenario import Scenario
@@ -115,7 +115,7 @@ def _packed_loop(run, n_chunks, first, n_alive, order, P, K, buffers):
 
 
 def swarm_legs(robots, ik_settings: IKSettings):
-    """:class:`~pkmjax.ik.ScanLegs` (leg parameters, platform parameters, IK step limits) of
+    """:class:`~pkmjax.ik_trajectory.ScanLegs` (leg parameters, platform parameters, IK step limits) of
     a batch of designs (robots: batched pytree (P,)) with their P * m legs as one leg axis
     (design by design, m consecutive legs each; per-design values repeated for each leg)."""
     P, m = robots.dh_a.shape[0], robots.n_legs

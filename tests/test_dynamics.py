@@ -137,7 +137,6 @@ def test_every_body_satisfies_newton_euler(ups_case):
     mom = jm + m_child + jnp.cross(p_child - pl, f_child) - jnp.cross(c - pl, F_in)
     np.testing.assert_allclose(mom, N_in, atol=1e-8)
     # the platform: legs push with -w_B; Newton's law for platform + payload
-    RP = pk.euler_xyz(x[:, 3:])
     cP = lambda xx: xx[:3] + pk.euler_xyz(xx[3:]) @ robot.plf_com
     aP = jax.vmap(lambda a, b, cc: jax.jvp(lambda u, v: jax.jvp(cP, (u,), (v,))[1], (a, b), (b, cc))[1])(x, xd, xdd)
     np.testing.assert_allclose(-fB.sum(-2), robot.plf_mass * (aP - g), atol=1e-8)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pkmjax as pk
-from pkmjax import fitness as F, ik, legwise, mass, paper, soa as S
+from pkmjax import fitness as F, ik_trajectory, legwise, mass, paper, soa as S
 from pkmjax.scenario import get_scenario
 
 
@@ -21,8 +21,9 @@ def test_legwise_stages_equal_the_reference_composition(name):
     phys = paper.physical_parameters(spec, u, sc)
     robot = paper.build_robot(spec, phys, sc)
     cs = F.stage_corners(robot, task, lim, st, F.design_key(u), phys["r_base"], phys["r_plf"])
-    q_t, its = ik.trajectory_scan_soa(robot, task.x, task.xd, task.xdd, S.from_last(cs.q[0]),
-                                      task.dt, st.traj_ik, lim.traj_fail_tol)
+    q_t, its = ik_trajectory.trajectory_scan_soa(robot, task.x, task.xd, task.xdd,
+                                                 S.from_last(cs.q[0]), task.dt, st.traj_ik,
+                                                 lim.traj_fail_tol)
     # a second trajectory that breaks at sample 7 (non-finite joint value): both paths must
     # flag it there and stay finite (the fitness reads its stage 5 then)
     broken = tuple(c.at[7, 2].set(jnp.nan) if j == 1 else c for j, c in enumerate(q_t))
@@ -33,8 +34,8 @@ def test_legwise_stages_equal_the_reference_composition(name):
     # (reproduced here 3 of 3 times within 3 calls; BENCHMARKS.md, "Forced CPU devices")
     @pk.jit
     def reference(q_t, its):
-        sol = ik.trajectory_solution_soa(robot, task.x, task.xd, task.xdd, q_t,
-                                         lim.traj_fail_tol, its)
+        sol = ik_trajectory.trajectory_solution_soa(robot, task.x, task.xd, task.xdd, q_t,
+                                                    lim.traj_fail_tol, its)
         return (S.to_last(sol.q), S.to_last(sol.qd), sol.first_failure,
                 F.stage_kinematic_checks(robot, task, lim, sol),
                 F.stage_dynamics(robot, task, sc, lim, sol))

@@ -1,6 +1,5 @@
 """Robustness: one test per validation message, property-based finiteness of the IK (with
 honest success flags); the fitness's finiteness property is in test_fitness.py."""
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
