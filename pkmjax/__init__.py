@@ -13,7 +13,9 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from . import soa, linalg, kinematics, ik, ik_trajectory, mass, dynamics  # noqa: E402
+from . import (  # noqa: E402
+    soa, linalg, leg_kinematics, kinematics, ik, ik_trajectory, mass, leg_dynamics, dynamics,
+)
 from .robot import (  # noqa: E402
     LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
     base_circular, base_pairwise_pyramid, platform_circular, platform_pairwise, frames_from_list,
@@ -39,7 +41,8 @@ __all__ = [
     # configuration
     "cap_cpu_isa", "jit",
     # modules, in pipeline order
-    "soa", "linalg", "kinematics", "ik", "ik_trajectory", "mass", "dynamics", "couplings", "optimise",
+    "soa", "linalg", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
+    "dynamics", "couplings", "optimise",
     # the robot model
     "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",
     "astype", "base_circular", "base_pairwise_pyramid", "platform_circular",
