@@ -19,6 +19,7 @@ Example (a 6-RUS robot on the paper's cube task)::
 """
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 from typing import Any, NamedTuple
 
@@ -26,11 +27,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import multiobjective as mo
 from . import optimise
 from .compile import jit
 from .design import DesignSpace
-from .fitness import (STAGE_NAMES, VALID_BELOW, Diagnostics, FitnessSettings, Task,
-                      default_limits, f_norm, make_design_evaluator, make_task, resolve_space)
+from .fitness import (
+    STAGE_NAMES,
+    VALID_BELOW,
+    Diagnostics,
+    FitnessSettings,
+    Task,
+    default_limits,
+    f_norm,
+    make_design_evaluator,
+    make_task,
+    resolve_space,
+)
 from .objectives import OBJECTIVES, objective, objective_values
 from .scenario import Scenario, get_scenario
 
@@ -143,6 +155,49 @@ class Problem:
         """(..., k) physical values of the selected objectives (the vector a multi-objective
         optimiser minimises)."""
         return objective_values(diag, self.objective_names)
+
+    def objective_scales(self) -> np.ndarray:
+        """(k,) f_norm scales of the selected objectives (the scenario's energy scale)."""
+        return np.asarray([self.scenario.energy_scale if n == "energy" else objective(n).scale
+                           for n in self.objective_names])
+
+    @property
+    def multi_objective_fitness(self):
+        """``fitness(pop (P, n), task, limits) -> (objectives (P, k), violation (P,),
+        Diagnostics)`` for :func:`pkmjax.multiobjective.run_mo`: the normalised values
+        f_norm(value / scale) (eq. 23) of the selected objectives, in [0, 1), which order
+        designs as their physical values do; the violation is 0 for a valid design and its
+        hierarchical fitness (>= 1e3, larger the earlier its stage fails) otherwise, so
+        constrained domination ranks invalid designs by how far they got.  Invalid designs'
+        objectives are set to 0 (they are never compared)."""
+        if getattr(self, "_mo_fitness", None) is None:
+            scales = self.objective_scales()
+            names = self.objective_names
+
+            def fitness(pop, task, limits):
+                diag = self._evaluate(pop, task, limits)
+                valid = diag.fitness < VALID_BELOW
+                f = f_norm(objective_values(diag, names), jnp.asarray(scales, pop.dtype))
+                return (jnp.where(valid[:, None], f, 0.0),
+                        jnp.where(valid, 0.0, diag.fitness), diag)
+
+            self._mo_fitness = fitness
+        return self._mo_fitness
+
+    def run_pareto(self, config, callback=None):
+        """Minimise the selected objectives jointly with :func:`pkmjax.multiobjective.run_mo`
+        (:class:`~pkmjax.multiobjective.MOConfig`; a reference point of 1 per objective by
+        default, the supremum of the normalised values).  The front is
+        ``result.archive.x[result.archive.mask]``; :meth:`evaluate` reports any of its
+        designs."""
+        k = len(self.objective_names)
+        if k < 2:
+            raise ValueError("a Pareto search needs at least two objectives, got "
+                             f"{self.objective_names}; pass e.g. objectives=('energy', 'mass')")
+        if config.reference_point is None:
+            config = dataclasses.replace(config, reference_point=(1.0,) * k)
+        return mo.run_mo(self.multi_objective_fitness, self.num_dims, k, config,
+                         callback=callback, fitness_args=(self.task, self.limits))
 
     def run(self, config: optimise.OptimiserConfig = optimise.OptimiserConfig(),
             callback=None) -> optimise.OptimiserResult:

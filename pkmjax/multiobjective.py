@@ -1,0 +1,235 @@
+"""Multi-objective minimisation over the unit box [0, 1]^n: NSGA-II or MOPSO, one jitted call
+per generation (ask, batched evaluation of every objective, tell, archive update, hypervolume).
+
+The fitness is ``fitness_fn(population (P, n), *fitness_args) -> (objectives (P, k),
+violation (P,), aux)``: objectives to minimise and a constraint violation >= 0 (0: feasible),
+ranked by Deb's constrained domination (:mod:`pkmjax.pareto`).  A non-finite objective or
+violation is an evaluation failure: the point gets :data:`FAILED` everywhere, so it never
+enters a front that holds anything else.
+
+Both methods keep an external :class:`pkmjax.pareto.Archive` of the non-dominated points
+evaluated so far (A slots, default P) with the fitness's aux of each member; its hypervolume
+against ``config.reference_point`` (feasible members only) is recorded after every
+generation.
+
+Example:
+    >>> def zdt1(x):
+    ...     f1 = x[:, 0]; g = 1 + 9 * x[:, 1:].mean(1)
+    ...     return jnp.stack([f1, g * (1 - jnp.sqrt(f1 / g))], 1), jnp.zeros(len(x)), None
+    >>> res = run_mo(zdt1, 30, 2, MOConfig("nsga2", 100, 200, reference_point=(1.1, 1.1)))
+    >>> res.archive.f[res.archive.mask]        # the front
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .compile import jit
+from .mopso import MOPSO
+from .nsga2 import NSGA2
+from .pareto import Archive, archive_init, archive_update, hypervolume
+
+__all__ = ["MOConfig", "MOState", "MORecord", "MOResult", "run_mo", "FAILED", "MO_METHODS"]
+
+FAILED = 1e30
+MO_METHODS = ("nsga2", "mopso")
+
+
+@dataclass(frozen=True)
+class MOConfig:
+    """Settings of a multi-objective run (validated; hashable).
+
+    Attributes:
+        method: ``"nsga2"`` or ``"mopso"``.
+        population_size: P (NSGA-II >= 4, MOPSO >= 2).
+        generations: G >= 1 after generation 0 (a uniform random population); P (G + 1)
+            evaluations.
+        seed: PRNG seed; the same config gives a bitwise identical result.
+        archive_size: A, slots of the external archive (default P).
+        reference_point: (k,) hypervolume reference point, or None for no hypervolume
+            history (exact for k = 2 and 3).
+        divisions: MOPSO's grid cells per objective (20).
+    """
+
+    method: str = "nsga2"
+    population_size: int = 100
+    generations: int = 30
+    seed: int = 0
+    archive_size: int | None = None
+    reference_point: tuple | None = None
+    divisions: int = 20
+
+    def __post_init__(self):
+        if self.method not in MO_METHODS:
+            raise ValueError(f"unknown multi-objective method {self.method!r} (choose one of "
+                             f"{', '.join(map(repr, MO_METHODS))})")
+        p_min = 4 if self.method == "nsga2" else 2
+        for name, low in (("population_size", p_min), ("generations", 1), ("divisions", 1)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise ValueError(f"{name} must be an int >= {low} for {self.method!r}, got {v!r}")
+        if not isinstance(self.seed, int) or not 0 <= self.seed < 2**32:
+            raise ValueError(f"seed must be an int in [0, 2**32), got {self.seed!r}")
+        if self.archive_size is not None and not (isinstance(self.archive_size, int)
+                                                  and self.archive_size >= 1):
+            raise ValueError(f"archive_size must be None or an int >= 1, got {self.archive_size!r}")
+        if self.reference_point is not None:
+            ref = tuple(float(r) for r in self.reference_point)
+            if not all(math.isfinite(r) for r in ref) or len(ref) not in (2, 3):
+                raise ValueError("reference_point must be 2 or 3 finite numbers, got "
+                                 f"{self.reference_point!r}")
+            object.__setattr__(self, "reference_point", ref)
+
+
+class MOState(NamedTuple):
+    """Carry of one generation: algo_state (NSGA-II or MOPSO state), archive, key, generation
+    () int32 (0 after generation 0), fresh () bool (before generation 0)."""
+
+    algo_state: Any
+    archive: Archive
+    key: jax.Array
+    generation: jax.Array
+    fresh: jax.Array
+
+
+class MORecord(NamedTuple):
+    """Per generation: generation, hypervolume () of the archive's feasible members (NaN
+    without a reference point), archive_count (), feasible_count () of the archive,
+    population (P, n), objectives (P, k), violation (P,) as evaluated (sanitised)."""
+
+    generation: jax.Array
+    hypervolume: jax.Array
+    archive_count: jax.Array
+    feasible_count: jax.Array
+    population: jax.Array
+    objectives: jax.Array
+    violation: jax.Array
+
+
+class MOResult(NamedTuple):
+    """Outcome of :func:`run_mo`: archive (the front: ``archive.x[archive.mask]``, ...),
+    history (:class:`MORecord` stacked over G + 1 generations), final_state, n_evaluations,
+    wall_times (G + 1,) seconds (generation 0 includes compilation), config."""
+
+    archive: Archive
+    history: MORecord
+    final_state: MOState
+    n_evaluations: int
+    wall_times: np.ndarray
+    config: MOConfig
+
+
+def _algorithm(config: MOConfig, n_dims: int):
+    if config.method == "nsga2":
+        algo = NSGA2(config.population_size, n_dims)
+        return algo, algo.default_params
+    algo = MOPSO(config.population_size, n_dims, config.archive_size, config.divisions)
+    return algo, algo.default_params(config.generations)
+
+
+def _sanitise(f, v):
+    bad = ~jnp.all(jnp.isfinite(f), axis=1) | ~jnp.isfinite(v)
+    return (jnp.where(bad[:, None], FAILED, f).astype(f.dtype),
+            jnp.where(bad, FAILED, jnp.maximum(v, 0.0)).astype(f.dtype))
+
+
+def _evaluate(fitness_fn, population, fitness_args):
+    out = fitness_fn(population, *fitness_args)
+    if not (isinstance(out, tuple) and len(out) == 3):
+        raise TypeError("fitness_fn must return (objectives (P, k), violation (P,), aux)")
+    f, v, aux = out
+    f, v = jnp.asarray(f, population.dtype), jnp.asarray(v, population.dtype)
+    P = population.shape[0]
+    if f.ndim != 2 or f.shape[0] != P or v.shape != (P,):
+        raise ValueError(f"fitness_fn returned objectives {f.shape} and violation {v.shape}, "
+                         f"expected ({P}, k) and ({P},)")
+    return (*_sanitise(f, v), aux)
+
+
+@partial(jit, static_argnames=("fitness_fn", "config", "n_dims", "n_obj"))
+def _fresh(seed, fitness_args, *, fitness_fn, config, n_dims, n_obj):
+    algo, params = _algorithm(config, n_dims)
+    P, dt = config.population_size, jnp.result_type(float)
+    key = jax.random.PRNGKey(seed)
+    x = jnp.full((P, n_dims), 0.5, dt)
+    f = jnp.full((P, n_obj), FAILED, dt)
+    v = jnp.full((P,), FAILED, dt)
+    aux = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a)[2],
+                         jax.ShapeDtypeStruct((P, n_dims), dt), fitness_args)
+    one = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), aux)
+    arch = archive_init(config.archive_size or P, n_dims, n_obj, dt, one)
+    return MOState(algo.init(key, x, f, v, params), arch, key, jnp.asarray(-1, jnp.int32),
+                   jnp.asarray(True))
+
+
+@partial(jit, static_argnames=("fitness_fn", "config", "n_dims", "n_obj"))
+def _step(state: MOState, fitness_args, *, fitness_fn, config, n_dims, n_obj):
+    algo, params = _algorithm(config, n_dims)
+    key, k_ask, k_tell, k_pop = jax.random.split(state.key, 4)
+    if config.method == "mopso":
+        asked, asked_state = algo.ask(k_ask, state.algo_state, params)
+    else:
+        asked, asked_state = algo.ask(k_ask, state.algo_state, params), state.algo_state
+    uniform = jax.random.uniform(k_pop, asked.shape, asked.dtype)
+    x = jnp.where(state.fresh, uniform, jnp.clip(asked, 0.0, 1.0))
+    f, v, aux = _evaluate(fitness_fn, x, fitness_args)
+    told = algo.tell(k_tell, x, f, v, asked_state, params)
+    started = algo.init(k_tell, x, f, v, params)
+    algo_state = jax.tree.map(lambda a, b: jnp.where(state.fresh, a, b), started, told)
+    # the driver's archive also keeps every member's aux; MOPSO's own archive (its leaders)
+    # holds the same points
+    archive = archive_update(state.archive, x, f, v, aux=aux)
+    feasible = archive.mask & (archive.v <= 0)
+    if config.reference_point is None:
+        hv = jnp.asarray(jnp.nan, x.dtype)
+    else:
+        hv = hypervolume(archive.f, jnp.asarray(config.reference_point, x.dtype), feasible)
+    gen = state.generation + 1
+    record = MORecord(gen, hv, jnp.sum(archive.mask), jnp.sum(feasible), x, f, v)
+    return MOState(algo_state, archive, key, gen, jnp.asarray(False)), record
+
+
+def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfig = MOConfig(),
+           callback: Callable[[int, MORecord], Any] | None = None, fitness_args=()) -> MOResult:
+    """Minimise ``fitness_fn``'s k objectives over [0, 1]^n: generation 0 (uniform) plus
+    ``config.generations`` generations, one jitted call each; ``callback(gen, record)`` after
+    every generation (e.g. progress).
+
+    Args:
+        fitness_fn: jittable ``(P, n, *fitness_args) -> ((P, k), (P,), aux)``; the same object
+            reuses the compiled step.
+        n_dims: n.  n_objectives: k.
+        config: :class:`MOConfig`.
+        fitness_args: pytree of arrays passed to ``fitness_fn`` as traced arguments.
+
+    Returns:
+        :class:`MOResult`.
+    """
+    if not isinstance(config, MOConfig):
+        raise TypeError(f"config must be an MOConfig, got {type(config).__name__}")
+    if config.reference_point is not None and len(config.reference_point) != n_objectives:
+        raise ValueError(f"reference_point has {len(config.reference_point)} entries for "
+                         f"{n_objectives} objectives")
+    static = dict(fitness_fn=fitness_fn, n_dims=int(n_dims), n_obj=int(n_objectives),
+                  config=dataclasses.replace(config, seed=0))
+    state = _fresh(jnp.asarray(config.seed, jnp.uint32), fitness_args, **static)
+    records, times = [], []
+    for gen in range(config.generations + 1):
+        t0 = time.perf_counter()
+        state, rec = _step(state, fitness_args, **static)
+        jax.block_until_ready(rec)
+        times.append(time.perf_counter() - t0)
+        records.append(rec)
+        if callback is not None:
+            callback(gen, rec)
+    history = jax.tree.map(lambda *xs: jnp.stack(xs), *records)
+    return MOResult(state.archive, history, state, config.population_size * (config.generations + 1),
+                    np.asarray(times), config)

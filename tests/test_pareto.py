@@ -1,0 +1,192 @@
+"""Multi-objective optimisers and Pareto tools (issue: multi-objective synthesis).
+
+Oracles: moocore (hypervolume), pymoo (IGD, NSGA-II), the closed-form hypervolumes of the
+analytic fronts of ZDT1, ZDT2 and DTLZ2, and brute-force dominance checks in numpy."""
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pkmjax import multiobjective as mo
+from pkmjax import pareto
+
+moocore = pytest.importorskip("moocore")
+
+
+# ---------------------------------------------------------------------------- test problems
+
+def zdt1(x):
+    f1 = x[:, 0]
+    g = 1.0 + 9.0 * jnp.mean(x[:, 1:], axis=1)
+    return jnp.stack([f1, g * (1.0 - jnp.sqrt(f1 / g))], 1), jnp.zeros(x.shape[0]), None
+
+
+def zdt2(x):
+    f1 = x[:, 0]
+    g = 1.0 + 9.0 * jnp.mean(x[:, 1:], axis=1)
+    return jnp.stack([f1, g * (1.0 - (f1 / g) ** 2)], 1), jnp.zeros(x.shape[0]), None
+
+
+def dtlz2(x):
+    g = jnp.sum((x[:, 2:] - 0.5) ** 2, axis=1)
+    a, b = x[:, 0] * jnp.pi / 2, x[:, 1] * jnp.pi / 2
+    f = (1.0 + g)[:, None] * jnp.stack([jnp.cos(a) * jnp.cos(b), jnp.cos(a) * jnp.sin(b),
+                                        jnp.sin(a)], 1)
+    return f, jnp.zeros(x.shape[0]), None
+
+
+def zdt1_constrained(x):
+    """ZDT1 feasible only where g <= 1.5: a uniform random point is infeasible (g ~ 5.5)."""
+    f, _, _ = zdt1(x)
+    g = 1.0 + 9.0 * jnp.mean(x[:, 1:], axis=1)
+    return f, jnp.maximum(g - 1.5, 0.0), None
+
+
+# true fronts' hypervolumes against ref = 1.1 per objective, integrated by hand:
+# ZDT1: f2 = 1 - sqrt(f1) on [0, 1]: int_0^1 (1.1 - f2) df1 + 0.1 * 1.1 = 0.1 + 2/3 + 0.11
+# ZDT2: f2 = 1 - f1^2: 0.1 + 1/3 + 0.11; DTLZ2: the unit sphere's octant: 1.1^3 - pi/6
+HV_TRUE = {"zdt1": 0.1 + 2 / 3 + 0.11, "zdt2": 0.1 + 1 / 3 + 0.11, "dtlz2": 1.1**3 - math.pi / 6}
+PROBLEMS = {"zdt1": (zdt1, 30, 2), "zdt2": (zdt2, 30, 2), "dtlz2": (dtlz2, 12, 3)}
+BUDGET = dict(population_size=100, generations=199)  # 20 000 evaluations
+
+
+def _run(name, method, seed):
+    fn, n, k = PROBLEMS[name]
+    return mo.run_mo(fn, n, k, mo.MOConfig(method, seed=seed, reference_point=(1.1,) * k,
+                                           **BUDGET))
+
+
+def _non_dominated_np(f):
+    f = np.asarray(f)
+    dom = np.all(f[:, None] <= f[None], -1) & np.any(f[:, None] < f[None], -1)
+    return ~dom.any(0)
+
+
+# ---------------------------------------------------------------------------- indicators
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_hypervolume_and_igd_match_independent_implementations(k):
+    pymoo_igd = pytest.importorskip("pymoo.indicators.igd")
+    rng = np.random.default_rng(k)
+    for trial in range(5):
+        f = rng.uniform(0, 1, (60, k))
+        f[:10] = f[:10] ** 3  # some points near the origin dominate others
+        mask = rng.uniform(size=60) < 0.8
+        ref = np.full(k, 1.05)
+        hv = float(pareto.hypervolume(jnp.asarray(f), ref, jnp.asarray(mask)))
+        assert hv == pytest.approx(moocore.hypervolume(f[mask], ref=ref), rel=1e-12)
+        z = rng.uniform(0, 1, (40, k))
+        got = float(pareto.igd(jnp.asarray(f), jnp.asarray(z), jnp.asarray(mask)))
+        assert got == pytest.approx(pymoo_igd.IGD(z)(f[mask]), rel=1e-12)
+
+
+def test_ranks_and_crowding_against_brute_force():
+    rng = np.random.default_rng(0)
+    f = np.round(rng.uniform(0, 1, (50, 2)), 1)  # ties and duplicates
+    v = np.where(rng.uniform(size=50) < 0.3, rng.integers(1, 4, 50).astype(float), 0.0)
+    rank = np.asarray(pareto.pareto_ranks(jnp.asarray(f), jnp.asarray(v)))
+    # brute force: front r = points not dominated by any point of rank >= r (constrained)
+    feas = v <= 0
+    le, lt = np.all(f[:, None] <= f[None], -1), np.any(f[:, None] < f[None], -1)
+    dom = np.where(feas[:, None] & feas[None], le & lt,
+                   np.where(feas[:, None] & ~feas[None], True,
+                            np.where(~feas[:, None] & ~feas[None], v[:, None] < v[None], False)))
+    left, expect, r = np.ones(50, bool), np.full(50, -1), 0
+    while left.any():
+        front = left & ~(dom & left[:, None]).any(0)
+        expect[front], left, r = r, left & ~front, r + 1
+    np.testing.assert_array_equal(rank, expect)
+    # crowding: extremes of each front infinite, inner points the normalised neighbour gaps
+    crowd = np.asarray(pareto.crowding_distance(jnp.asarray(f), jnp.asarray(rank)))
+    for r in range(rank.max() + 1):
+        idx = np.flatnonzero(rank == r)
+        ref = np.zeros(len(idx))
+        for m in range(2):
+            o = np.lexsort((f[idx, m],))
+            fs = f[idx[o], m]
+            span = fs[-1] - fs[0]
+            c = np.full(len(idx), np.inf)
+            if len(idx) > 2:
+                c[1:-1] = (fs[2:] - fs[:-2]) / span if span > 0 else 0.0
+            ref[o] += c
+        np.testing.assert_allclose(crowd[idx], ref)
+
+
+def test_archive_keeps_feasible_points_against_better_infeasible_ones():
+    arch = pareto.archive_init(8, 2, 2)
+    x = jnp.asarray(np.random.default_rng(1).uniform(size=(5, 2)))
+    f_feas = jnp.asarray([[0.1, 0.9], [0.3, 0.5], [0.6, 0.2], [0.9, 0.1], [0.95, 0.95]])
+    arch = pareto.archive_update(arch, x, f_feas, jnp.zeros(5))
+    assert int(arch.mask.sum()) == 4  # (0.95, 0.95) is dominated
+    f_better = f_feas * 0.01  # infeasible, dominant in objectives
+    after = pareto.archive_update(arch, x, f_better, jnp.ones(5))
+    np.testing.assert_array_equal(np.asarray(after.f[after.mask]), np.asarray(arch.f[arch.mask]))
+    assert np.all(np.asarray(after.v[after.mask]) == 0)
+    # overflow: 12 mutually non-dominated points into 8 slots keep both extremes
+    t = jnp.linspace(0, 1, 12)
+    full = pareto.archive_update(pareto.archive_init(8, 1, 2), t[:, None],
+                                 jnp.stack([t, 1 - t], 1), jnp.zeros(12))
+    kept = np.sort(np.asarray(full.f[full.mask][:, 0]))
+    assert len(kept) == 8 and kept[0] == 0.0 and kept[-1] == 1.0
+
+
+# ---------------------------------------------------------------------------- optimisers
+
+@pytest.mark.parametrize("method", ["nsga2", "mopso"])
+@pytest.mark.parametrize("name", ["zdt1", "zdt2"])
+def test_optimisers_reach_95_percent_of_the_true_hypervolume(name, method):
+    res = _run(name, method, seed=0)
+    front = np.asarray(res.archive.f[res.archive.mask])
+    assert _non_dominated_np(front).all()
+    hv = moocore.hypervolume(front, ref=np.full(front.shape[1], 1.1))
+    assert float(res.history.hypervolume[-1]) == pytest.approx(hv, rel=1e-10)
+    assert hv >= 0.95 * HV_TRUE[name], (name, method, hv / HV_TRUE[name])
+
+
+@pytest.mark.parametrize("name", ["zdt1", "dtlz2"])
+def test_nsga2_matches_pymoo_nsga2(name):
+    pm_algo = pytest.importorskip("pymoo.algorithms.moo.nsga2")
+    from pymoo.optimize import minimize
+    from pymoo.problems import get_problem
+
+    fn, n, k = PROBLEMS[name]
+    ref = np.full(k, 1.1)
+    ours, theirs = [], []
+    for seed in range(3):
+        res = _run(name, "nsga2", seed)
+        last = res.final_state.algo_state  # the final population, as pymoo's res.opt
+        f = np.asarray(last.f)[np.asarray(last.rank) == 0]
+        ours.append(moocore.hypervolume(f, ref=ref))
+        problem = get_problem(name, n_var=n) if name != "dtlz2" else get_problem(name, n_var=n,
+                                                                                 n_obj=k)
+        r = minimize(problem, pm_algo.NSGA2(pop_size=BUDGET["population_size"]),
+                     ("n_gen", BUDGET["generations"] + 1), seed=seed, verbose=False)
+        theirs.append(moocore.hypervolume(r.opt.get("F"), ref=ref))
+    assert np.median(ours) >= np.median(theirs) * 0.995, (ours, theirs)
+
+
+@pytest.mark.parametrize("method", ["nsga2", "mopso"])
+def test_constrained_problem_ends_with_a_feasible_archive(method):
+    res = mo.run_mo(zdt1_constrained, 30, 2,
+                    mo.MOConfig(method, 100, 100, seed=2, reference_point=(1.1, 1.1)))
+    v0 = np.asarray(res.history.violation[0])
+    assert np.all(v0 > 0)  # the uniform start is infeasible
+    mask = np.asarray(res.archive.mask)
+    assert mask.sum() > 10 and np.all(np.asarray(res.archive.v)[mask] == 0)
+    # once a feasible point is in the archive, the archive always holds one
+    fc = np.asarray(res.history.feasible_count)
+    first = np.argmax(fc > 0)
+    assert fc[first] > 0 and np.all(fc[first:] > 0)
+
+
+def test_same_seed_same_front_and_bad_config():
+    a = _run("zdt2", "mopso", 5)
+    b = _run("zdt2", "mopso", 5)
+    np.testing.assert_array_equal(np.asarray(a.archive.f), np.asarray(b.archive.f))
+    with pytest.raises(ValueError, match="unknown multi-objective method"):
+        mo.MOConfig("nsga3")
+    with pytest.raises(ValueError, match="reference_point has 3 entries"):
+        mo.run_mo(zdt1, 30, 2, mo.MOConfig(reference_point=(1, 1, 1)))
