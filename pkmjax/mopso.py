@@ -107,7 +107,8 @@ class MOPSO:
         self.archive_size = int(archive_size or population_size)
         self.divisions = int(divisions)
 
-    def default_params(self, generations: int) -> Params:
+    def default_params(self, generations) -> Params:
+        """Params for a run of ``generations`` generations (an int or a traced ())."""
         f = jnp.result_type(float)
         return Params(jnp.asarray(0.4, f), jnp.asarray(2.0, f), jnp.asarray(2.0, f),
                       jnp.asarray(1.0 / self.num_dims, f), jnp.asarray(20.0, f),

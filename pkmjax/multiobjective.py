@@ -37,7 +37,8 @@ from .mopso import MOPSO
 from .nsga2 import NSGA2
 from .pareto import Archive, archive_init, archive_update, hypervolume
 
-__all__ = ["MOConfig", "MOState", "MORecord", "MOResult", "run_mo", "FAILED", "MO_METHODS"]
+__all__ = ["MOConfig", "MOState", "MORecord", "MOResult", "run_mo", "initial_population",
+           "FAILED", "MO_METHODS"]
 
 FAILED = 1e30
 MO_METHODS = ("nsga2", "mopso")
@@ -91,7 +92,8 @@ class MOConfig:
 
 class MOState(NamedTuple):
     """Carry of one generation: algo_state (NSGA-II or MOPSO state), archive, key, generation
-    () int32 (0 after generation 0), fresh () bool (before generation 0)."""
+    () int32 (0 after generation 0), fresh () bool (before generation 0, which evaluates
+    :func:`initial_population`)."""
 
     algo_state: Any
     archive: Archive
@@ -127,12 +129,14 @@ class MOResult(NamedTuple):
     config: MOConfig
 
 
-def _algorithm(config: MOConfig, n_dims: int):
+def _algorithm(config: MOConfig, n_dims: int, generations):
+    """The algorithm object and its params; ``generations`` () may be traced (MOPSO's
+    mutation schedule), so runs of any length share one compiled step."""
     if config.method == "nsga2":
         algo = NSGA2(config.population_size, n_dims)
         return algo, algo.default_params
     algo = MOPSO(config.population_size, n_dims, config.archive_size, config.divisions)
-    return algo, algo.default_params(config.generations)
+    return algo, algo.default_params(generations)
 
 
 def _sanitise(f, v):
@@ -155,8 +159,8 @@ def _evaluate(fitness_fn, population, fitness_args):
 
 
 @partial(jit, static_argnames=("fitness_fn", "config", "n_dims", "n_obj"))
-def _fresh(seed, fitness_args, *, fitness_fn, config, n_dims, n_obj):
-    algo, params = _algorithm(config, n_dims)
+def _fresh(seed, generations, fitness_args, *, fitness_fn, config, n_dims, n_obj):
+    algo, params = _algorithm(config, n_dims, generations)
     P, dt = config.population_size, jnp.result_type(float)
     key = jax.random.PRNGKey(seed)
     x = jnp.full((P, n_dims), 0.5, dt)
@@ -171,15 +175,14 @@ def _fresh(seed, fitness_args, *, fitness_fn, config, n_dims, n_obj):
 
 
 @partial(jit, static_argnames=("fitness_fn", "config", "n_dims", "n_obj"))
-def _step(state: MOState, fitness_args, *, fitness_fn, config, n_dims, n_obj):
-    algo, params = _algorithm(config, n_dims)
-    key, k_ask, k_tell, k_pop = jax.random.split(state.key, 4)
+def _step(state: MOState, generations, x0, fitness_args, *, fitness_fn, config, n_dims, n_obj):
+    algo, params = _algorithm(config, n_dims, generations)
+    key, k_ask, k_tell = jax.random.split(state.key, 3)
     if config.method == "mopso":
         asked, asked_state = algo.ask(k_ask, state.algo_state, params)
     else:
         asked, asked_state = algo.ask(k_ask, state.algo_state, params), state.algo_state
-    uniform = jax.random.uniform(k_pop, asked.shape, asked.dtype)
-    x = jnp.where(state.fresh, uniform, jnp.clip(asked, 0.0, 1.0))
+    x = jnp.where(state.fresh, x0, jnp.clip(asked, 0.0, 1.0))
     f, v, aux = _evaluate(fitness_fn, x, fitness_args)
     told = algo.tell(k_tell, x, f, v, asked_state, params)
     started = algo.init(k_tell, x, f, v, params)
@@ -197,8 +200,26 @@ def _step(state: MOState, fitness_args, *, fitness_fn, config, n_dims, n_obj):
     return MOState(algo_state, archive, key, gen, jnp.asarray(False)), record
 
 
+def initial_population(config: MOConfig, n_dims: int, designs=None):
+    """Generation 0: (P, n) uniform in the box from the config's seed, its first rows
+    replaced by ``designs`` (d, n) (d <= P; e.g. known good designs to start from)."""
+    key = jax.random.fold_in(jax.random.PRNGKey(config.seed), 1)
+    x0 = np.array(jax.random.uniform(key, (config.population_size, n_dims),
+                                     jnp.result_type(float)))
+    if designs is not None:
+        d = np.atleast_2d(np.asarray(designs, x0.dtype))
+        if d.shape[1] != n_dims or len(d) > config.population_size:
+            raise ValueError(f"initial designs must have shape (d, {n_dims}) with d <= "
+                             f"{config.population_size}, got {d.shape}")
+        if not np.all(np.isfinite(d)) or d.min() < 0 or d.max() > 1:
+            raise ValueError("initial designs must be finite and lie in [0, 1]")
+        x0[:len(d)] = d
+    return jnp.asarray(x0)
+
+
 def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfig = MOConfig(),
-           callback: Callable[[int, MORecord], Any] | None = None, fitness_args=()) -> MOResult:
+           callback: Callable[[int, MORecord], Any] | None = None, fitness_args=(),
+           initial=None) -> MOResult:
     """Minimise ``fitness_fn``'s k objectives over [0, 1]^n: generation 0 (uniform) plus
     ``config.generations`` generations, one jitted call each; ``callback(gen, record)`` after
     every generation (e.g. progress).
@@ -209,6 +230,8 @@ def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfi
         n_dims: n.  n_objectives: k.
         config: :class:`MOConfig`.
         fitness_args: pytree of arrays passed to ``fitness_fn`` as traced arguments.
+        initial: optional designs (d, n) that replace the first rows of generation 0
+            (:func:`initial_population`).
 
     Returns:
         :class:`MOResult`.
@@ -219,12 +242,14 @@ def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfi
         raise ValueError(f"reference_point has {len(config.reference_point)} entries for "
                          f"{n_objectives} objectives")
     static = dict(fitness_fn=fitness_fn, n_dims=int(n_dims), n_obj=int(n_objectives),
-                  config=dataclasses.replace(config, seed=0))
-    state = _fresh(jnp.asarray(config.seed, jnp.uint32), fitness_args, **static)
+                  config=dataclasses.replace(config, seed=0, generations=1))
+    total = jnp.asarray(config.generations, jnp.result_type(float))
+    state = _fresh(jnp.asarray(config.seed, jnp.uint32), total, fitness_args, **static)
+    x0 = initial_population(config, n_dims, initial)
     records, times = [], []
     for gen in range(config.generations + 1):
         t0 = time.perf_counter()
-        state, rec = _step(state, fitness_args, **static)
+        state, rec = _step(state, total, x0, fitness_args, **static)
         jax.block_until_ready(rec)
         times.append(time.perf_counter() - t0)
         records.append(rec)

@@ -184,12 +184,12 @@ class Problem:
             self._mo_fitness = fitness
         return self._mo_fitness
 
-    def run_pareto(self, config, callback=None):
+    def run_pareto(self, config, callback=None, initial=None):
         """Minimise the selected objectives jointly with :func:`pkmjax.multiobjective.run_mo`
         (:class:`~pkmjax.multiobjective.MOConfig`; a reference point of 1 per objective by
         default, the supremum of the normalised values).  The front is
-        ``result.archive.x[result.archive.mask]``; :meth:`evaluate` reports any of its
-        designs."""
+        ``result.archive.x[result.archive.mask]``, each member's Diagnostics in
+        ``result.archive.aux``; ``initial``: designs (d, n) to start from."""
         k = len(self.objective_names)
         if k < 2:
             raise ValueError("a Pareto search needs at least two objectives, got "
@@ -197,7 +197,8 @@ class Problem:
         if config.reference_point is None:
             config = dataclasses.replace(config, reference_point=(1.0,) * k)
         return mo.run_mo(self.multi_objective_fitness, self.num_dims, k, config,
-                         callback=callback, fitness_args=(self.task, self.limits))
+                         callback=callback, fitness_args=(self.task, self.limits),
+                         initial=initial)
 
     def run(self, config: optimise.OptimiserConfig = optimise.OptimiserConfig(),
             callback=None) -> optimise.OptimiserResult:

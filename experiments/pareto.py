@@ -1,0 +1,208 @@
+"""Pareto fronts of parallel robots: two or three objectives at once (NSGA-II or MOPSO).
+
+    python -m experiments.pareto --robots I II III IV --objectives energy mass --tilts 0 30
+    python -m experiments.pareto --space examples/6-UPS.toml --objectives energy actuator_force
+    python -m experiments.pareto --robots III --particles 40 --generations 5 --ts 0.04 --out /tmp/p
+
+Each (robot, tilt) is one run of :meth:`pkmjax.problem.Problem.run_pareto`: the selected
+objectives' normalised values f_norm(value / scale) are minimised jointly (designs order as by
+their physical values), invalid designs are ranked by their hierarchical stage (constrained
+domination), and the hypervolume of the valid archive (reference point 1 per objective) is
+recorded after every generation.
+
+Writes into ``--out`` (default ``results/pareto``): ``study.json`` (the settings),
+``pareto.csv`` (one row per front point: every objective's physical value, the stage, the
+design's normalised and physical parameters), ``history.csv`` (hypervolume, archive size and
+wall time per generation), ``runs/<robot>_<tilt>.json`` (one per finished run: started again
+with the same settings and ``--out``, the study continues where it stopped) and the figures
+``front_tilt<t>.png`` (the robots' fronts overlaid; the 2-D projections of a 3-D front) and
+``designs_<robot>_tilt<t>.png`` (the extreme designs and the knee point drawn).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from experiments.study_io import atomic_write, check_study, read_results, write_results
+
+PAPER_ROBOTS = ("I", "II", "III", "IV")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m experiments.pareto",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--robots", nargs="+", default=None, help="paper robots (I II III IV)")
+    p.add_argument("--space", nargs="+", default=None, metavar="FILE",
+                   help="design-space files (TOML/JSON as experiments.synthesise)")
+    p.add_argument("--objectives", nargs="+", default=["energy", "mass"],
+                   help="two or three objective names (pkmjax.objectives.OBJECTIVES)")
+    p.add_argument("--tilts", nargs="+", type=float, default=[0.0, 30.0],
+                   help="nominal tilts in deg (paper robots; a file's own task otherwise)")
+    p.add_argument("--optimiser", default="nsga2", help="nsga2 (default) or mopso")
+    p.add_argument("--particles", type=int, default=100)
+    p.add_argument("--generations", type=int, default=30)
+    p.add_argument("--archive", type=int, default=None, help="archive slots (default: particles)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed-example", action="store_true",
+                   help="start generation 0 from the paper robot's example design "
+                        "(pkmjax.paper.EXAMPLE_DESIGNS) besides uniform designs")
+    p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
+    p.add_argument("--out", default="results/pareto")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"),
+                   help="JAX persistent compilation cache ('' to disable)")
+    a = p.parse_args(argv)
+    if not a.robots and not a.space:
+        a.robots = list(PAPER_ROBOTS)
+    bad = [r for r in a.robots or [] if r not in PAPER_ROBOTS]
+    if bad:
+        p.error(f"unknown paper robot(s) {bad}: choose from {' '.join(PAPER_ROBOTS)} or pass "
+                f"--space FILE")
+    from pkmjax.multiobjective import MO_METHODS
+    from pkmjax.objectives import OBJECTIVES
+    if a.optimiser not in MO_METHODS:
+        p.error(f"--optimiser must be one of {', '.join(MO_METHODS)}, got {a.optimiser!r}")
+    unknown = [o for o in a.objectives if o not in OBJECTIVES]
+    if unknown or not 2 <= len(a.objectives) <= 3 or len(set(a.objectives)) != len(a.objectives):
+        p.error(f"--objectives needs two or three distinct names of {', '.join(OBJECTIVES)}; "
+                f"got {a.objectives}")
+    return a
+
+
+def problems(a):
+    """[(key, tilt, Problem)] of the study (a file's own task: tilt None)."""
+    from pkmjax import make_task
+    from pkmjax.problem import Problem
+    out = []
+    for rob in a.robots or []:
+        for t in a.tilts:
+            task = make_task(t, ts=a.ts) if a.ts else make_task(t)
+            out.append((rob, t, Problem(rob, task, objectives=tuple(a.objectives))))
+    from experiments.synthesise import build_problem, load_config
+    for f in a.space or []:
+        path = Path(f)
+        base, settings = build_problem(path, load_config(path), a.ts)
+        prob = Problem(base.space, base.task, tuple(a.objectives),
+                       limits=load_config(path).get("limits", {}), scenario=base.scenario)
+        out.append((path.stem, settings["tilt_deg"], prob))
+    return out
+
+
+def run_key(robot, tilt):
+    return f"{robot}_{'task' if tilt is None else f'{float(tilt):g}'}"
+
+
+def front_rows(robot, tilt, prob, res, optimiser):
+    """pareto.csv rows of a run's valid front, sorted by the first objective."""
+    import jax
+    import numpy as np
+    from pkmjax.objectives import OBJECTIVES
+    arch = jax.tree.map(np.asarray, res.archive)
+    idx = np.flatnonzero(arch.mask & (arch.v <= 0))
+    rows = []
+    for i in idx:
+        diag = jax.tree.map(lambda a: a[i], arch.aux)
+        row = dict(robot=robot, label=prob.space.label, tilt_deg="" if tilt is None else tilt,
+                   optimiser=optimiser, stage=int(diag.stage), fitness=float(diag.fitness))
+        row.update({n: float(o.value(diag)) for n, o in OBJECTIVES.items()})
+        row.update({f"u{j}": float(v) for j, v in enumerate(arch.x[i])})
+        row.update({k: float(v) for k, v in prob.space.physical(arch.x[i]).items()})
+        row["_q_start"] = np.asarray(diag.q_start).tolist()  # for the drawings, not the CSV
+        rows.append(row)
+    first = prob.objective_names[0]
+    return sorted(rows, key=lambda r: r[first])
+
+
+def knee_index(values):
+    """Index of the knee of a front (n, k): the point nearest the ideal point after scaling
+    every objective to [0, 1] over the front."""
+    import numpy as np
+    v = np.asarray(values, float)
+    span = np.where(v.max(0) > v.min(0), v.max(0) - v.min(0), 1.0)
+    return int(np.argmin(np.linalg.norm((v - v.min(0)) / span, axis=1)))
+
+
+def main(argv=None):
+    a = parse_args(argv)
+    import pkmjax
+    pkmjax.cap_cpu_isa()
+    import jax
+    import numpy as np
+    if a.cache_dir:
+        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(a.cache_dir))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+    from pkmjax.multiobjective import MOConfig
+
+    out = Path(a.out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    settings = dict(robots=a.robots, space=a.space, objectives=a.objectives, tilts=a.tilts,
+                    optimiser=a.optimiser, particles=a.particles, generations=a.generations,
+                    archive=a.archive, seed=a.seed, ts=a.ts, seed_example=a.seed_example)
+    check_study(out, settings)
+    todo = problems(a)
+    print(f"pareto: {len(todo)} run(s), objectives {a.objectives}, {a.optimiser} "
+          f"{a.particles} x {a.generations} -> {out}", flush=True)
+    for i, (robot, tilt, prob) in enumerate(todo):
+        key = run_key(robot, tilt)
+        path = out / "runs" / f"{key}.json"
+        if path.exists():
+            print(f"[{i + 1}/{len(todo)}] {key}: done", flush=True)
+            continue
+        cfg = MOConfig(a.optimiser, a.particles, a.generations, seed=a.seed + i,
+                       archive_size=a.archive)
+        t0 = time.perf_counter()
+        every = max(1, a.generations // 5)
+
+        def progress(gen, rec, t0=t0, every=every):
+            if gen % every == 0 or gen == a.generations:
+                print(f"  gen {gen}/{a.generations}  hypervolume {float(rec.hypervolume):.4f}  "
+                      f"valid front {int(rec.feasible_count)}  {time.perf_counter() - t0:.1f} s",
+                      flush=True)
+
+        initial = None
+        if a.seed_example and robot in PAPER_ROBOTS:
+            from pkmjax.paper import EXAMPLE_DESIGNS
+            initial = np.asarray(EXAMPLE_DESIGNS[robot])[None]
+        res = prob.run_pareto(cfg, callback=progress, initial=initial)
+        rows = front_rows(robot, tilt, prob, res, a.optimiser)
+        h = jax.tree.map(np.asarray, res.history)
+        hist = [dict(robot=robot, tilt_deg="" if tilt is None else tilt, generation=int(g),
+                     hypervolume=float(v), archive_count=int(c), feasible_count=int(fc),
+                     wall_s=round(float(w), 4))
+                for g, v, c, fc, w in zip(h.generation, h.hypervolume, h.archive_count,
+                                          h.feasible_count, res.wall_times)]
+        q_start = [r.pop("_q_start") for r in rows]
+        record = dict(robot=robot, tilt=tilt, objectives=list(prob.objective_names),
+                      front=rows, history=hist, q_start=q_start,
+                      wall_s=round(time.perf_counter() - t0, 3),
+                      evaluations=int(res.n_evaluations))
+        atomic_write(path, json.dumps(record))
+        print(f"[{i + 1}/{len(todo)}] {key}: {len(rows)} valid front points, hypervolume "
+              f"{hist[-1]['hypervolume']:.4f}, {record['wall_s']:.1f} s", flush=True)
+    collect(out)
+    if not a.no_figures:
+        from experiments.pareto_figures import make_all
+        for f in make_all(out, todo):
+            print("figure:", f, flush=True)
+    return 0
+
+
+def collect(out: Path):
+    """pareto.csv and history.csv from the finished runs."""
+    front, hist = [], []
+    for p in sorted((out / "runs").glob("*.json")):
+        rec = json.loads(p.read_text())
+        front += rec["front"]
+        hist += rec["history"]
+    fields = list(dict.fromkeys(k for r in front for k in r))
+    write_results(out / "pareto.csv", front, fields)
+    write_results(out / "history.csv", hist, list(hist[0]) if hist else ["robot"])
+    return read_results(out / "pareto.csv")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

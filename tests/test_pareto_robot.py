@@ -1,0 +1,70 @@
+"""A multi-objective synthesis of a paper robot (energy vs moving mass) and the Pareto CLI.
+
+Robot III at tilt 0, Ts = 0.04 s, NSGA-II with 100 designs, generation 0 holding the paper's
+example design (valid there, :mod:`tests.test_problem`), so the front is valid from the start."""
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from pkmjax import fitness as F
+from pkmjax import paper
+from pkmjax.ladder import f_norm
+from pkmjax.multiobjective import MOConfig
+from pkmjax.problem import Problem
+
+TS = 0.04
+U = np.asarray(paper.EXAMPLE_DESIGNS["III"])
+CFG = MOConfig("nsga2", 100, 2, seed=0)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return Problem("III", F.make_task(0.0, ts=TS), objectives=("energy", "mass"))
+
+
+def test_robot_front_is_valid_non_dominated_and_reproducible(problem):
+    a = problem.run_pareto(CFG, initial=U[None])
+    b = problem.run_pareto(CFG, initial=U[None])
+    arch = jax.tree.map(np.asarray, a.archive)
+    front = arch.mask & (arch.v <= 0)
+    assert front.sum() >= 1
+    diag = jax.tree.map(lambda x: x[front], arch.aux)
+    assert np.all(diag.fitness < 1e3) and np.all(diag.stage == 0)
+    phys = np.stack([diag.energy, diag.mass], 1)
+    # non-dominated in the physical values (numpy, independent of pkmjax.pareto)
+    le = np.all(phys[:, None] <= phys[None], -1) & np.any(phys[:, None] < phys[None], -1)
+    assert not le.any()
+    # the optimised values are f_norm of the physical ones (eq. 23)
+    scales = problem.objective_scales()
+    np.testing.assert_allclose(arch.f[front], np.asarray(f_norm(phys, scales)), rtol=1e-13)
+    # the example design is in generation 0 and valid: nothing in the front is worse in both
+    e0 = (float(a.history.objectives[0, 0, 0]), float(a.history.objectives[0, 0, 1]))
+    assert float(a.history.violation[0, 0]) == 0.0
+    assert np.all((arch.f[front][:, 0] <= e0[0]) | (arch.f[front][:, 1] <= e0[1]))
+    for x, y in zip(jax.tree.leaves(a.archive), jax.tree.leaves(b.archive)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_pareto_cli_writes_front_history_figures_and_resumes(tmp_path, capsys):
+    from experiments import pareto
+    out = tmp_path / "p"
+    argv = ["--robots", "III", "--tilts", "0", "--particles", "100", "--generations", "2",
+            "--ts", str(TS), "--seed-example", "--out", str(out), "--cache-dir",
+            jax.config.jax_compilation_cache_dir or ""]
+    assert pareto.main(argv) == 0
+    rows = list(__import__("csv").DictReader(open(out / "pareto.csv")))
+    assert rows and all(r["robot"] == "III" and r["stage"] == "0" for r in rows)
+    assert {"energy", "mass", "u0"} <= set(rows[0])
+    hist = list(__import__("csv").DictReader(open(out / "history.csv")))
+    assert [int(h["generation"]) for h in hist] == [0, 1, 2]
+    assert (out / "front_tilt0.png").stat().st_size > 0
+    assert (out / "designs_III_tilt0.png").stat().st_size > 0
+    rec = json.loads((out / "runs" / "III_0.json").read_text())
+    assert len(rec["q_start"]) == len(rec["front"]) == len(rows)
+    capsys.readouterr()
+    assert pareto.main(argv) == 0
+    assert "III_0: done" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        pareto.main(["--robots", "III", "--objectives", "energy", "--out", str(out)])
