@@ -58,6 +58,8 @@ def parse_args(argv=None):
     p.add_argument("--optimiser", default="pso",
                    help="pso (MATLAB particleswarm, the paper's), gbest_pso (evosax) or cmaes")
     p.add_argument("--particles", type=int, default=None, help="swarm / population size")
+    p.add_argument("--swarms", type=int, default=1,
+                   help="independent swarms per run, evaluated together (best of all)")
     p.add_argument("--generations", type=int, default=None)
     p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
     p.add_argument("--scenario", default="paper", help="paper (default) or paper-text")
@@ -110,7 +112,7 @@ def validate(a):
                              "--shard I/N, then merge them once with --merge")
     # raises for unknown optimisers and too small swarms, with the method's minimum
     optimise.OptimiserConfig(method=a.optimiser, population_size=a.particles,
-                             generations=a.generations, seed=0)
+                             generations=a.generations, seed=0, swarms=a.swarms)
 
 
 def parse_shard(text: str):
@@ -128,8 +130,11 @@ def study_settings(a) -> dict:
     s = dict(robots=a.robots, angles=[float(x) for x in a.angles], repetitions=a.repetitions,
              optimiser=a.optimiser, particles=a.particles, generations=a.generations,
              ts=a.ts, scenario=a.scenario, seed=a.seed)
-    if a.refine:  # only when used, so that studies written before --refine existed still match
+    # only when used, so that studies written before these options existed still match
+    if a.refine:
         s["refine"] = a.refine
+    if a.swarms != 1:
+        s["swarms"] = a.swarms
     return s
 
 
@@ -170,7 +175,8 @@ def optimiser_config(settings, seed):
     from pkmjax import optimise
     return optimise.OptimiserConfig(method=settings["optimiser"],
                                     population_size=settings["particles"],
-                                    generations=settings["generations"], seed=seed)
+                                    generations=settings["generations"], seed=seed,
+                                    swarms=settings.get("swarms", 1))
 
 
 class BackgroundCompiler:

@@ -177,7 +177,7 @@ def _static_args(fitness_fn, config: OptimiserConfig, n_dims) -> dict:
 
 def _aux_template(fitness_fn, config, n_dims, fitness_args):
     """Shapes of the aux pytree of one particle (no evaluation: abstract tracing only)."""
-    pop = jax.ShapeDtypeStruct((config.population_size, n_dims), _dtype())
+    pop = jax.ShapeDtypeStruct((config.swarms * config.population_size, n_dims), _dtype())
     out = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a, config.devices), pop,
                          fitness_args)
     return jax.tree.map(lambda leaf: jnp.zeros(leaf.shape[1:], leaf.dtype), out[2])
@@ -194,9 +194,10 @@ def _fresh_state(seed, fitness_args, *, fitness_fn, config, n_dims):
     dummy = jnp.full((P, n_dims), 0.5, _dtype())
     if config.method in ("pso", "gbest_pso"):
         # personal bests at +inf: the first tell replaces all of them (= PSO's own init)
-        es_state = algo.init(k_init, dummy, jnp.full((P,), jnp.inf, _dtype()), params)
+        init = lambda k: algo.init(k, dummy, jnp.full((P,), jnp.inf, _dtype()), params)
     else:
-        es_state = algo.init(k_init, jnp.full((n_dims,), config.init_mean, _dtype()), params)
+        init = lambda k: algo.init(k, jnp.full((n_dims,), config.init_mean, _dtype()), params)
+    es_state = _per_swarm(config, init, k_init)
     # evosax initialises some leaves weakly typed (e.g. CMA-ES best_solution), while tell
     # returns them strongly typed; a changing carry type would retrace the step (and break
     # lax.scan), so strengthen every leaf now.
@@ -207,29 +208,51 @@ def _fresh_state(seed, fitness_args, *, fitness_fn, config, n_dims):
                           jnp.asarray(True))
 
 
+def _per_swarm(config: OptimiserConfig, fn, key, *args):
+    """``fn(key, *args)`` for one swarm; for k swarms vmapped over k keys and the leading
+    axis k of ``args`` (states, populations, fitness)."""
+    if config.swarms == 1:
+        return fn(key, *args)
+    return jax.vmap(fn)(jax.random.split(key, config.swarms), *args)
+
+
+def _by_swarm(config: OptimiserConfig, a):
+    """(k P, ...) -> (k, P, ...) for k > 1 swarms; unchanged for one."""
+    return a if config.swarms == 1 else a.reshape((config.swarms, -1) + a.shape[1:])
+
+
+def _flat(config: OptimiserConfig, a):
+    return a if config.swarms == 1 else a.reshape((-1,) + a.shape[2:])
+
+
 def _step_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_dims):
     algo, params = _make_algorithm(config, n_dims)
     fresh = state.fresh
     key, k_ask, k_tell, k_pop = jax.random.split(state.key, 4)
-    asked, es_asked = algo.ask(k_ask, state.es_state, params)
+    asked, es_asked = _per_swarm(config, lambda k, s: algo.ask(k, s, params), k_ask,
+                                 state.es_state)
+    asked = _flat(config, asked)
     uniform = jax.random.uniform(k_pop, asked.shape, _dtype())
     population = jnp.where(fresh, uniform, _into_box(asked))
     if config.method == "gbest_pso":
         # evosax PSO knows no bounds.  The clipped position is what we tell it; the velocity
         # component that carried the particle out is turned back into the box (damped),
         # otherwise the swarm piles up exactly on the bound and stalls there.
-        hit = population != asked
+        hit = _by_swarm(config, population != asked)
         velocity = jnp.where(hit, -config.pso_wall_reflection * es_asked.velocity,
                              es_asked.velocity)
         # only reachable with divergent user coefficients: keep inf/NaN out of the state
         velocity = jnp.where(jnp.isfinite(velocity) & ~fresh, velocity, 0.0)
         es_asked = es_asked.replace(velocity=velocity)
     raw, safe, aux = _evaluate(fitness_fn, population, fitness_args, config.devices)
-    es_told, _ = algo.tell(k_tell, population, safe, es_asked, params)
+    pop_k, safe_k = _by_swarm(config, population), _by_swarm(config, safe)
+    es_told, _ = _per_swarm(config, lambda k, x, f, s: algo.tell(k, x, f, s, params), k_tell,
+                            pop_k, safe_k, es_asked)
     if config.method == "pso":
         # generation 0 is MATLAB's initialisation: personal bests, initial velocities, no
         # adaptation step
-        es_init = algo.init(k_tell, population, safe, params)
+        es_init = _per_swarm(config, lambda k, x, f: algo.init(k, x, f, params), k_tell,
+                             pop_k, safe_k)
         es_told = jax.tree.map(lambda a, b: jnp.where(fresh, a, b), es_init, es_told)
     elif config.method == "cmaes":
         # generation 0 of CMA-ES only seeds the best-so-far; the distribution stays at its init

@@ -61,10 +61,10 @@ class OptimiserResult(NamedTuple):
         best_fitness: () its fitness (sanitised: :data:`FAILED_FITNESS` if nothing succeeded).
         best_aux: aux pytree of the best point (leading axis removed), or None.
         history_best: (G+1,) best fitness so far after each generation.
-        populations: (G+1, P, n) evaluated points.
+        populations: (G+1, P, n) evaluated points ((G+1, k P, n) for k swarms).
         fitness: (G+1, P) raw fitness of those points.
         aux: aux stacked, leading axes (G+1, P).
-        n_evaluations: P*(G+1).
+        n_evaluations: k P (G+1).
         wall_times: (G+1,) seconds per generation (numpy) for :func:`run`, None for
             :func:`run_scan`.  Generations 0 and 1 include compilation.
         wall_time_total: seconds for the whole optimisation, compilation included.
@@ -162,7 +162,7 @@ def _result(state, records: GenerationRecord, config, wall_times, wall_total) ->
         best_x=state.best_x, best_fitness=state.best_fitness, best_aux=state.best_aux,
         history_best=records.best_fitness, populations=records.population,
         fitness=records.fitness, aux=records.aux,
-        n_evaluations=config.population_size * (config.generations + 1),
+        n_evaluations=config.swarms * config.population_size * (config.generations + 1),
         wall_times=wall_times, wall_time_total=wall_total, final_state=state, config=config)
 
 

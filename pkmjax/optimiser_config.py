@@ -60,6 +60,11 @@ class OptimiserConfig:
             CPU runtime (jaxlib 0.10.2: two LAPACK SVDs running at once, one per device,
             never complete; BENCHMARKS.md, "Forced CPU devices"), so a warning is issued
             there.
+        swarms: k >= 1 independent swarms (or CMA-ES instances) of ``population_size``
+            each, advanced together: every generation evaluates all k P points in one batched
+            fitness call, and the best over all swarms is the result (a restart strategy
+            that costs no extra calls: on an accelerator the k P designs share one launch).
+            Swarm j's points are rows j P .. (j + 1) P - 1 of each generation's population.
         xla_fusion: compile the generation step with XLA's fusion pass.  Default ``False``
             (:func:`pkmjax.jit`): on the CPU the full-size generation then compiles in about
             half the time, runs faster and needs less memory (BENCHMARKS.md, "Fusion off on
@@ -79,6 +84,7 @@ class OptimiserConfig:
     init_mean: float = 0.5
     pso_wall_reflection: float = 0.5
     devices: int | None = None
+    swarms: int = 1
     xla_fusion: bool = False
 
     def __post_init__(self):
@@ -128,6 +134,8 @@ class OptimiserConfig:
                              f"got {self.pso_wall_reflection!r}")
         if self.devices is not None and not (_is_int(self.devices) and self.devices >= 1):
             raise ValueError(f"devices must be None or an int >= 1, got {self.devices!r}")
+        if not (_is_int(self.swarms) and self.swarms >= 1):
+            raise ValueError(f"swarms must be an int >= 1, got {self.swarms!r}")
         if not isinstance(self.xla_fusion, bool):
             raise ValueError(f"xla_fusion must be True or False, got {self.xla_fusion!r}")
 

@@ -277,3 +277,41 @@ def test_compile_generation_builds_the_program_generation_zero_runs():
     _assert_same(compiled(fresh, ()), make_init(sphere, cfg, N)())
     with pytest.raises(TypeError):  # shapes other than the compiled ones
         compiled(fresh, (jnp.zeros(3),))
+
+
+def _sphere_swarm1_garbage(x):
+    """The sphere for the first 24 rows (swarm 0), a different function for the rest."""
+    f, aux = sphere(x)
+    other = jnp.sum(jnp.cos(7.0 * x), axis=1)
+    return jnp.where(jnp.arange(x.shape[0]) < SMALL["population_size"], f, other), aux
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_independent_swarms_in_one_call(method):
+    """k swarms: one batched evaluation of k P points per generation; each swarm's search
+    depends on its own points only; the result is the best over all swarms."""
+    cfg = OptimiserConfig(method=method, swarms=3, **SMALL)
+    P, G = SMALL["population_size"], SMALL["generations"]
+    calls = []
+
+    def counted(x):
+        calls.append(x.shape)
+        return sphere(x)
+
+    a = run(counted, N, cfg)
+    assert set(calls) == {(3 * P, N)}  # traced once, for the whole batch
+    assert a.populations.shape == (G + 1, 3 * P, N) and a.n_evaluations == 3 * P * (G + 1)
+    fit = np.asarray(a.fitness)
+    assert float(a.best_fitness) == fit.min()
+    # swarm 0 runs the same search when the other swarms see another function
+    b = run(_sphere_swarm1_garbage, N, cfg)
+    np.testing.assert_array_equal(np.asarray(a.populations[:, :P]),
+                                  np.asarray(b.populations[:, :P]))
+    assert not np.array_equal(np.asarray(a.populations[:, P:]), np.asarray(b.populations[:, P:]))
+    # the swarms differ from one another, and each converges on the sphere
+    pops = np.asarray(a.populations[0]).reshape(3, P, N)
+    assert not np.array_equal(pops[0], pops[1])
+    best_per_swarm = fit[1:].reshape(G, 3, P).min(axis=(0, 2))
+    assert np.all(best_per_swarm < 1e-2), best_per_swarm
+    with pytest.raises(ValueError, match="swarms must be an int >= 1"):
+        OptimiserConfig(swarms=0)

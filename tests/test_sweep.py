@@ -156,3 +156,17 @@ def test_quick_study_finds_a_valid_design_for_every_robot(reference, tmp_path, c
     assert len(rows) == len(ts.ROBOT_KEYS) * len(ts.QUICK["angles"])
     bad = [(r["robot"], r["nominal_tilt_deg"], r["stage"]) for r in rows if r["valid"] != "True"]
     assert not bad, f"runs without a valid design (robot, tilt, stage): {bad}"
+
+
+def test_swarms_option_reaches_the_optimiser_config():
+    """--swarms k: recorded in the study settings (absent for 1, so older studies match) and
+    passed to every run's OptimiserConfig; invalid values stop before any compilation."""
+    from experiments import tilt_sweep as T
+    a = T.parse_args(["--robots", "III", "--angles", "0", "--swarms", "4", "--out", "unused"])
+    T.validate(a)
+    s = T.study_settings(a)
+    assert s["swarms"] == 4 and T.optimiser_config(s, 7).swarms == 4
+    one = T.parse_args(["--robots", "III", "--angles", "0", "--out", "unused"])
+    assert "swarms" not in T.study_settings(one)
+    with pytest.raises(ValueError, match="swarms must be an int >= 1"):
+        T.validate(T.parse_args(["--robots", "III", "--swarms", "0", "--out", "unused"]))
