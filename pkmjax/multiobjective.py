@@ -25,7 +25,6 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
-from functools import partial
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -58,6 +57,10 @@ class MOConfig:
         reference_point: (k,) hypervolume reference point, or None for no hypervolume
             history (exact for k = 2 and 3).
         divisions: MOPSO's grid cells per objective (20).
+        xla_fusion: compile the generation with XLA's fusion pass.  ``False`` (default, as
+            :class:`pkmjax.optimise.OptimiserConfig`) suits a robot fitness on the CPU;
+            ``True`` compiles a cheap analytic fitness (ZDT, DTLZ) in less than half the
+            time and runs it faster.
     """
 
     method: str = "nsga2"
@@ -67,6 +70,7 @@ class MOConfig:
     archive_size: int | None = None
     reference_point: tuple | None = None
     divisions: int = 20
+    xla_fusion: bool = False
 
     def __post_init__(self):
         if self.method not in MO_METHODS:
@@ -88,6 +92,8 @@ class MOConfig:
                 raise ValueError("reference_point must be 2 or 3 finite numbers, got "
                                  f"{self.reference_point!r}")
             object.__setattr__(self, "reference_point", ref)
+        if not isinstance(self.xla_fusion, bool):
+            raise ValueError(f"xla_fusion must be True or False, got {self.xla_fusion!r}")
 
 
 class MOState(NamedTuple):
@@ -158,7 +164,6 @@ def _evaluate(fitness_fn, population, fitness_args):
     return (*_sanitise(f, v), aux)
 
 
-@partial(jit, static_argnames=("fitness_fn", "config", "n_dims", "n_obj"))
 def _fresh(seed, generations, fitness_args, *, fitness_fn, config, n_dims, n_obj):
     algo, params = _algorithm(config, n_dims, generations)
     P, dt = config.population_size, jnp.result_type(float)
@@ -174,7 +179,6 @@ def _fresh(seed, generations, fitness_args, *, fitness_fn, config, n_dims, n_obj
                    jnp.asarray(True))
 
 
-@partial(jit, static_argnames=("fitness_fn", "config", "n_dims", "n_obj"))
 def _step(state: MOState, generations, x0, fitness_args, *, fitness_fn, config, n_dims, n_obj):
     algo, params = _algorithm(config, n_dims, generations)
     key, k_ask, k_tell = jax.random.split(state.key, 3)
@@ -198,6 +202,11 @@ def _step(state: MOState, generations, x0, fitness_args, *, fitness_fn, config, 
     gen = state.generation + 1
     record = MORecord(gen, hv, jnp.sum(archive.mask), jnp.sum(feasible), x, f, v)
     return MOState(algo_state, archive, key, gen, jnp.asarray(False)), record
+
+
+_STATIC = ("fitness_fn", "config", "n_dims", "n_obj")
+_FRESH = {f: jit(_fresh, fusion=f, static_argnames=_STATIC) for f in (False, True)}
+_STEP = {f: jit(_step, fusion=f, static_argnames=_STATIC) for f in (False, True)}
 
 
 def initial_population(config: MOConfig, n_dims: int, designs=None):
@@ -244,12 +253,13 @@ def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfi
     static = dict(fitness_fn=fitness_fn, n_dims=int(n_dims), n_obj=int(n_objectives),
                   config=dataclasses.replace(config, seed=0, generations=1))
     total = jnp.asarray(config.generations, jnp.result_type(float))
-    state = _fresh(jnp.asarray(config.seed, jnp.uint32), total, fitness_args, **static)
+    state = _FRESH[config.xla_fusion](jnp.asarray(config.seed, jnp.uint32), total, fitness_args,
+                                      **static)
     x0 = initial_population(config, n_dims, initial)
     records, times = [], []
     for gen in range(config.generations + 1):
         t0 = time.perf_counter()
-        state, rec = _step(state, total, x0, fitness_args, **static)
+        state, rec = _STEP[config.xla_fusion](state, total, x0, fitness_args, **static)
         jax.block_until_ready(rec)
         times.append(time.perf_counter() - t0)
         records.append(rec)

@@ -50,7 +50,7 @@ def zdt1_constrained(x):
 # ZDT2: f2 = 1 - f1^2: 0.1 + 1/3 + 0.11; DTLZ2: the unit sphere's octant: 1.1^3 - pi/6
 HV_TRUE = {"zdt1": 0.1 + 2 / 3 + 0.11, "zdt2": 0.1 + 1 / 3 + 0.11, "dtlz2": 1.1**3 - math.pi / 6}
 PROBLEMS = {"zdt1": (zdt1, 30, 2), "zdt2": (zdt2, 30, 2), "dtlz2": (dtlz2, 12, 3)}
-BUDGET = dict(population_size=100, generations=199)  # 20 000 evaluations
+BUDGET = dict(population_size=100, generations=199, xla_fusion=True)  # 20 000 evaluations
 
 
 def _run(name, method, seed):
@@ -171,7 +171,8 @@ def test_nsga2_matches_pymoo_nsga2(name):
 @pytest.mark.parametrize("method", ["nsga2", "mopso"])
 def test_constrained_problem_ends_with_a_feasible_archive(method):
     res = mo.run_mo(zdt1_constrained, 30, 2,
-                    mo.MOConfig(method, 100, 100, seed=2, reference_point=(1.1, 1.1)))
+                    mo.MOConfig(method, 100, 100, seed=2, reference_point=(1.1, 1.1),
+                                xla_fusion=True))
     v0 = np.asarray(res.history.violation[0])
     assert np.all(v0 > 0)  # the uniform start is infeasible
     mask = np.asarray(res.archive.mask)
@@ -190,3 +191,5 @@ def test_same_seed_same_front_and_bad_config():
         mo.MOConfig("nsga3")
     with pytest.raises(ValueError, match="reference_point has 3 entries"):
         mo.run_mo(zdt1, 30, 2, mo.MOConfig(reference_point=(1, 1, 1)))
+    with pytest.raises(ValueError, match="xla_fusion must be True or False"):
+        mo.MOConfig(xla_fusion=1)
