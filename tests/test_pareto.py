@@ -193,3 +193,24 @@ def test_same_seed_same_front_and_bad_config():
         mo.run_mo(zdt1, 30, 2, mo.MOConfig(reference_point=(1, 1, 1)))
     with pytest.raises(ValueError, match="xla_fusion must be True or False"):
         mo.MOConfig(xla_fusion=1)
+
+
+def test_bad_fitness_and_initial_designs_are_named():
+    cfg = mo.MOConfig("nsga2", 8, 1, xla_fusion=True)
+    with pytest.raises(TypeError, match=r"must return \(objectives"):
+        mo.run_mo(lambda x: (x[:, :2], None), 3, 2, cfg)
+    with pytest.raises(ValueError, match=r"expected \(8, k\) and \(8,\)"):
+        mo.run_mo(lambda x: (x[:, :2], jnp.zeros(3), None), 3, 2, cfg)
+    with pytest.raises(ValueError, match=r"initial designs must have shape \(d, 3\)"):
+        mo.initial_population(cfg, 3, np.zeros((2, 4)))
+    with pytest.raises(ValueError, match=r"lie in \[0, 1\]"):
+        mo.initial_population(cfg, 3, np.full((1, 3), 1.5))
+    x0 = mo.initial_population(cfg, 3, np.full((2, 3), 0.25))
+    assert x0.shape == (8, 3) and np.all(np.asarray(x0[:2]) == 0.25)
+    # a failing evaluation (NaN) never enters a front that holds anything else
+    def half_nan(x):
+        f = jnp.stack([x[:, 0], 1 - x[:, 0]], 1)
+        return jnp.where(x[:, 1:2] < 0.5, jnp.nan, f), jnp.zeros(x.shape[0]), None
+    res = mo.run_mo(half_nan, 3, 2, cfg)
+    m = np.asarray(res.archive.mask)
+    assert m.any() and np.all(np.asarray(res.archive.f)[m] < 1.0 + 1e-12)
