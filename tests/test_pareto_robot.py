@@ -68,3 +68,20 @@ def test_pareto_cli_writes_front_history_figures_and_resumes(tmp_path, capsys):
     assert "III_0: done" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         pareto.main(["--robots", "III", "--objectives", "energy", "--out", str(out)])
+
+
+def test_pareto_cli_builds_design_space_files():
+    """--space FILE: the file's design space, task and limits with the CLI's objectives."""
+    from pathlib import Path
+
+    from experiments import pareto
+    f = Path(__file__).resolve().parents[1] / "examples" / "6-RUS.toml"
+    a = pareto.parse_args(["--space", str(f), "--objectives", "energy", "actuator_force",
+                           "--ts", "0.04"])
+    assert a.robots is None
+    [(key, tilt, prob)] = pareto.problems(a)
+    assert key == "6-RUS" and tilt == 0.0 and prob.space.label == "6-RUS"
+    assert prob.objective_names == ("energy", "actuator_force")
+    assert np.isclose(float(prob.task.dt), 0.04)
+    with pytest.raises(SystemExit):
+        pareto.parse_args(["--robots", "V"])
