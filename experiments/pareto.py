@@ -50,6 +50,9 @@ def parse_args(argv=None):
     p.add_argument("--seed-example", action="store_true",
                    help="start generation 0 from the paper robot's example design "
                         "(pkmjax.paper.EXAMPLE_DESIGNS) besides uniform designs")
+    p.add_argument("--seed-from", default=None, metavar="STUDY",
+                   help="start generation 0 from the valid best designs of a tilt-sweep study "
+                        "(its runs/<robot>_<tilt>_<rep>.json) for the same robot and tilt")
     p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
     p.add_argument("--out", default="results/pareto")
     p.add_argument("--no-figures", action="store_true")
@@ -90,6 +93,18 @@ def problems(a):
                        limits=load_config(path).get("limits", {}), scenario=base.scenario)
         out.append((path.stem, settings["tilt_deg"], prob))
     return out
+
+
+def seed_designs(study, robot, tilt, n_dims):
+    """(d, n) valid best designs of a tilt-sweep study for one paper robot and tilt (d may
+    be 0), read from its ``runs/<robot>_<tilt>_<rep>.json``."""
+    import numpy as np
+    out = []
+    for p in sorted(Path(study, "runs").glob(f"{robot}_{float(tilt):g}_*.json")):
+        rec = json.loads(p.read_text())
+        if rec["row"].get("valid") in (True, "True") and len(rec["u"]) == n_dims:
+            out.append(rec["u"])
+    return np.asarray(out, float).reshape(-1, n_dims)
 
 
 def run_key(robot, tilt):
@@ -141,7 +156,8 @@ def main(argv=None):
     (out / "runs").mkdir(parents=True, exist_ok=True)
     settings = dict(robots=a.robots, space=a.space, objectives=a.objectives, tilts=a.tilts,
                     optimiser=a.optimiser, particles=a.particles, generations=a.generations,
-                    archive=a.archive, seed=a.seed, ts=a.ts, seed_example=a.seed_example)
+                    archive=a.archive, seed=a.seed, ts=a.ts, seed_example=a.seed_example,
+                    seed_from=a.seed_from)
     check_study(out, settings)
     todo = problems(a)
     print(f"pareto: {len(todo)} run(s), objectives {a.objectives}, {a.optimiser} "
@@ -163,10 +179,15 @@ def main(argv=None):
                       f"valid front {int(rec.feasible_count)}  {time.perf_counter() - t0:.1f} s",
                       flush=True)
 
-        initial = None
+        starts = []
         if a.seed_example and robot in PAPER_ROBOTS:
             from pkmjax.paper import EXAMPLE_DESIGNS
-            initial = np.asarray(EXAMPLE_DESIGNS[robot])[None]
+            starts.append(np.asarray(EXAMPLE_DESIGNS[robot])[None])
+        if a.seed_from and robot in PAPER_ROBOTS:
+            starts.append(seed_designs(a.seed_from, robot, tilt, prob.num_dims))
+        initial = np.concatenate(starts)[:a.particles] if starts else None
+        if initial is not None:
+            print(f"  generation 0 starts from {len(initial)} given design(s)", flush=True)
         res = prob.run_pareto(cfg, callback=progress, initial=initial)
         rows = front_rows(robot, tilt, prob, res, a.optimiser)
         h = jax.tree.map(np.asarray, res.history)

@@ -85,3 +85,17 @@ def test_pareto_cli_builds_design_space_files():
     assert np.isclose(float(prob.task.dt), 0.04)
     with pytest.raises(SystemExit):
         pareto.parse_args(["--robots", "V"])
+
+
+def test_seed_designs_from_a_tilt_sweep_study(tmp_path):
+    """--seed-from: the valid best designs of a study's runs for the robot and tilt."""
+    from experiments import pareto
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for rep, (valid, u) in enumerate([(True, [0.1, 0.2]), (False, [0.3, 0.4]),
+                                      (True, [0.5, 0.6])]):
+        (runs / f"III_30_{rep}.json").write_text(json.dumps({"row": {"valid": valid}, "u": u}))
+    (runs / "III_0_0.json").write_text(json.dumps({"row": {"valid": True}, "u": [0.9, 0.9]}))
+    got = pareto.seed_designs(tmp_path, "III", 30.0, 2)
+    np.testing.assert_array_equal(got, [[0.1, 0.2], [0.5, 0.6]])
+    assert pareto.seed_designs(tmp_path, "II", 30.0, 2).shape == (0, 2)
