@@ -227,10 +227,8 @@ class Problem:
 
     def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}
-        norm = {}
-        for n in self.objective_names:
-            scale = self.scenario.energy_scale if n == "energy" else objective(n).scale
-            norm[n] = float(f_norm(values[n], scale))
+        norm = {n: float(f_norm(values[n], scale))
+                for n, scale in zip(self.objective_names, self.objective_scales())}
         stage = int(diag.stage)
         phys = {k: float(v) for k, v in self.space.physical(u).items()}
         return Report(np.asarray(u), phys, float(diag.fitness), float(diag.fitness) < VALID_BELOW,
