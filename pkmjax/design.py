@@ -36,6 +36,7 @@ import numpy as np
 
 from . import mass as M
 from . import robot as R
+from .collision import CollisionModel, collision_model
 from .couplings import base_coupling, platform_coupling
 
 __all__ = ["DesignSpace", "ChainEntry", "LEG_CATALOGUE", "DH_COLUMNS"]
@@ -123,6 +124,9 @@ class DesignSpace:
         world_pos: robot base frame in the world (m); gravity: (3,) m/s^2.
         prismatic_limits: (lo, hi) of prismatic joints, in units of Lref * p_scale.
         qd_max_revolute, qd_max_prismatic: joint speed limits (rad/s, m/s).
+        collision: :class:`pkmjax.collision.CollisionModel` of the collision stages
+            (self-collision, installation space, obstacles), or None: the published
+            ladder without them.
     """
 
     name: str
@@ -145,6 +149,7 @@ class DesignSpace:
     prismatic_limits: tuple
     qd_max_revolute: float
     qd_max_prismatic: float
+    collision: CollisionModel | None = None
 
     @classmethod
     def create(cls, chain="RRRS", *, free=None, actuated=None, base="G1", platform="P1",
@@ -152,7 +157,8 @@ class DesignSpace:
                platform_parameters=None, p_scale=(1e-3, 3.0), reference_length=1.0,
                n_legs=6, mass_model=M.PUBLISHED, world_pos=(0.0, 0.0, 0.0),
                gravity=(0.0, 0.0, -9.81), prismatic_limits=(-0.5, 100.0),
-               qd_max_revolute=8.0, qd_max_prismatic=5.0, name=None, label=None):
+               qd_max_revolute=8.0, qd_max_prismatic=5.0, collision=CollisionModel(),
+               name=None, label=None):
         """A validated design space.
 
         Args:
@@ -163,6 +169,9 @@ class DesignSpace:
             base, platform: coupling type names ("G1".."G8", "P1".."P4").
             base_parameters, platform_parameters: bounds of the coupling parameters (in the
                 order of the type's ``parameters``); default: the catalogue's.
+            collision: a :class:`~pkmjax.collision.CollisionModel`, a dict of its fields,
+                or None (no collision stages); default: self-collision checks with the
+                tubes' radius.
             Other arguments: see the class attributes.
         """
         if isinstance(chain, str):
@@ -226,7 +235,9 @@ class DesignSpace:
                    gravity=tuple(float(v) for v in gravity),
                    prismatic_limits=_pair(prismatic_limits, "prismatic_limits"),
                    qd_max_revolute=float(qd_max_revolute),
-                   qd_max_prismatic=float(qd_max_prismatic))
+                   qd_max_prismatic=float(qd_max_prismatic),
+                   collision=(None if collision is None else collision_model(
+                       **(collision if isinstance(collision, dict) else collision._asdict()))))
 
     def replace(self, **kw) -> "DesignSpace":
         return dataclasses.replace(self, **kw)

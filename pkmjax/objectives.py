@@ -13,11 +13,15 @@ Every objective is a physical quantity of an evaluated design, read from its
   stress_ratio      -               largest link stress / yield strength (eq. 29-30)
   chain_length      m               summed link lengths of a leg (the longest leg)
   joint_range       rad             largest range of a revolute joint along the trajectory
+  collision_distance m              smallest gap between bodies (and to obstacles) along
+                                    the trajectory, *maximised* (needs a collision model)
 
-Its normalised value for the fitness is f_norm(value / scale) (eq. 23) in [0, 1); the
+Its normalised value for the fitness is f_norm(value / scale) (eq. 23) in [0, 1)
+(1 - f_norm(value / scale) for a maximised objective, :func:`normalised`); the
 scalar objective of a single-objective run is the weighted mean of the normalised values
 times 1e3 (the paper's objective band [0, 1e3)).  Every objective can also be a *limit* on
-its physical value (e.g. ``mass <= 15``): a masked stage right before the objective, in its
+its physical value (e.g. ``mass <= 15``; for a maximised one a lower bound,
+``collision_distance >= 0.01``): a masked stage right before the objective, in its
 own band of [1e3, 1e4) (:func:`limit_band`).  Weights and limits are traced data
 (:class:`pkmjax.fitness.Limits` ``objective_weights``, ``objective_limits``), so changing
 the objectives or the limits recompiles nothing: one program serves every choice.
@@ -30,17 +34,18 @@ import jax.numpy as jnp
 import numpy as np
 
 __all__ = ["Objective", "OBJECTIVES", "objective", "objective_values", "objective_weights",
-           "objective_limits", "limit_band", "scalar_objective", "limit_stages"]
+           "objective_limits", "limit_band", "normalised", "scalar_objective", "limit_stages"]
 
 
 class Objective(NamedTuple):
     """Attributes: name, unit, scale (f_norm scale of the normalised value, in the unit),
-    description, value(diag) -> physical value (...)."""
+    description, value(diag) -> physical value (...), maximise (larger is better)."""
     name: str
     unit: str
     scale: float
     description: str
     value: Callable
+    maximise: bool = False
 
 
 OBJECTIVES = {o.name: o for o in (
@@ -62,7 +67,19 @@ OBJECTIVES = {o.name: o for o in (
               lambda d: d.chain_length),
     Objective("joint_range", "rad", np.pi, "largest range of a revolute joint",
               lambda d: d.joint_range),
+    Objective("collision_distance", "m", 0.05,
+              "smallest gap between bodies along the trajectory (maximised)",
+              lambda d: d.collision_distance, maximise=True),
 )}
+
+
+def normalised(obj: Objective, value, scale=None):
+    """The normalised value of an objective in [0, 1], smaller is better (eq. 23):
+    f_norm(value / scale), or 1 - f_norm(value / scale) for a maximised objective (values
+    <= 0 map to 1).  ``scale`` overrides the objective's."""
+    from .ladder import f_norm
+    s = obj.scale if scale is None else scale
+    return 1.0 - f_norm(value, s) if obj.maximise else f_norm(value, s)
 
 
 def objective(name: str) -> Objective:
@@ -101,8 +118,9 @@ def objective_weights(objectives="energy") -> np.ndarray:
 
 
 def objective_limits(limits=None) -> np.ndarray:
-    """(K,) largest allowed physical values over :data:`OBJECTIVES` (inf: no limit) from a
-    dict name -> value > 0 (physical units); unknown names and bad values raise."""
+    """(K,) largest allowed physical values over :data:`OBJECTIVES` (smallest for a
+    maximised objective; inf: no limit) from a dict name -> value > 0 (physical units);
+    unknown names and bad values raise."""
     out = np.full(len(OBJECTIVES), np.inf)
     names = list(OBJECTIVES)
     for n, v in dict(limits or {}).items():
@@ -126,11 +144,11 @@ def scalar_objective(diag, weights, energy_scale=None):
     """() scalar objective in [0, 1e3): 1e3 times the weighted mean of the normalised values
     f_norm(value / scale) (eq. 23); ``weights`` (K,) traced, ``energy_scale`` overrides the
     energy's scale (the scenario's)."""
-    from .ladder import VALID_BELOW, f_norm
+    from .ladder import VALID_BELOW
     total, terms = 0.0, []
     for i, obj in enumerate(OBJECTIVES.values()):
         s = energy_scale if obj.name == "energy" and energy_scale is not None else obj.scale
-        terms.append(f_norm(obj.value(diag), s))
+        terms.append(normalised(obj, obj.value(diag), s))
         total = total + weights[i] * terms[-1]
     # energy alone (the paper's objective) in the paper's form: XLA folds its constants
     # differently from the weighted mean's, 1 ulp apart, and the optimiser's comparisons
@@ -142,12 +160,18 @@ def scalar_objective(diag, weights, energy_scale=None):
 
 def limit_stages(diag, limits):
     """(flags, values) of the K limit stages (catalogue order); ``limits`` (K,) traced, inf
-    where an objective is not limited.  Degree of violation value / limit - 1 (scale 1)."""
+    where an objective is not limited.  Degree of violation value / limit - 1 (scale 1);
+    for a maximised objective (a lower bound) (limit - value) / limit."""
     from .ladder import f_norm
     flags, values = [], []
     for i, obj in enumerate(OBJECTIVES.values()):
         lo, hi = limit_band(i)
         v, lim = obj.value(diag), limits[i]
-        flags.append(v > lim)
-        values.append(lo + (hi - lo) * f_norm(v / lim - 1.0))
+        if obj.maximise:
+            flags.append(jnp.isfinite(lim) & (v < lim))
+            rho = (lim - v) / jnp.where(jnp.isfinite(lim), lim, 1.0)
+        else:
+            flags.append(v > lim)
+            rho = v / lim - 1.0
+        values.append(lo + (hi - lo) * f_norm(rho))
     return flags, values

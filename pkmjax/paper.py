@@ -88,10 +88,15 @@ def bounds(spec: RobotSpec, scenario: Scenario):
     return design_space(spec.key, scenario).bounds
 
 
-def design_space(name: str, scenario: Scenario | str = "paper") -> DesignSpace:
+def design_space(name: str, scenario: Scenario | str = "paper",
+                 collision=None) -> DesignSpace:
     """The :class:`~pkmjax.design.DesignSpace` of paper robot ``name`` (key I..IV, reference
     name or label) under a scenario: its mass model, reference length, base position and
-    limits."""
+    limits.  ``collision``: None (the published ladder, no collision stages), True (the
+    default :class:`~pkmjax.collision.CollisionModel`), or a model or dict of its fields."""
+    if collision is True:
+        from .collision import CollisionModel
+        collision = CollisionModel()
     spec = robot_spec(name)
     sc = get_scenario(scenario)
     return DesignSpace.create(
@@ -100,7 +105,7 @@ def design_space(name: str, scenario: Scenario | str = "paper") -> DesignSpace:
         reference_length=reference_length(sc), mass_model=sc.mass_model,
         world_pos=tuple(base_position(sc)), gravity=sc.gravity,
         prismatic_limits=sc.prismatic_limits_lref, qd_max_revolute=sc.qd_max_revolute,
-        qd_max_prismatic=sc.qd_max_prismatic)
+        qd_max_prismatic=sc.qd_max_prismatic, collision=collision or None)
 
 
 def _space(spec, scenario) -> DesignSpace:

@@ -38,12 +38,11 @@ from .fitness import (
     FitnessSettings,
     Task,
     default_limits,
-    f_norm,
     make_design_evaluator,
     make_task,
     resolve_space,
 )
-from .objectives import OBJECTIVES, objective, objective_values
+from .objectives import OBJECTIVES, normalised, objective, objective_values
 from .scenario import Scenario, get_scenario
 
 __all__ = ["Problem", "ProblemState", "Report"]
@@ -105,6 +104,12 @@ class Problem:
                                      if w > 0)
         self.limit_names = tuple(n for n, v in zip(OBJECTIVES, self.limits.objective_limits)
                                  if np.isfinite(v))
+        needs = [n for n in self.objective_names + self.limit_names
+                 if n == "collision_distance"]
+        if needs and self.space.collision is None:
+            raise ValueError(f"objective/limit {needs[0]!r} needs a collision model: the design "
+                             f"space {self.space.name} has none (paper robots: "
+                             f"pkmjax.paper.design_space(name, collision=True))")
         self.settings = settings
         self.task = make_task(0.0, self.scenario) if task is None else task
         self._evaluate = make_design_evaluator(self.space, self.scenario, settings,
@@ -177,7 +182,8 @@ class Problem:
             def fitness(pop, task, limits):
                 diag = self._evaluate(pop, task, limits)
                 valid = diag.fitness < VALID_BELOW
-                f = f_norm(objective_values(diag, names), jnp.asarray(scales, pop.dtype))
+                f = jnp.stack([normalised(objective(n), objective(n).value(diag), s)
+                               for n, s in zip(names, scales)], -1)
                 return (jnp.where(valid[:, None], f, 0.0),
                         jnp.where(valid, 0.0, diag.fitness), diag)
 
@@ -227,7 +233,7 @@ class Problem:
 
     def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}
-        norm = {n: float(f_norm(values[n], scale))
+        norm = {n: float(normalised(objective(n), values[n], scale))
                 for n, scale in zip(self.objective_names, self.objective_scales())}
         stage = int(diag.stage)
         phys = {k: float(v) for k, v in self.space.physical(u).items()}

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 from . import dynamics as D
 from . import mass
 from . import soa as S
+from .collision import CollisionGeometry, collision_state
 from .checks import (corner_failed, dynamic_stage, finite_or_inf, kinematic_checks,
                      range_excess, reach_violations)
 from .config import FitnessSettings, Limits
@@ -20,7 +21,8 @@ from .scenario import Scenario
 from .task import Task
 
 __all__ = ["corner_ik", "CornerStage", "corner_stage", "stage_corners", "stage_trajectory",
-           "stage_kinematic_checks", "stage_dynamics", "evaluate_robot"]
+           "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
+           "stage_collision_trajectory", "evaluate_robot"]
 
 
 def _corner_sweep(solve, failed_of, corners, keys, hopeless):
@@ -108,13 +110,35 @@ def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol):
                          tau_max)
 
 
+def stage_collision_corners(geom: CollisionGeometry, robot, q_corners):
+    """Stages 21-23 (the first three of COLLISION_STAGES): self-collision, installation space and obstacles at the corners'
+    joint values q_corners (K, m, n).  Returns :class:`~pkmjax.collision.CollisionState`."""
+    return collision_state(geom, robot, q_corners)
+
+
+def stage_collision_trajectory(geom: CollisionGeometry, robot, q, first_failure):
+    """Stages 24-26: the collision checks at every ``trajectory_stride``-th sample of the
+    joint trajectory q (T, m, n) that the trajectory IK solved (index < first_failure)."""
+    k = geom.model.trajectory_stride
+    t = jnp.arange(0, q.shape[0], k)
+    return collision_state(geom, robot, q[::k], t < first_failure)
+
+
 def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Limits, key,
-                   r_base, r_plf, with_solution: bool = False):
-    """All stages for one design (vmap for a swarm).  Returns :class:`Diagnostics`, and with
-    ``with_solution`` also the joint trajectory (T, m, n) of the trajectory IK."""
+                   r_base, r_plf, with_solution: bool = False,
+                   collision: CollisionGeometry | None = None):
+    """All stages for one design (vmap for a swarm), with the collision stages of
+    ``collision`` (:func:`pkmjax.collision.collision_geometry`) if given.  Returns
+    :class:`Diagnostics`, and with ``with_solution`` also the joint trajectory (T, m, n) of
+    the trajectory IK."""
     cs = stage_corners(robot, task, lim, st, key, r_base, r_plf)
     sol = stage_trajectory(robot, task, st, lim, cs.q[0])
     ks = stage_kinematic_checks(robot, task, lim, sol)
     ds = stage_dynamics(robot, task, sc, lim, sol)
-    diag = combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure)
+    coll = None
+    if collision is not None:
+        coll = (stage_collision_corners(collision, robot, cs.q),
+                stage_collision_trajectory(collision, robot, S.to_last(sol.q), sol.first_failure),
+                collision.model.depth_scale)
+    diag = combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure, coll)
     return (diag, S.to_last(sol.q)) if with_solution else diag

@@ -13,6 +13,7 @@ import numpy as np
 from . import kinematics as K
 from . import mass
 from . import soa as S
+from .collision import collision_geometry
 from .checks import corner_failed, dynamic_stage, kinematic_checks, reach_violations
 from .config import FitnessSettings, Limits
 from .design import DesignSpace
@@ -21,7 +22,8 @@ from .ik_trajectory import ScanLegs, trajectory_scan_legs
 from .ladder import combine_stages
 from .legwise import trajectory_stages_legwise as legwise_stages
 from .scenario import Scenario
-from .stages import _corner_sweep, corner_stage
+from .stages import (_corner_sweep, corner_stage, stage_collision_corners,
+                     stage_collision_trajectory)
 from .task import Task
 
 __all__ = ["trajectory_chunk_size", "scan_chunk_size", "scan_chunk_wide_size",
@@ -197,6 +199,12 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
     robots, phys = jax.vmap(build)(pop)
     cs = swarm_corners(robots, task, lim, st, keys, phys["r_base"], phys["r_plf"])
     alive = ~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3])  # (P,)
+    geom = None if space.collision is None else collision_geometry(space)
+    if geom is not None:
+        # the corner collision stages come before the trajectory: designs failing them are
+        # decided there and skip the trajectory stages like those failing stages 1-4
+        cc = jax.vmap(lambda r, q: stage_collision_corners(geom, r, q))(robots, cs.q)
+        alive = alive & (cc.self_depth <= 0) & (cc.installation <= 0) & (cc.obstacle_depth <= 0)
     n_alive = jnp.sum(alive.astype(jnp.int32))
     order = jnp.argsort(~alive, stable=True)  # alive designs first
     pick = lambda idx: jax.tree.map(lambda v: v[idx], robots)
@@ -232,7 +240,10 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         ks = kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure)
         ds = dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power,
                            r.actuator_force)
-        return ks, ds, r.first_failure
+        if geom is None:
+            return ks, ds, r.first_failure
+        return ks, ds, r.first_failure, stage_collision_trajectory(geom, robot, r.q,
+                                                                   r.first_failure)
 
     @jax.jit  # one trace for the template and the loop body, as scan_chunk
     def stages_chunk(idx):
@@ -241,11 +252,18 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
     Kc = trajectory_chunk_size(P, st)
     # designs not run keep the zero buffers: no violated trajectory stage flag, first_failure 0
     # (no sample solved); their fitness comes from stages 1-4
-    ks, ds, first_failure = _packed_loop(
+    out = _packed_loop(
         stages_chunk, (n_alive + Kc - 1) // Kc, 0, n_alive, order, P, Kc,
         _zero_buffers(jax.eval_shape(stages_chunk, jnp.zeros((Kc,), order.dtype)), P))
-    diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
-        robots, cs, ks, ds, first_failure)
+    if geom is None:
+        ks, ds, first_failure = out
+        diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
+            robots, cs, ks, ds, first_failure)
+    else:
+        ks, ds, first_failure, ct = out
+        scale = geom.model.depth_scale
+        diag = jax.vmap(lambda r, c, k, d, ff, c1, c2: combine_stages(
+            r, sc, lim, c, k, d, ff, (c1, c2, scale)))(robots, cs, ks, ds, first_failure, cc, ct)
     if not with_solution:
         return diag
     return diag, jnp.where(jnp.isfinite(q_all), q_all, 0.0)
