@@ -7,7 +7,11 @@
 The file (see ``examples/``) has the tables ``[robot]`` (leg chain from the catalogue or
 ``[robot.chain]`` with an MDH table, couplings, free entries and bounds, mass model),
 ``[task]`` (tilt angle or corner poses, sample time), ``[objectives]`` (name = weight),
-``[limits]`` (name = largest physical value) and ``[optimiser]``.  Every malformed entry
+``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
+fields of :class:`pkmjax.collision.CollisionModel`, e.g. ``clearance``,
+``installation_box``, ``obstacle_capsules``; ``enabled = false`` turns the collision
+stages off; without the table: self-collision checks with the tubes' radius).  Every
+malformed entry
 stops with an error naming the file, the key and what is allowed.
 
 Writes into ``--out`` (default ``results/synthesise/<file stem>``): ``study.json`` (the
@@ -27,7 +31,7 @@ from pathlib import Path
 
 from experiments.study_io import atomic_write, check_study, read_results, write_results
 
-TABLES = {"robot", "task", "objectives", "limits", "optimiser"}
+TABLES = {"robot", "task", "objectives", "limits", "optimiser", "collision"}
 ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", "r_base",
               "r_plf", "base_parameters", "platform_parameters", "p_scale", "n_legs", "mass",
               "prismatic_limits", "qd_max_revolute", "qd_max_prismatic", "base_below"}
@@ -135,16 +139,26 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         kw["free"] = [f if isinstance(f, str) else tuple(f) for f in kw["free"]]
     if "p_scale" in rob:
         kw["p_scale"] = None if rob["p_scale"] in ("none", "None", False) else rob["p_scale"]
+    coll = dict(cfg.get("collision", {}))
+    if not isinstance(cfg.get("collision", {}), dict):
+        raise ConfigError(f"{path}: [collision] must be a table")
+    enabled = coll.pop("enabled", True)
+    if not isinstance(enabled, bool):
+        raise ConfigError(f"{path}: [collision] enabled must be true or false")
+    from pkmjax.collision import collision_model
+    coll = wrap("[collision]", lambda: collision_model(**coll)) if enabled else None
     space = wrap("[robot]", lambda: design.DesignSpace.create(
         chain, reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
-        mass_model=mm, **kw))
+        mass_model=mm, collision=coll, **kw))
     objectives = cfg.get("objectives", {"energy": 1.0})
     limits = cfg.get("limits", {})
     problem = wrap("[objectives]/[limits]", lambda: Problem(space, task, objectives, limits,
                                                             scenario=sc))
     settings = dict(robot=space.label, variables=list(space.variables), objectives=objectives,
                     limits=limits, scenario=sc.name, ts=ts, tilt_deg=tilt,
-                    corners=np.asarray(corners).tolist())
+                    corners=np.asarray(corners).tolist(),
+                    collision=None if coll is None else {
+                        k: v for k, v in coll._asdict().items()})
     return problem, settings
 
 

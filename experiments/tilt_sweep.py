@@ -62,6 +62,9 @@ def parse_args(argv=None):
                    help="independent swarms per run, evaluated together (best of all)")
     p.add_argument("--generations", type=int, default=None)
     p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
+    p.add_argument("--collision", action="store_true",
+                   help="add the collision stages (self-collision of capsules along the links, "
+                        "pkmjax.collision) to the published ladder")
     p.add_argument("--scenario", default="paper", help="paper (default) or paper-text")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="output directory (default results/tilt_sweep[_quick])")
@@ -104,6 +107,9 @@ def validate(a):
         raise ValueError(f"--ts must be positive, got {a.ts}")
     if a.refine < 0:
         raise ValueError(f"--refine must be >= 0 steps, got {a.refine}")
+    if a.refine and a.collision:
+        raise ValueError("--refine does not include the collision stages yet: leave out "
+                         "--refine or --collision")
     a.shard_index = None
     if a.shard is not None:
         a.shard_index, a.shard_count = parse_shard(a.shard)
@@ -135,6 +141,8 @@ def study_settings(a) -> dict:
         s["refine"] = a.refine
     if a.swarms != 1:
         s["swarms"] = a.swarms
+    if a.collision:
+        s["collision"] = True
     return s
 
 
@@ -368,7 +376,10 @@ def main(argv=None):
     n_new = 0
     best = {}
     order = [rob for rob in settings["robots"] if any(r[0] == rob for r in todo)]
-    fitnesses = {rob: F.make_fitness(rob, None, settings["scenario"]) for rob in order}
+    from pkmjax import paper
+    fitnesses = {rob: F.make_fitness(paper.design_space(rob, settings["scenario"],
+                                                        collision=settings.get("collision")),
+                                     None, settings["scenario"]) for rob in order}
     tasks = {}
     for (rob, angle, _) in todo:
         if angle not in tasks:

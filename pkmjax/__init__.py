@@ -35,14 +35,15 @@ from .design import DesignSpace, LEG_CATALOGUE  # noqa: E402
 from .objectives import OBJECTIVES  # noqa: E402
 from .fitness import Task, make_task, FitnessSettings, default_limits  # noqa: E402
 from .problem import Problem, Report  # noqa: E402
-from . import couplings, multiobjective, optimise, pareto  # noqa: E402
+from . import couplings, distance, collision, multiobjective, optimise, pareto  # noqa: E402
+from .collision import CollisionModel  # noqa: E402
 
 __all__ = [
     # configuration
     "cap_cpu_isa", "jit",
     # modules, in pipeline order
     "soa", "linalg", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
-    "dynamics", "couplings", "optimise", "pareto", "multiobjective",
+    "dynamics", "couplings", "distance", "collision", "optimise", "pareto", "multiobjective",
     # the robot model
     "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",
     "astype", "base_circular", "base_pairwise_pyramid", "platform_circular",
@@ -53,5 +54,5 @@ __all__ = [
     "inverse_jacobian_dot_xd", "IKSettings", "pose_ik", "trajectory_ik",
     # synthesis
     "DesignSpace", "LEG_CATALOGUE", "OBJECTIVES", "Task", "make_task", "FitnessSettings",
-    "default_limits", "Problem", "Report",
+    "default_limits", "Problem", "Report", "CollisionModel",
 ]

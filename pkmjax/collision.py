@@ -39,7 +39,7 @@ from . import soa as S
 from .leg_kinematics import leg_frames_soa, leg_params
 
 __all__ = ["CollisionModel", "collision_model", "CollisionGeometry", "collision_geometry",
-           "pose_points", "CollisionState", "collision_state"]
+           "pose_points", "pair_gaps", "CollisionState", "collision_state"]
 
 
 class CollisionModel(NamedTuple):
@@ -51,6 +51,7 @@ class CollisionModel(NamedTuple):
         clearance: smallest allowed gap between two bodies' surfaces (and to an obstacle or
             the installation space's boundary), m.
         self_collision: check pairs of the robot's own bodies.
+        plates: include the base and platform rings as bodies (else legs only).
         installation_box: ((x, y, z)_min, (x, y, z)_max) world frame, m, or None.
         installation_cylinder: (cx, cy, radius, z_min, z_max), vertical axis, m, or None.
         obstacle_boxes: boxes ((x, y, z)_min, (x, y, z)_max) no body may touch.
@@ -62,6 +63,7 @@ class CollisionModel(NamedTuple):
     plate_radius: float | None = None
     clearance: float = 0.0
     self_collision: bool = True
+    plates: bool = True
     installation_box: tuple | None = None
     installation_cylinder: tuple | None = None
     obstacle_boxes: tuple = ()
@@ -186,7 +188,7 @@ def collision_geometry(space, model: CollisionModel | None = None) -> CollisionG
             radius.append(r_link)
             names.append(f"leg {i + 1} link {j + 1}")
             owner.append(("leg", i, k))
-    for ring, kpt, lab in (("base", 0, "A"), ("platform", n, "B")):
+    for ring, kpt, lab in (("base", 0, "A"), ("platform", n, "B")) if model.plates else ():
         for i in range(m):
             i2 = (i + 1) % m
             start.append(i * (n + 1) + kpt)
@@ -253,6 +255,16 @@ def _masked_min(v, mask):
     return jnp.min(jnp.where(mask[None], v, jnp.inf), axis=1, initial=jnp.inf)
 
 
+def pair_gaps(geom: CollisionGeometry, robot, q):
+    """Surface distance (m) of every self-collision pair (geom.pair_a, geom.pair_b) at joint
+    values q (N, m, n): (pairs, N); negative where the capsules overlap."""
+    pts = tuple(c.T for c in pose_points(robot, q))
+    a0, a1 = _rows(pts, geom.start[geom.pair_a]), _rows(pts, geom.end[geom.pair_a])
+    b0, b1 = _rows(pts, geom.start[geom.pair_b]), _rows(pts, geom.end[geom.pair_b])
+    rsum = jnp.asarray(geom.radius[geom.pair_a] + geom.radius[geom.pair_b], q.dtype)
+    return D.segment_segment_distance(a0, a1, b0, b1) - rsum[:, None]
+
+
 def collision_state(geom: CollisionGeometry, robot, q, mask=None) -> CollisionState:
     """:class:`CollisionState` of one design (unbatched robot) at joint values q (N, m, n)
     (corners or trajectory samples), counting only the samples where ``mask`` (N,) is
@@ -265,17 +277,15 @@ def collision_state(geom: CollisionGeometry, robot, q, mask=None) -> CollisionSt
     N = q.shape[0]
     mask = jnp.ones((N,), bool) if mask is None else mask
     mask = mask & jnp.all(jnp.isfinite(q), axis=(-2, -1))
-    pts = tuple(c.T for c in pose_points(robot, jnp.where(jnp.isfinite(q), q, 0.0)))
+    q = jnp.where(jnp.isfinite(q), q, 0.0)
+    pts = tuple(c.T for c in pose_points(robot, q))
     c = model.clearance
     zero = jnp.zeros((), q.dtype)
     clear = jnp.full((), jnp.inf, q.dtype)
     depth = lambda gmin: jnp.sum(jnp.maximum(c - jnp.where(jnp.isfinite(gmin), gmin, c), 0.0))
     self_depth = zero
     if model.self_collision and geom.pair_a.size:
-        a0, a1 = _rows(pts, geom.start[geom.pair_a]), _rows(pts, geom.end[geom.pair_a])
-        b0, b1 = _rows(pts, geom.start[geom.pair_b]), _rows(pts, geom.end[geom.pair_b])
-        rsum = jnp.asarray(geom.radius[geom.pair_a] + geom.radius[geom.pair_b], q.dtype)
-        gmin = _masked_min(D.segment_segment_distance(a0, a1, b0, b1) - rsum[:, None], mask)
+        gmin = _masked_min(pair_gaps(geom, robot, q), mask)
         self_depth = depth(gmin)
         clear = jnp.min(gmin)
     installation = zero

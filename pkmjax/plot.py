@@ -49,3 +49,30 @@ def draw_robot(ax, robot: ParallelRobot, q, x, trajectory=None, color="C0", titl
     if title:
         ax.set_title(title, fontsize=9)
     return ax
+
+
+def draw_capsules(ax, geom, robot: ParallelRobot, q, highlight=None, color="C0"):
+    """Draw the collision bodies of :mod:`pkmjax.collision` at one pose q (m, n): every
+    capsule as a line of its diameter (at the axis' scale: radius in points from the axis
+    limits, so set the limits first), the pair ``highlight`` (index into geom.pair_a /
+    pair_b) in red with the shortest connection between the two segments dashed."""
+    from .collision import pose_points
+    pts = np.stack([np.asarray(c) for c in pose_points(robot, np.asarray(q)[None])], -1)[0]
+    lim = np.ptp(np.asarray(ax.get_xlim3d()))
+    width = lambda r: max(1.0, 2 * r / lim * 72 * ax.figure.get_figwidth() * 0.6)
+    hl = set() if highlight is None else {int(geom.pair_a[highlight]),
+                                          int(geom.pair_b[highlight])}
+    for b, (s, e) in enumerate(zip(geom.start, geom.end)):
+        seg = pts[[s, e]]
+        c = "C3" if b in hl else ("0.4" if geom.names[b].startswith(("base", "platform"))
+                                  else color)
+        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], "-", color=c, lw=width(geom.radius[b]),
+                alpha=0.9 if b in hl else 0.45, solid_capstyle="round")
+    if highlight is not None:
+        a, b = (pts[[geom.start[i], geom.end[i]]] for i in sorted(hl))
+        t = np.linspace(0, 1, 401)[:, None]
+        pa, pb = a[0] + t * (a[1] - a[0]), b[0] + t * (b[1] - b[0])
+        d = np.sum((pa[:, None] - pb[None]) ** 2, -1)
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        ax.plot(*np.stack([pa[i], pb[j]]).T, "--", color="C3", lw=1)
+    return ax

@@ -201,6 +201,9 @@ def test_pair_table_excludes_bodies_that_touch_by_construction():
     assert ("leg 1 link 3", "platform B1-B2") in pairs
     assert not any(a.startswith("base") and b.startswith("base") for a, b in pairs)
     assert ("leg 1 link 2", "leg 2 link 2") in pairs
+    legs_only = C.collision_geometry(space, C.CollisionModel(plates=False))
+    assert len(legs_only.names) == 18 and len(legs_only.pair_a) == len(
+        [p for p in pairs if p[0].startswith("leg") and p[1].startswith("leg")])
 
 
 def test_degenerate_design_collision_state_is_finite():
