@@ -23,7 +23,8 @@ if _cache:
 # before test_notebooks.py: notebooks 03 and 04 load the programs they compile from the cache.
 _LONGEST_FIRST = ("test_sweep.py", "test_refine.py", "test_synthesis.py", "test_notebooks.py",
                   "test_problem.py", "test_pareto_robot.py", "test_fitness.py",
-                  "test_sensitivity.py", "test_bench.py", "test_pareto.py",
+                  "test_sensitivity.py", "test_bench.py", "test_pareto.py", "test_collision.py",
+                  "test_export.py",
                   "test_pso.py", "test_dynamics.py", "test_kinematics.py", "test_legwise.py",
                   "test_sharding.py")
 

@@ -18,7 +18,7 @@ from conftest import energy_rate
 TS = 0.04
 U = np.asarray(paper.EXAMPLE_DESIGNS["III"])
 OBJ = ("energy", "mass", "actuator_force", "actuator_power", "active_velocity", "condition",
-       "stress_ratio", "chain_length", "joint_range")
+       "stress_ratio", "chain_length", "joint_range", "collision_distance")
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +78,9 @@ def test_objectives_equal_independent_computations(case):
     # condition number of J^-1 (numpy SVD)
     Jinv = np.asarray(pk.inverse_jacobian(robot, q, task.x))
     assert v["condition"] == pytest.approx(np.linalg.cond(Jinv).max(), rel=1e-9)
+    # without a collision model (the paper robots' default) nothing is measured: 0
+    # (tests/test_collision.py checks it against a brute force where there is one)
+    assert v["collision_distance"] == 0.0
     # stress: |f| / A0 + |m| / W at the proximal end of every tube, over the yield strength
     W = np.pi / 4 * (R_o**4 - R_i**4) / R_o
     f = np.linalg.norm(np.asarray(dyn.joint_force), axis=-1)
