@@ -16,8 +16,9 @@ import argparse
 import csv
 import json
 import os
-import sys
 from pathlib import Path
+
+from experiments.study_io import init_jax, run_command
 
 import numpy as np
 
@@ -37,13 +38,7 @@ def main(argv=None) -> int:
     out = Path(a.out) if a.out else study / "collision"
     out.mkdir(parents=True, exist_ok=True)
 
-    import pkmjax
-    pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    if a.cache_dir:
-        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(a.cache_dir))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+    init_jax(a.cache_dir)
     from pkmjax import paper
     from pkmjax.collision import CollisionModel
     from pkmjax.fitness import make_fitness, make_task
@@ -92,8 +87,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run_command(main)

@@ -14,8 +14,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
+
+from experiments.study_io import init_jax, run_command
 
 import numpy as np
 
@@ -77,13 +78,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results/collision_figures")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"))
     a = p.parse_args(argv)
-    import pkmjax
-    pkmjax.cap_cpu_isa()
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    if a.cache_dir:
-        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(a.cache_dir))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+    init_jax(a.cache_dir)
     from pkmjax import paper
     from pkmjax.fitness import make_task
 
@@ -105,8 +100,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run_command(main)

@@ -48,3 +48,28 @@ def write_results(path: Path, rows: list[dict], fields: list[str]):
     for r in rows:
         w.writerow({k: r.get(k, "") for k in fields})
     atomic_write(path, buf.getvalue())
+
+
+def init_jax(cache_dir: str | None):
+    """The command-line tools' JAX setup, before the first computation: the CPU instruction
+    set cap (:func:`pkmjax.cap_cpu_isa`), float64 and the persistent compilation cache in
+    ``cache_dir`` (None or '' for none)."""
+    import os
+
+    import pkmjax
+    pkmjax.cap_cpu_isa()
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    if cache_dir:
+        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(cache_dir))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+
+
+def run_command(main) -> None:
+    """Exit with main()'s status; a ValueError (bad input) prints ``error: ...`` and exits 2."""
+    import sys
+    try:
+        sys.exit(main())
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -35,7 +35,7 @@ from .design import DesignSpace, LEG_CATALOGUE  # noqa: E402
 from .objectives import OBJECTIVES  # noqa: E402
 from .fitness import Task, make_task, FitnessSettings, default_limits  # noqa: E402
 from .problem import Problem, Report  # noqa: E402
-from . import couplings, distance, collision, multiobjective, optimise, pareto  # noqa: E402
+from . import couplings, distance, collision, export, multiobjective, optimise, pareto  # noqa: E402
 from .collision import CollisionModel  # noqa: E402
 
 __all__ = [
@@ -43,7 +43,7 @@ __all__ = [
     "cap_cpu_isa", "jit",
     # modules, in pipeline order
     "soa", "linalg", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
-    "dynamics", "couplings", "distance", "collision", "optimise", "pareto", "multiobjective",
+    "dynamics", "couplings", "distance", "collision", "export", "optimise", "pareto", "multiobjective",
     # the robot model
     "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",
     "astype", "base_circular", "base_pairwise_pyramid", "platform_circular",

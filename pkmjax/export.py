@@ -113,7 +113,8 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
         robot: the design (e.g. ``DesignSpace.to_robot(u)``).
         q_start: (m, n) joint values of a closed configuration (rad, m).
         tube_radius: capsule radius of the link tubes (m); None: no geoms.
-        timestep: MuJoCo's integration time step (s).
+        timestep: MuJoCo's integration time step (s); the welds are stiff (time constant
+            two steps, impedance 0.9999), so that the loops stay closed in simulation.
         min_mass, min_inertia: see :func:`exported_robot`.
 
     Returns:
@@ -182,7 +183,8 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
             # body1's origin is B_i: the weld's force multipliers are the cut force there
             welds.append(f'    <weld name="close{i + 1}" body1="leg{i + 1}_link{n}" '
                          f'body2="platform" relpose="{_f(-Rp @ plf_pos[i])} '
-                         f'{_f(_quat(Rp))}" solref="0.002 1"/>')
+                         f'{_f(_quat(Rp))}" solref="{2 * timestep:.17g} 1" '
+                         'solimp="0.9999 0.9999 0.001 0.5 2"/>')
         for k in range(depth - 1, -1, -1):
             out.append("  " * (3 + k) + "</body>")
     out += ["    </body>", "  </worldbody>", "  <equality>"] + welds + ["  </equality>",

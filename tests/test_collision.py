@@ -9,7 +9,7 @@ from pkmjax import collision as C
 from pkmjax import design, paper
 from pkmjax import distance as D
 from pkmjax.fitness import make_design_evaluator, make_task, placement
-from pkmjax.ladder import COLLISION_STAGES, STAGE_NAMES, f_norm, ladder_rows, stage_range
+from pkmjax.ladder import COLLISION_STAGES, STAGE_NAMES, ladder_rows, stage_range
 from pkmjax.problem import Problem
 from pkmjax.robot import euler_xyz
 from pkmjax.trajectory import cube_corners

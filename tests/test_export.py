@@ -89,7 +89,7 @@ def test_inverse_dynamics_from_mujoco_quantities(case):
     robot_e = export.exported_robot(robot)
     M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))
     D = mujoco.MjData(M)
-    m, n, nv = robot.n_legs, robot.n_joints, M.nv
+    m, nv = robot.n_legs, M.nv
     rng = np.random.default_rng(0)
     xd = rng.normal(size=x.shape) * np.array([0.3, 0.3, 0.3, 0.5, 0.5, 0.5])
     xdd = rng.normal(size=x.shape) * np.array([2, 2, 2, 3, 3, 3.0])
@@ -122,3 +122,65 @@ def test_export_rejects_bad_start(case):
         export.to_mjcf(robot, q[0][:, :2])
     with pytest.raises(ValueError, match="finite"):
         export.to_mjcf(robot, np.full(q[0].shape, np.nan))
+
+
+def _rot_xyz(phi):
+    """XYZ-Euler rotation (numpy), the task's orientation convention."""
+    a, b, c = phi
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    return Rx @ Ry @ Rz
+
+
+def test_forward_tracking_with_feed_forward():
+    """Robot III on the cube path in MuJoCo's forward simulation: pkmjax's actuator forces
+    as feed-forward plus a PD loop on the actuated joints (kp 2000 N m/rad, kd 60 N m s/rad,
+    time step 1e-4 s, welds with a time constant of two steps) track the platform pose
+    within 1 mm and 0.1 deg; the same PD loop without the feed-forward does measurably
+    worse.  Bodies pkmjax models massless carry 1 g here, in both models."""
+    from pkmjax.ik_trajectory import trajectory_ik
+    robot = paper.robot_from_vector("III", paper.EXAMPLE_DESIGNS["III"])
+    kw = dict(min_mass=1e-3, min_inertia=1e-6)
+    robot_e = export.exported_robot(robot, **kw)
+    task = make_task(0.0, ts=0.005)
+    x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
+    q0 = pose_ik(robot_e, jnp.asarray(x[0]), key=jax.random.PRNGKey(0), n_restarts=12,
+                 settings=IKSettings(max_iter=60, tol_trans=1e-12, tol_rot=1e-12)).q
+    tr = trajectory_ik(robot_e, x, xd, xdd, q0, float(task.dt))
+    assert int(tr.first_failure) == len(x)
+    q, qd = np.asarray(tr.q).reshape(len(x), -1), np.asarray(tr.qd).reshape(len(x), -1)
+    tau = np.asarray(Dy.inverse_dynamics(robot_e, tr.q, tr.qd, tr.qdd, x, xd, xdd).tau_a)
+    dt = 1e-4
+    M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0].reshape(6, 6), timestep=dt,
+                                                      **kw))
+    act = [M.jnt_dofadr[M.actuator(i).trnid[0]] for i in range(M.nu)]
+    Ts, steps = float(task.dt), int(round((len(x) - 1) * float(task.dt) / dt))
+
+    def simulate(feed_forward, kp=2000.0, kd=60.0):
+        D = mujoco.MjData(M)
+        D.qpos[:], D.qvel[:] = q[0], qd[0]
+        e_pos = e_rot = 0.0
+        for k in range(steps):
+            s = k * dt / Ts
+            i = min(int(s), len(x) - 2)
+            w = s - i
+            qr, qdr = (1 - w) * q[i] + w * q[i + 1], (1 - w) * qd[i] + w * qd[i + 1]
+            ff = (1 - w) * tau[i] + w * tau[i + 1] if feed_forward else 0.0
+            D.ctrl[:] = ff + kp * (qr[act] - D.qpos[act]) + kd * (qdr[act] - D.qvel[act])
+            mujoco.mj_step(M, D)
+            if (k + 1) % 10 == 0:  # the pose at the end of the step
+                s = (k + 1) * dt / Ts
+                i = min(int(s), len(x) - 2)
+                w = s - i
+                xr = (1 - w) * x[i] + w * x[i + 1]
+                e_pos = max(e_pos, np.linalg.norm(D.site("ee").xpos - xr[:3]))
+                R = _rot_xyz(xr[3:]).T @ D.site("ee").xmat.reshape(3, 3)
+                e_rot = max(e_rot, np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+        return e_pos, e_rot
+
+    with_ff, without = simulate(True), simulate(False)
+    print(f"tracking error with feed-forward {with_ff[0] * 1e3:.3f} mm, {with_ff[1]:.4f} deg; "
+          f"PD only {without[0] * 1e3:.3f} mm, {without[1]:.4f} deg")
+    assert with_ff[0] < 1e-3 and with_ff[1] < 0.1
+    assert without[0] > 3 * with_ff[0]

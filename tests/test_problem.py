@@ -120,7 +120,8 @@ def test_limits_on_physical_values_are_stages(case):
     e, ms = report.objectives["energy"], m
     assert f_mixed == pytest.approx(1e3 * (2 / np.pi * np.arctan(e / 100)
                                            + 3 * 2 / np.pi * np.arctan(ms / 10)) / 4, rel=1e-12)
-    with pytest.raises(ValueError, match=r"objective_limits must have shape \(9,\)"):
+    K = len(OBJECTIVES)
+    with pytest.raises(ValueError, match=rf"objective_limits must have shape \({K},\)"):
         tight.fitness(jnp.asarray(U)[None], task,
                       problem.limits._replace(objective_limits=jnp.ones(2)))
 

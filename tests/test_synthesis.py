@@ -28,8 +28,11 @@ SPACES = {
                                 r_base=(0.3, 1.5), r_plf=(0.1, 0.6),
                                 base_parameters=((0.1, 0.8),), prismatic_limits=(0.3, 4.0),
                                 reference_length=LREF, world_pos=tuple(WORLD), label="6-UPS"),
+    # without the collision stages: at this small budget the swarm finds no collision-free
+    # 6-RUS (at 100 x 30 it does: studies/synthesis/6-RUS_collision); this file checks the
+    # pipeline and the energy, tests/test_collision.py the collision stages
     "6-RUS": DesignSpace.create("RUS", base="G1", platform="P1", reference_length=LREF,
-                                world_pos=tuple(WORLD), label="6-RUS"),
+                                world_pos=tuple(WORLD), label="6-RUS", collision=None),
 }
 BUDGET = dict(population_size=40, generations=12)
 
@@ -69,9 +72,7 @@ def test_best_energy_equals_the_energy_balance(synthesis):
 
 def test_cli_runs_resumes_and_reports(tmp_path):
     out = tmp_path / "rus"
-    # the example's design space equals SPACES["6-RUS"] and the shapes are those of the
-    # synthesis fixture (40 designs, Ts 0.04), so with the suite's compilation cache the
-    # compiled programs are shared
+    # the shapes are those of the synthesis fixture (40 designs, Ts 0.04)
     cache = jax.config.jax_compilation_cache_dir or ""
     args = [str(REPO / "examples" / "6-RUS.toml"), "--out", str(out), "--particles", "40",
             "--generations", "1", "--ts", str(TS), "--no-figures", "--cache-dir", cache]
