@@ -7,7 +7,8 @@ checked bodies over the trajectory.
 
 The run file is a tilt sweep's (``row.robot``, ``row.nominal_tilt_deg``; the study's
 ``study.json`` beside ``runs/`` gives the scenario and the sample time).  Writes
-``<run>_capsules.png`` and ``<run>_gap.png``.
+``<folders>_<run>_capsules.png`` and ``<folders>_<run>_gap.png`` (the two folders above
+``runs/`` name the study).
 """
 from __future__ import annotations
 
@@ -33,7 +34,9 @@ def collision_figures(space, task, u, out: Path, stem: str, title: str = ""):
     from pkmjax.plot import draw_capsules, draw_robot
     from pkmjax.problem import Problem
 
-    problem = Problem(space, task)
+    # the joint trajectory from the ladder without the collision stages: a colliding design
+    # stops at them, and its whole trajectory is what the figures show
+    problem = Problem(space.replace(collision=None), task)
     rep = problem.evaluate(np.asarray(u, float), with_trajectory=True)
     robot = space.to_robot(jnp.asarray(u, jnp.float64))
     geom = C.collision_geometry(space)
@@ -64,7 +67,7 @@ def collision_figures(space, task, u, out: Path, stem: str, title: str = ""):
     ax.axhline(0.0, color="C3", lw=0.8)
     ax.set_xlabel("time along the trajectory [s]")
     ax.set_ylabel("smallest gap between bodies [mm]")
-    ax.set_title(f"{title}: stage {rep.stage_name}", fontsize=9)
+    ax.set_title(f"{title}: smallest gap {gaps.min() * 1e3:.1f} mm", fontsize=9)
     ax.grid(alpha=0.3)
     p2 = out / f"{stem}_gap.png"
     fig.savefig(p2, dpi=120, bbox_inches="tight")
@@ -92,7 +95,8 @@ def main(argv=None) -> int:
         scenario = st.get("scenario", "paper")
         space = paper.design_space(robot, scenario, collision=True)
         task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
-        paths, gap, names = collision_figures(space, task, rec["u"], Path(a.out), run.stem,
+        stem = "_".join(run.parts[-4:-2] + (run.stem,))  # study folders and run: unique
+        paths, gap, names = collision_figures(space, task, rec["u"], Path(a.out), stem,
                                               f"robot {robot} ({space.label}), tilt {tilt:g} deg")
         print(f"{run.stem}: smallest gap {gap * 1e3:.1f} mm ({names[0]} / {names[1]}) -> "
               f"{', '.join(map(str, paths))}", flush=True)
