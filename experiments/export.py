@@ -4,7 +4,13 @@
         --out results/export/III_0_0.xml
 
 The run file is a tilt sweep's (``row.robot``, ``row.nominal_tilt_deg``, ``u``; the study's
-``study.json`` beside ``runs/`` gives the scenario and the sample time).  Writes the MJCF
+``study.json`` beside ``runs/`` gives the scenario and the sample time) or, with
+``--space FILE``, a synthesis run's (``experiments.synthesise``: ``runs/rep_<k>.json`` and
+the TOML/JSON file it was made from)::
+
+    python -m experiments.export studies/synthesis/6-RUS/runs/rep_0.json \
+        --space examples/6-RUS.toml --out results/export/6-RUS.xml
+  Writes the MJCF
 (:func:`pkmjax.export.to_mjcf`, keyframe ``start`` at the trajectory's first sample) and,
 beside it, ``<name>_trajectory.csv``: time (s), platform pose x (m, rad), every joint's value
 in MuJoCo's qpos order (``leg<i>_q<j>``) and the actuator forces (``act<i>``, N or N m) of
@@ -35,7 +41,8 @@ def export_run(space, task, u, out: Path, name: str):
     from pkmjax import kinematics as K
     from pkmjax.problem import Problem
 
-    problem = Problem(space, task)
+    # the trajectory of the ladder without collision stages: the MJCF is of the mechanism
+    problem = Problem(space.replace(collision=None), task)
     rep = problem.evaluate(np.asarray(u, float), with_trajectory=True)
     if not rep.valid:
         print(f"warning: the design is not valid (stage {rep.stage}, {rep.stage_name}); "
@@ -52,7 +59,7 @@ def export_run(space, task, u, out: Path, name: str):
     xml = export.write_mjcf(out, space.to_robot(jnp.asarray(u, jnp.float64)), np.asarray(q[0]),
                             name=name)
     path = out.with_name(out.stem + "_trajectory.csv")
-    header = (["t"] + [f"x{k}" for k in ("x", "y", "z", "rx", "ry", "rz")]
+    header = (["t", "x", "y", "z", "rx", "ry", "rz"]
               + export.joint_names(robot) + export.actuator_names(robot))
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
@@ -107,6 +114,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run", help="a tilt sweep's run file (runs/*.json)")
     p.add_argument("--out", default=None, help="the MJCF file (default results/export/<run>.xml)")
+    p.add_argument("--space", default=None, metavar="FILE",
+                   help="the synthesis file (TOML/JSON) of a synthesis run file")
     p.add_argument("--render", action="store_true",
                    help="also draw the model in its start configuration from MuJoCo "
                         "(<name>.png; needs mujoco)")
@@ -122,16 +131,30 @@ def main(argv=None) -> int:
     rec = json.loads(run.read_text())
     study = run.parent.parent / "study.json"
     st = json.loads(study.read_text()) if study.exists() else {}
-    robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
-    scenario = st.get("scenario", "paper")
-    space = paper.design_space(robot, scenario, collision=st.get("collision"))
-    task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
+    if a.space is not None:
+        from experiments import synthesise as syn
+        problem, settings = syn.build_problem(Path(a.space), syn.load_config(Path(a.space)),
+                                              st.get("ts"))
+        if list(problem.space.variables) != rec.get("variables"):
+            raise ValueError(f"{a.space}: its design space's variables "
+                             f"{list(problem.space.variables)} are not the run's "
+                             f"{rec.get('variables')}")
+        space, task = problem.space, problem.task
+        what = f"{space.label}"
+    else:
+        if "robot" not in rec.get("row", {}):
+            raise ValueError(f"{run}: not a tilt sweep's run file; for a synthesis run pass "
+                             f"its file with --space")
+        robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
+        scenario = st.get("scenario", "paper")
+        space = paper.design_space(robot, scenario, collision=st.get("collision"))
+        task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
+        what = f"{space.label}, tilt {tilt:g} deg"
     out = Path(a.out) if a.out else Path("results/export") / f"{run.stem}.xml"
     xml, path = export_run(space, task, rec["u"], out, f"{space.label}_{run.stem}")
     print(f"wrote {xml} and {path}")
     if a.render:
-        png = render_start(xml, xml.with_suffix(".png"),
-                           f"{space.label}, tilt {tilt:g} deg: MuJoCo, keyframe start")
+        png = render_start(xml, xml.with_suffix(".png"), f"{what}: MuJoCo, keyframe start")
         print(f"wrote {png}")
     return 0
 

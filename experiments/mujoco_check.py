@@ -1,0 +1,226 @@
+"""Verify exported designs in MuJoCo: loop closure, inverse dynamics and forward tracking.
+
+    python -m experiments.mujoco_check --robots I II III IV 6-UPS --out studies/export
+
+For every robot (the paper robots' example designs, and a 6-UPS), at pkmjax's IK solutions
+of the cube's corners: the welds' largest residual and the end-effector site's pose error
+(:func:`closure_errors`); the actuator forces and weld forces solved from MuJoCo's mass
+matrix, bias forces and weld Jacobian against pkmjax's (:func:`inverse_dynamics_errors`);
+and the platform's tracking error in MuJoCo's forward simulation of the cube path with
+pkmjax's actuator forces as feed-forward plus a PD loop, and with the PD loop alone
+(:func:`tracking_errors`).  Writes ``mujoco_check.csv``.  ``tests/test_export.py`` asserts
+the same quantities.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from experiments.study_io import init_jax, run_command
+
+ROBOTS = ("I", "II", "III", "IV", "6-UPS")
+
+
+def example_robot(name: str):
+    """A paper robot's example design, or a 6-UPS hexapod (base joints in pairs)."""
+    import jax.numpy as jnp
+
+    from pkmjax import design, paper
+    from pkmjax.fitness import placement
+    from pkmjax.trajectory import cube_corners
+    if name != "6-UPS":
+        return paper.robot_from_vector(name, paper.EXAMPLE_DESIGNS[name])
+    Lref, wp = placement(cube_corners(0.0, (0.5, 0.5, 0.0), 0.3))
+    space = design.DesignSpace.create(
+        "UPS", base="G6", platform="P1", r_base=(0.3, 1.5), r_plf=(0.1, 0.6),
+        base_parameters=[(0.1, 0.8)], p_scale=None, prismatic_limits=(0.3, 4.0),
+        reference_length=Lref, world_pos=tuple(wp))
+    return space.to_robot(jnp.asarray([0.3, 0.2, 0.7]))
+
+
+def corner_solutions(robot, corners, tol=1e-10):
+    """pkmjax's IK at the corner poses (K, 6): (poses, q (k, m, n)) of the converged ones."""
+    import jax
+    import jax.numpy as jnp
+
+    from pkmjax.ik import IKSettings, pose_ik
+    res = pose_ik(robot, jnp.asarray(corners), key=jax.random.PRNGKey(0), n_restarts=12,
+                  settings=IKSettings(max_iter=60, tol_trans=1e-12, tol_rot=1e-12))
+    ok = np.all(np.abs(np.asarray(res.phi)) < tol, axis=(-2, -1))
+    return np.asarray(corners)[ok], np.asarray(res.q)[ok]
+
+
+def rot_xyz(phi):
+    """XYZ-Euler rotation (numpy): the task's orientation convention."""
+    a, b, c = phi
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    return Rx @ Ry @ Rz
+
+
+def _equality(D):
+    import mujoco
+    return D.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+
+
+def closure_errors(M, x, q):
+    """(largest weld residual, largest site position error m, largest site rotation
+    matrix error) over the poses x (k, 6) at joint values q (k, m, n)."""
+    import mujoco
+    D = mujoco.MjData(M)
+    out = np.zeros(3)
+    for xk, qk in zip(x, q):
+        D.qpos[:] = qk.ravel()
+        mujoco.mj_forward(M, D)
+        out = np.maximum(out, [np.abs(D.efc_pos[_equality(D)]).max(),
+                               np.abs(D.site("ee").xpos - xk[:3]).max(),
+                               np.abs(D.site("ee").xmat.reshape(3, 3) - rot_xyz(xk[3:])).max()])
+    return out
+
+
+def full_mass_matrix(M, D):
+    import mujoco
+    Mf = np.zeros((M.nv, M.nv))
+    try:
+        mujoco.mj_fullM(M, D, Mf)  # mujoco >= 4
+    except TypeError:
+        mujoco.mj_fullM(M, Mf, D.qM)
+    return Mf
+
+
+def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
+    """Solve M qacc + bias = B tau_a + J_eq^T lambda with MuJoCo's quantities at pkmjax's
+    q, qd, qdd (of ``robot_e``, the robot with the MJCF's inertia) for each pose: (largest
+    |tau_a - pkmjax's| / largest |pkmjax tau_a|, largest |weld force - coupling force| /
+    largest |coupling force|)."""
+    import jax.numpy as jnp
+    import mujoco
+
+    from pkmjax import dynamics as Dy
+    from pkmjax import kinematics as K
+    D = mujoco.MjData(M)
+    m, nv = robot_e.n_legs, M.nv
+    qj = jnp.asarray(q)
+    qd = np.asarray(K.joint_velocities(robot_e, qj, x, xd))
+    qdd = np.asarray(K.joint_accelerations(robot_e, qj, x, xd, xdd))
+    ref = Dy.inverse_dynamics(robot_e, qj, qd, qdd, x, xd, xdd)
+    tau, wB = np.asarray(ref.tau_a), np.asarray(ref.w_B)
+    B = np.zeros((nv, m))
+    for i in range(m):
+        B[M.jnt_dofadr[M.actuator(i).trnid[0]], i] = 1.0
+    R0 = np.asarray(robot_e.world_rot)
+    e_tau = e_force = 0.0
+    for k in range(len(q)):
+        D.qpos[:], D.qvel[:] = q[k].ravel(), qd[k].ravel()
+        mujoco.mj_forward(M, D)
+        J = D.efc_J.reshape(-1, nv)[_equality(D)]
+        sol = np.linalg.solve(np.hstack([B, J.T]),
+                              full_mass_matrix(M, D) @ qdd[k].ravel() + D.qfrc_bias)
+        force = wB[k, 1:, :3] @ R0.T  # frame 0 -> world
+        e_tau = max(e_tau, np.abs(sol[:m] - tau[k]).max() / np.abs(tau[k]).max())
+        e_force = max(e_force, np.abs(sol[m:].reshape(m - 1, 6)[:, :3] - force).max()
+                      / np.abs(force).max())
+    return e_tau, e_force
+
+
+def tracking_errors(robot, ts=0.005, dt=1e-4, kp=2000.0, kd=60.0, min_mass=1e-3,
+                    min_inertia=1e-6):
+    """The cube path (tilt 0, sampled at ``ts``) simulated in MuJoCo (time step ``dt``):
+    ((position error m, rotation error deg) with pkmjax's actuator forces as feed-forward
+    plus the PD loop ``kp``, ``kd`` on the actuated joints, (the same) with the PD loop
+    alone).  Bodies pkmjax models massless carry ``min_mass`` in both models."""
+    import mujoco
+
+    from pkmjax import dynamics as Dy
+    from pkmjax import export
+    from pkmjax.fitness import make_task
+    from pkmjax.ik_trajectory import trajectory_ik
+    robot_e = export.exported_robot(robot, min_mass, min_inertia)
+    task = make_task(0.0, ts=ts)
+    x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
+    _, q0 = corner_solutions(robot_e, x[:1])
+    tr = trajectory_ik(robot_e, x, xd, xdd, q0[0], float(task.dt))
+    if int(tr.first_failure) < len(x):
+        raise ValueError(f"the trajectory IK fails at sample {int(tr.first_failure)}")
+    T = len(x)
+    q, qd = np.asarray(tr.q).reshape(T, -1), np.asarray(tr.qd).reshape(T, -1)
+    tau = np.asarray(Dy.inverse_dynamics(robot_e, tr.q, tr.qd, tr.qdd, x, xd, xdd).tau_a)
+    M = mujoco.MjModel.from_xml_string(export.to_mjcf(
+        robot, q[0].reshape(robot.n_legs, robot.n_joints), timestep=dt, min_mass=min_mass,
+        min_inertia=min_inertia))
+    act = [M.jnt_dofadr[M.actuator(i).trnid[0]] for i in range(M.nu)]
+    steps = int(round((T - 1) * ts / dt))
+    lerp = lambda v, s: (1 - (s - min(int(s), T - 2))) * v[min(int(s), T - 2)] + \
+        (s - min(int(s), T - 2)) * v[min(int(s), T - 2) + 1]
+
+    def simulate(feed_forward):
+        D = mujoco.MjData(M)
+        D.qpos[:], D.qvel[:] = q[0], qd[0]
+        e_pos = e_rot = 0.0
+        for k in range(steps):
+            s = k * dt / ts
+            ff = lerp(tau, s) if feed_forward else 0.0
+            D.ctrl[:] = (ff + kp * (lerp(q, s)[act] - D.qpos[act])
+                         + kd * (lerp(qd, s)[act] - D.qvel[act]))
+            mujoco.mj_step(M, D)
+            if (k + 1) % 10 == 0:
+                xr = lerp(x, (k + 1) * dt / ts)
+                e_pos = max(e_pos, np.linalg.norm(D.site("ee").xpos - xr[:3]))
+                R = rot_xyz(xr[3:]).T @ D.site("ee").xmat.reshape(3, 3)
+                e_rot = max(e_rot, np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+        return e_pos, e_rot
+
+    return simulate(True), simulate(False)
+
+
+def check(name: str, tracking: bool = True) -> dict:
+    """Every check of one robot (:data:`ROBOTS`) as a dict of the largest errors."""
+    import mujoco
+
+    from pkmjax import export
+    from pkmjax.fitness import make_task
+    robot = example_robot(name)
+    x, q = corner_solutions(robot, make_task(0.0).corners)
+    M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))
+    res, pos, rot = closure_errors(M, x, q)
+    rng = np.random.default_rng(0)
+    xd = rng.normal(size=x.shape) * np.array([0.3, 0.3, 0.3, 0.5, 0.5, 0.5])
+    xdd = rng.normal(size=x.shape) * np.array([2, 2, 2, 3, 3, 3.0])
+    e_tau, e_force = inverse_dynamics_errors(M, export.exported_robot(robot), x, q, xd, xdd)
+    row = dict(robot=name, corners=len(q), weld_residual=res, site_position_m=pos,
+               site_rotation=rot, tau_rel=e_tau, weld_force_rel=e_force)
+    if tracking:
+        (p1, r1), (p0, r0) = tracking_errors(robot)
+        row.update(track_ff_mm=p1 * 1e3, track_ff_deg=r1, track_pd_mm=p0 * 1e3, track_pd_deg=r0)
+    return row
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
+    p.add_argument("--no-tracking", action="store_true")
+    p.add_argument("--out", default="results/mujoco_check")
+    p.add_argument("--cache-dir", default="")
+    a = p.parse_args(argv)
+    init_jax(a.cache_dir)
+    rows = []
+    for name in a.robots:
+        rows.append(check(name, not a.no_tracking))
+        print(", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                        for k, v in rows[-1].items()), flush=True)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "mujoco_check.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {out / 'mujoco_check.csv'}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_command(main)
