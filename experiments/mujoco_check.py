@@ -127,12 +127,17 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
     return e_tau, e_force
 
 
-def tracking_errors(robot, ts=0.005, dt=1e-4, kp=2000.0, kd=60.0, min_mass=1e-3,
-                    min_inertia=1e-6):
+# PD gains of the tracking check on the actuated joints: revolute (N m/rad, N m s/rad) and
+# prismatic (N/m, N s/m); weak next to the joints' force scales (a 1 mm or 1 mrad error
+# gives 2-50 N or N m), so the feed-forward carries the motion
+GAINS = {"revolute": (2000.0, 60.0), "prismatic": (5e4, 1500.0)}
+
+
+def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=1e-3, min_inertia=1e-6):
     """The cube path (tilt 0, sampled at ``ts``) simulated in MuJoCo (time step ``dt``):
     ((position error m, rotation error deg) with pkmjax's actuator forces as feed-forward
-    plus the PD loop ``kp``, ``kd`` on the actuated joints, (the same) with the PD loop
-    alone).  Bodies pkmjax models massless carry ``min_mass`` in both models."""
+    plus the PD loop ``gains`` (:data:`GAINS`) on the actuated joints, (the same) with the
+    PD loop alone).  Bodies pkmjax models massless carry ``min_mass`` in both models."""
     import mujoco
 
     from pkmjax import dynamics as Dy
@@ -153,6 +158,10 @@ def tracking_errors(robot, ts=0.005, dt=1e-4, kp=2000.0, kd=60.0, min_mass=1e-3,
         robot, q[0].reshape(robot.n_legs, robot.n_joints), timestep=dt, min_mass=min_mass,
         min_inertia=min_inertia))
     act = [M.jnt_dofadr[M.actuator(i).trnid[0]] for i in range(M.nu)]
+    slide = np.array([M.jnt_type[M.actuator(i).trnid[0]] == mujoco.mjtJoint.mjJNT_SLIDE
+                      for i in range(M.nu)])
+    kp = np.where(slide, gains["prismatic"][0], gains["revolute"][0])
+    kd = np.where(slide, gains["prismatic"][1], gains["revolute"][1])
     steps = int(round((T - 1) * ts / dt))
     lerp = lambda v, s: (1 - (s - min(int(s), T - 2))) * v[min(int(s), T - 2)] + \
         (s - min(int(s), T - 2)) * v[min(int(s), T - 2) + 1]
@@ -194,8 +203,13 @@ def check(name: str, tracking: bool = True) -> dict:
     row = dict(robot=name, corners=len(q), weld_residual=res, site_position_m=pos,
                site_rotation=rot, tau_rel=e_tau, weld_force_rel=e_force)
     if tracking:
-        (p1, r1), (p0, r0) = tracking_errors(robot)
-        row.update(track_ff_mm=p1 * 1e3, track_ff_deg=r1, track_pd_mm=p0 * 1e3, track_pd_deg=r0)
+        try:
+            (p1, r1), (p0, r0) = tracking_errors(robot)
+            note = ""
+        except ValueError as e:  # no trajectory to track
+            (p1, r1), (p0, r0), note = (np.nan, np.nan), (np.nan, np.nan), str(e)
+        row.update(track_ff_mm=p1 * 1e3, track_ff_deg=r1, track_pd_mm=p0 * 1e3,
+                   track_pd_deg=r0, note=note)
     return row
 
 
