@@ -41,13 +41,14 @@ def example_robot(name: str):
     return space.to_robot(jnp.asarray([0.3, 0.2, 0.7]))
 
 
-def corner_solutions(robot, corners, tol=1e-10):
-    """pkmjax's IK at the corner poses (K, 6): (poses, q (k, m, n)) of the converged ones."""
+def corner_solutions(robot, corners, tol=1e-10, seed=0):
+    """pkmjax's IK at the corner poses (K, 6): (poses, q (k, m, n)) of the converged ones
+    (random restarts from ``seed``)."""
     import jax
     import jax.numpy as jnp
 
     from pkmjax.ik import IKSettings, pose_ik
-    res = pose_ik(robot, jnp.asarray(corners), key=jax.random.PRNGKey(0), n_restarts=12,
+    res = pose_ik(robot, jnp.asarray(corners), key=jax.random.PRNGKey(seed), n_restarts=12,
                   settings=IKSettings(max_iter=60, tol_trans=1e-12, tol_rot=1e-12))
     ok = np.all(np.abs(np.asarray(res.phi)) < tol, axis=(-2, -1))
     return np.asarray(corners)[ok], np.asarray(res.q)[ok]
@@ -133,7 +134,7 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
 GAINS = {"revolute": (2000.0, 60.0), "prismatic": (5e4, 1500.0)}
 
 
-def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=1e-3, min_inertia=1e-6):
+def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=0.1, min_inertia=1e-4):
     """The cube path (tilt 0, sampled at ``ts``) simulated in MuJoCo (time step ``dt``):
     ((position error m, rotation error deg) with pkmjax's actuator forces as feed-forward
     plus the PD loop ``gains`` (:data:`GAINS`) on the actuated joints, (the same) with the
@@ -147,10 +148,15 @@ def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=1e-3, min_in
     robot_e = export.exported_robot(robot, min_mass, min_inertia)
     task = make_task(0.0, ts=ts)
     x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
-    _, q0 = corner_solutions(robot_e, x[:1])
-    tr = trajectory_ik(robot_e, x, xd, xdd, q0[0], float(task.dt))
-    if int(tr.first_failure) < len(x):
-        raise ValueError(f"the trajectory IK fails at sample {int(tr.first_failure)}")
+    for seed in range(8):  # assembly modes from other random starts until one runs through
+        _, q0 = corner_solutions(robot_e, x[:1], seed=seed)
+        if len(q0) == 0:
+            continue
+        tr = trajectory_ik(robot_e, x, xd, xdd, q0[0], float(task.dt))
+        if int(tr.first_failure) == len(x):
+            break
+    else:
+        raise ValueError("the trajectory IK fails from every start configuration tried")
     T = len(x)
     q, qd = np.asarray(tr.q).reshape(T, -1), np.asarray(tr.qd).reshape(T, -1)
     tau = np.asarray(Dy.inverse_dynamics(robot_e, tr.q, tr.qd, tr.qdd, x, xd, xdd).tau_a)

@@ -64,10 +64,12 @@ def test_export_rejects_bad_start(case):
 def test_forward_tracking_with_feed_forward(name):
     """The cube path in MuJoCo's forward simulation: pkmjax's actuator forces as
     feed-forward plus a PD loop on the actuated joints (``mujoco_check.GAINS``: 2000 N m/rad
-    and 60 N m s/rad, 5e4 N/m and 1500 N s/m; time step 1e-4 s, welds with a time constant of two steps) track the platform pose
-    within 1 mm and 0.1 deg; the same PD loop without the feed-forward does measurably
-    worse.  Bodies pkmjax models massless carry 1 g here, in both models.  Robot III in
-    ``make test``, the others in ``make test-slow`` (a minute each)."""
+    and 60 N m s/rad, 5e4 N/m and 1500 N s/m; time step 1e-4 s, welds with a time constant
+    of two steps) track the platform pose within 1 mm and 0.1 deg; the same PD loop
+    without the feed-forward does measurably worse.  Bodies pkmjax models massless carry
+    100 g here, in both models (lighter ones make the loops numerically stiff at this time
+    step).  Robot III in ``make test``, the others in ``make test-slow`` (a minute each;
+    robot II's example design has no trajectory to track at Ts 0.005: it fails)."""
     (p_ff, r_ff), (p_pd, _) = mc.tracking_errors(mc.example_robot(name))
     print(f"tracking error with feed-forward {p_ff * 1e3:.3f} mm, {r_ff:.4f} deg; "
           f"PD only {p_pd * 1e3:.3f} mm")
