@@ -59,8 +59,12 @@ def test_export_rejects_bad_start(case):
         export.to_mjcf(robot, np.full(q[0].shape, np.nan))
 
 
-@pytest.mark.parametrize("name", [pytest.param(r, marks=() if r == "III" else pytest.mark.slow)
-                                  for r in mc.ROBOTS])
+_II_NO_PATH = pytest.mark.xfail(raises=ValueError, strict=True,
+                                reason="robot II's example design: the trajectory IK fails")
+
+
+@pytest.mark.parametrize("name", [pytest.param(r, marks=() if r == "III" else (
+    (pytest.mark.slow, _II_NO_PATH) if r == "II" else pytest.mark.slow)) for r in mc.ROBOTS])
 def test_forward_tracking_with_feed_forward(name):
     """The cube path in MuJoCo's forward simulation: pkmjax's actuator forces as
     feed-forward plus a PD loop on the actuated joints (``mujoco_check.GAINS``: 2000 N m/rad
@@ -69,7 +73,7 @@ def test_forward_tracking_with_feed_forward(name):
     without the feed-forward does measurably worse.  Bodies pkmjax models massless carry
     100 g here, in both models (lighter ones make the loops numerically stiff at this time
     step).  Robot III in ``make test``, the others in ``make test-slow`` (a minute each;
-    robot II's example design has no trajectory to track at Ts 0.005: it fails)."""
+    robot II's example design has no trajectory to track at Ts 0.005: expected to fail)."""
     (p_ff, r_ff), (p_pd, _) = mc.tracking_errors(mc.example_robot(name))
     print(f"tracking error with feed-forward {p_ff * 1e3:.3f} mm, {r_ff:.4f} deg; "
           f"PD only {p_pd * 1e3:.3f} mm")
