@@ -54,6 +54,22 @@ def corner_solutions(robot, corners, tol=1e-10, seed=0):
     return np.asarray(corners)[ok], np.asarray(res.q)[ok]
 
 
+def start_configuration(robot, task, seed=0):
+    """The trajectory's start configuration (m, n) as the fitness finds it: the corner sweep
+    of stage 3 (each corner warm-started from the previous one, random restarts from
+    ``seed``), whose legs stay in one assembly mode around the cube.  Independent random
+    restarts per corner (:func:`corner_solutions`) may pick a leg's other solution, from
+    which the path runs into a singularity (robot II's example design)."""
+    import jax
+
+    from pkmjax.config import FitnessSettings, default_limits
+    from pkmjax.stages import corner_ik
+    st = FitnessSettings()
+    q, _ = corner_ik(robot, task.corners, jax.random.PRNGKey(seed), st,
+                     default_limits("paper", st))
+    return q[0]
+
+
 def rot_xyz(phi):
     """XYZ-Euler rotation (numpy): the task's orientation convention."""
     a, b, c = phi
@@ -97,7 +113,12 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
     """Solve M qacc + bias = B tau_a + J_eq^T lambda with MuJoCo's quantities at pkmjax's
     q, qd, qdd (of ``robot_e``, the robot with the MJCF's inertia) for each pose: (largest
     |tau_a - pkmjax's| / largest |pkmjax tau_a|, largest |weld force - coupling force| /
-    largest |coupling force|)."""
+    largest |coupling force|, the same for the weld moments).
+
+    The weld moments are compared as generalised forces: a weld's rotational rows act on
+    the joints as (J_r,1 - J_r,2)^T m, with m the cut moment about the weld's anchor (the
+    platform origin P), m_P = m_B + (B_i - P) x f, and J_r the bodies' rotational Jacobians;
+    this avoids MuJoCo's quaternion parametrisation of the rotational residual."""
     import jax.numpy as jnp
     import mujoco
 
@@ -114,18 +135,30 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
     for i in range(m):
         B[M.jnt_dofadr[M.actuator(i).trnid[0]], i] = 1.0
     R0 = np.asarray(robot_e.world_rot)
-    e_tau = e_force = 0.0
+    n = robot_e.n_joints
+    jr1, jr2 = np.zeros((3, nv)), np.zeros((3, nv))
+    e_tau = e_force = e_moment = 0.0
     for k in range(len(q)):
         D.qpos[:], D.qvel[:] = q[k].ravel(), qd[k].ravel()
         mujoco.mj_forward(M, D)
         J = D.efc_J.reshape(-1, nv)[_equality(D)]
         sol = np.linalg.solve(np.hstack([B, J.T]),
                               full_mass_matrix(M, D) @ qdd[k].ravel() + D.qfrc_bias)
-        force = wB[k, 1:, :3] @ R0.T  # frame 0 -> world
+        lam = sol[m:].reshape(m - 1, 6)
+        force, moment = wB[k, 1:, :3] @ R0.T, wB[k, 1:, 3:] @ R0.T  # frame 0 -> world
         e_tau = max(e_tau, np.abs(sol[:m] - tau[k]).max() / np.abs(tau[k]).max())
-        e_force = max(e_force, np.abs(sol[m:].reshape(m - 1, 6)[:, :3] - force).max()
-                      / np.abs(force).max())
-    return e_tau, e_force
+        e_force = max(e_force, np.abs(lam[:, :3] - force).max() / np.abs(force).max())
+        P = D.body("platform").xpos
+        g_mj, g_pk = [], []
+        for i in range(1, m):
+            m_P = moment[i - 1] + np.cross(D.site(f"B{i + 1}").xpos - P, force[i - 1])
+            mujoco.mj_jacBody(M, D, None, jr1, M.body(f"leg{i + 1}_link{n}").id)
+            mujoco.mj_jacBody(M, D, None, jr2, M.body("platform").id)
+            g_pk.append((jr1 - jr2).T @ m_P)
+            g_mj.append(J.reshape(m - 1, 6, nv)[i - 1, 3:].T @ lam[i - 1, 3:])
+        g_pk = np.asarray(g_pk)
+        e_moment = max(e_moment, np.abs(np.asarray(g_mj) - g_pk).max() / np.abs(g_pk).max())
+    return e_tau, e_force, e_moment
 
 
 # PD gains of the tracking check on the actuated joints: revolute (N m/rad, N m s/rad) and
@@ -148,11 +181,9 @@ def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=0.1, min_ine
     robot_e = export.exported_robot(robot, min_mass, min_inertia)
     task = make_task(0.0, ts=ts)
     x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
-    for seed in range(8):  # assembly modes from other random starts until one runs through
-        _, q0 = corner_solutions(robot_e, x[:1], seed=seed)
-        if len(q0) == 0:
-            continue
-        tr = trajectory_ik(robot_e, x, xd, xdd, q0[0], float(task.dt))
+    for seed in range(8):  # other random starts until one runs through
+        tr = trajectory_ik(robot_e, x, xd, xdd, start_configuration(robot_e, task, seed),
+                           float(task.dt))
         if int(tr.first_failure) == len(x):
             break
     else:
@@ -205,9 +236,11 @@ def check(name: str, tracking: bool = True) -> dict:
     rng = np.random.default_rng(0)
     xd = rng.normal(size=x.shape) * np.array([0.3, 0.3, 0.3, 0.5, 0.5, 0.5])
     xdd = rng.normal(size=x.shape) * np.array([2, 2, 2, 3, 3, 3.0])
-    e_tau, e_force = inverse_dynamics_errors(M, export.exported_robot(robot), x, q, xd, xdd)
+    e_tau, e_force, e_moment = inverse_dynamics_errors(M, export.exported_robot(robot), x, q,
+                                                       xd, xdd)
     row = dict(robot=name, corners=len(q), weld_residual=res, site_position_m=pos,
-               site_rotation=rot, tau_rel=e_tau, weld_force_rel=e_force)
+               site_rotation=rot, tau_rel=e_tau, weld_force_rel=e_force,
+               weld_moment_rel=e_moment)
     if tracking:
         try:
             (p1, r1), (p0, r0) = tracking_errors(robot)

@@ -41,14 +41,16 @@ def test_inverse_dynamics_from_mujoco_quantities(case):
     """M qacc + bias = B tau_a + J_eq^T lambda solved for (tau_a, lambda) with MuJoCo's
     mass matrix, bias forces and weld Jacobian, at pkmjax's q, qd, qdd of every joint
     (random platform twists and accelerations at the corners): tau_a equals pkmjax's
-    (eq. 13), lambda's force part pkmjax's coupling forces w_B (eq. 16)."""
+    (eq. 13), lambda's force part pkmjax's coupling forces w_B (eq. 16), and its moment
+    part, as generalised forces, pkmjax's cut moments moved to the weld anchor."""
     _, robot, x, q = case
     M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))
     rng = np.random.default_rng(0)
     xd = rng.normal(size=x.shape) * np.array([0.3, 0.3, 0.3, 0.5, 0.5, 0.5])
     xdd = rng.normal(size=x.shape) * np.array([2, 2, 2, 3, 3, 3.0])
-    e_tau, e_force = mc.inverse_dynamics_errors(M, export.exported_robot(robot), x, q, xd, xdd)
-    assert e_tau < 1e-8 and e_force < 1e-8
+    e_tau, e_force, e_moment = mc.inverse_dynamics_errors(M, export.exported_robot(robot), x,
+                                                          q, xd, xdd)
+    assert e_tau < 1e-8 and e_force < 1e-8 and e_moment < 1e-8
 
 
 def test_export_rejects_bad_start(case):
@@ -59,12 +61,8 @@ def test_export_rejects_bad_start(case):
         export.to_mjcf(robot, np.full(q[0].shape, np.nan))
 
 
-_II_NO_PATH = pytest.mark.xfail(raises=ValueError, strict=True,
-                                reason="robot II's example design: the trajectory IK fails")
-
-
-@pytest.mark.parametrize("name", [pytest.param(r, marks=() if r == "III" else (
-    (pytest.mark.slow, _II_NO_PATH) if r == "II" else pytest.mark.slow)) for r in mc.ROBOTS])
+@pytest.mark.parametrize("name", [pytest.param(r, marks=() if r == "III" else pytest.mark.slow)
+                                  for r in mc.ROBOTS])
 def test_forward_tracking_with_feed_forward(name):
     """The cube path in MuJoCo's forward simulation: pkmjax's actuator forces as
     feed-forward plus a PD loop on the actuated joints (``mujoco_check.GAINS``: 2000 N m/rad
@@ -72,8 +70,8 @@ def test_forward_tracking_with_feed_forward(name):
     of two steps) track the platform pose within 1 mm and 0.1 deg; the same PD loop
     without the feed-forward does measurably worse.  Bodies pkmjax models massless carry
     100 g here, in both models (lighter ones make the loops numerically stiff at this time
-    step).  Robot III in ``make test``, the others in ``make test-slow`` (a minute each;
-    robot II's example design has no trajectory to track at Ts 0.005: expected to fail)."""
+    step).  The start configuration is the fitness's corner sweep (legs in one assembly
+    mode).  Robot III in ``make test``, the others in ``make test-slow`` (a minute each)."""
     (p_ff, r_ff), (p_pd, _) = mc.tracking_errors(mc.example_robot(name))
     print(f"tracking error with feed-forward {p_ff * 1e3:.3f} mm, {r_ff:.4f} deg; "
           f"PD only {p_pd * 1e3:.3f} mm")
