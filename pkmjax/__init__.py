@@ -14,7 +14,7 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 
 from . import (  # noqa: E402
-    soa, linalg, leg_kinematics, kinematics, ik, ik_trajectory, mass, leg_dynamics, dynamics,
+    soa, linalg, singular, leg_kinematics, kinematics, ik, ik_trajectory, mass, leg_dynamics, dynamics,
 )
 from .robot import (  # noqa: E402
     LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
@@ -42,7 +42,7 @@ __all__ = [
     # configuration
     "cap_cpu_isa", "jit",
     # modules, in pipeline order
-    "soa", "linalg", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
+    "soa", "linalg", "singular", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
     "dynamics", "couplings", "distance", "collision", "export", "optimise", "pareto", "multiobjective",
     # the robot model
     "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",

@@ -25,6 +25,7 @@ import jax.numpy as jnp
 
 from . import kinematics as K
 from . import linalg
+from . import singular
 from . import soa as S
 from .leg_dynamics import (  # noqa: F401  (re-exported: the leg layer of this module)
     LegInertia,
@@ -260,26 +261,11 @@ def inverse_dynamics_soa(model: DynamicsModel, motion: MotionSoA,
 
 
 def condition_number_soa(A):
-    """2-norm condition number of square matrices given as nested tuples (batch (...)).
-
-    Uses LAPACK's batched SVD: an unrolled elementwise Jacobi eigenvalue iteration made XLA's
-    fusion duplicate work exponentially at compile time (it ran out of memory), while the
-    batched SVD is cheap.  Singular matrices give 1e300, not inf.
-
-    Keep one such SVD per program region that XLA may run concurrently with another: on
-    jaxlib 0.10.2's CPU runtime two LAPACK SVDs executing at the same time (two independent
-    branches of one program, two devices, two Python threads) can hang the execution for
-    good (BENCHMARKS.md, "Forced CPU devices").  The fitness runs one batched SVD per loop
-    trip."""
-    return condition_number(S.mat_to_last(A))
-
-
-def condition_number(A):
-    """cond_2 of (..., k, k) matrices, finite (capped at 1e300)."""
-    s = jnp.linalg.svd(A, compute_uv=False)
-    smax, smin = s[..., 0], s[..., -1]
-    c = smax / jnp.maximum(smin, smax * 1e-300 + 1e-300)
-    return jnp.where(jnp.isfinite(c), jnp.clip(c, 1.0, 1e300), 1e300)
+    """2-norm condition number of square matrices given as nested tuples (batch (...)), by
+    one-sided Jacobi (:func:`pkmjax.singular.condition_number_soa`): no LAPACK call, so
+    programs that evaluate it may run on several devices or threads at once.  Singular
+    matrices give 1e300, not inf."""
+    return singular.condition_number_soa(A)
 
 
 # ----------------------------------------------------------------------------- public API

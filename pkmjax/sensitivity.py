@@ -33,7 +33,7 @@ import jax.numpy as jnp
 
 from . import dynamics as D
 from . import kinematics as K
-from . import linalg, mass, paper
+from . import linalg, mass, paper, singular
 from . import soa as S
 from .checks import range_excess, stress_ratio, velocity_excess
 from .design import DesignSpace
@@ -79,18 +79,10 @@ def newton_polish(lp, pp, q, x, steps: int = 3):
 
 def condition_number_smooth(A, tiny=1e-300):
     """cond_2 of (..., k, k) matrices with a gradient that stays finite when singular values
-    repeat (symmetric robots at symmetric poses have pairs of them).
-
-    The extreme eigenvalues of A^T A are Rayleigh quotients v^T A^T A v at the eigenvectors of
-    a stopped-gradient eigendecomposition: their derivative is exact for simple extreme
-    eigenvalues (Hellmann-Feynman) and a valid one-sided derivative for repeated ones, and no
-    1/(s_i^2 - s_j^2) term of the SVD's derivative appears."""
-    AtA = jnp.einsum("...ki,...kj->...ij", A, A)
-    _, V = jnp.linalg.eigh(jax.lax.stop_gradient(AtA))
-    vmin, vmax = V[..., :, 0], V[..., :, -1]
-    rq = lambda v: jnp.einsum("...i,...ij,...j->...", v, AtA, v)
-    lmax, lmin = rq(vmax), rq(vmin)
-    return jnp.sqrt(jnp.maximum(lmax, tiny) / jnp.maximum(lmin, tiny * 1e-8 + lmax * 1e-300))
+    repeat (symmetric robots at symmetric poses have pairs of them): the extreme squared
+    singular values as Rayleigh quotients at the singular vectors of a stopped-gradient
+    one-sided Jacobi SVD, without LAPACK (:func:`pkmjax.singular.condition_number_smooth_soa`)."""
+    return singular.condition_number_smooth_soa(S.mat_from_last(A), tiny)
 
 
 class DesignMetrics(NamedTuple):
