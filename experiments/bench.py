@@ -7,7 +7,9 @@
 Default case: robot III (6-RRRS), nominal tilt 30 deg, the full reference trajectory (Ts =
 0.01 s), 100 particles, PSO, float64, every fitness stage.  ``compile_s`` is the wall time of
 generation 0 (compilation included); ``generation_s`` the median of further generations
-(ask + batched fitness + tell, one jitted call each).  ``peak_rss_mb`` is the peak resident
+(ask + batched fitness + tell, one jitted call each); ``run_s`` the sum of 30 generations of
+the same swarm (a paper run of 100 x 30 without its compilation), with the mean and the last
+generation's time (a converging swarm sends more designs to the trajectory stages).  ``peak_rss_mb`` is the peak resident
 memory of the whole process; every row after the main one starts with JAX's caches cleared
 (``jax.clear_caches``), so it is the largest single case's peak, not the sum of all programs.
 """
@@ -25,6 +27,10 @@ import time
 import numpy as np
 
 
+# a paper run: 30 generations of 100 particles (the main row's case)
+RUN_GENERATIONS = 30
+
+
 def _peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -32,8 +38,9 @@ def _peak_rss_mb():
 def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
                      xla_fusion=False, trajectory_chunk=None, scan_chunk=None,
                      scan_chunk_wide=None):
-    """(compile_s, median generation_s, n_samples) of a PSO on one robot (``devices``: shard
-    the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
+    """(compile_s, median generation_s, n_samples, fitness, task, state, times) of a PSO on
+    one robot, ``times`` the wall time of each of the ``n_gen`` generations (``devices``:
+    shard the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
     ``trajectory_chunk``, ``scan_chunk``, ``scan_chunk_wide``: see FitnessSettings)."""
     import jax
     from pkmjax import fitness as F, optimise
@@ -59,7 +66,7 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
     print(f"  last generation: {int(stages[1:5].sum())} of {particles} designs failed stages 1-4 "
           f"(trajectory stages skipped), stage counts 0..10: {stages.tolist()}",
           file=sys.stderr, flush=True)
-    return compile_s, statistics.median(times), int(task.n_samples), fit, task, state
+    return compile_s, statistics.median(times), int(task.n_samples), fit, task, state, times
 
 
 def time_stages(fit, task, U, repeats=2):
@@ -170,8 +177,9 @@ def main(argv=None):
     p.add_argument("--scale-ts", nargs="*", type=float, default=None,
                    help="sample times of the scaling rows (default 0.04 0.02 0.01)")
     p.add_argument("--devices", type=int, default=None,
-                   help="shard the swarm over this many devices (main row only); on CPU use "
-                        "XLA_FLAGS=--xla_force_host_platform_device_count=N")
+                   help="shard the swarm over this many devices (main row only; 1: no "
+                        "sharding); default: one CPU device per core, as the other "
+                        "command-line tools (pkmjax.compile.use_cpu_cores)")
     p.add_argument("--xla-fusion", choices=("on", "off"), default="off",
                    help="compile the generation step with XLA's fusion pass (default off, as "
                         "OptimiserConfig.xla_fusion)")
@@ -186,10 +194,19 @@ def main(argv=None):
                         "FitnessSettings' choice, 2 scan chunks up to 68 designs on the CPU; "
                         "1 turns wide calls off)")
     p.add_argument("--skip", nargs="*", default=[],
-                   help="rows to skip: stages robots scaling_particles scaling_samples baseline")
+                   help="rows to skip: run stages robots scaling_particles scaling_samples "
+                        "baseline")
     a = p.parse_args(argv)
+    import os
+
     import pkmjax
+    from pkmjax.compile import use_cpu_cores
     pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
+    if a.devices is None:  # the default path: one CPU device per core, sharded ("auto")
+        use_cpu_cores()
+    elif a.devices > 1 and "device_count" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_"
+                                   f"platform_device_count={a.devices}").strip()
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
@@ -208,21 +225,32 @@ def main(argv=None):
     fusion = a.xla_fusion == "on"
     opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
                 scan_chunk_wide=a.scan_chunk_wide)
-    compile_s, gen_s, n_samples, fit, task, state = time_generations(
-        a.robot, a.tilt, ts, P, G, devices=a.devices, **opts)
+    # the main row's swarm goes on for a whole paper run (the run row): generation_s is the
+    # median of its first G generations, run_s the sum of all RUN_GENERATIONS
+    n_run = 0 if (quick or "run" in a.skip) else RUN_GENERATIONS
+    compile_s, _, n_samples, fit, task, state, times = time_generations(
+        a.robot, a.tilt, ts, P, max(G, n_run), devices=a.devices or "auto", **opts)
+    gen_s = statistics.median(times[:G])
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
+    run = {}
+    if n_run:
+        run = dict(run_s=sum(times[:n_run]), mean_generation_s=statistics.mean(times[:n_run]),
+                   last_generation_s=times[n_run - 1], generations=n_run)
+        say(f"  run: {run}")
     from pkmjax.fitness import scan_chunk_size, scan_chunk_wide_size, trajectory_chunk_size
+    from pkmjax.sharding import resolve_devices
     fusion_on = fusion or not compiler_options()
     chunk = trajectory_chunk_size(P, fit.settings)
     scan_chunk = scan_chunk_size(P, fit.settings)
     scan_wide = scan_chunk_wide_size(P, fit.settings)
     res = dict(device=f"{jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}, "
                       f"{jax.local_device_count()} device(s), swarm sharded over "
-                      f"{a.devices or 1}, generation step compiled with XLA fusion "
+                      f"{resolve_devices(a.devices or 'auto') or 1}, generation step "
+                      f"compiled with XLA fusion "
                       f"{'on' if fusion_on else 'off'}, scan chunk {scan_chunk} (wide {scan_wide}), "
                       f"trajectory chunk {chunk})",
                dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
-               compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s)
+               compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s, run=run)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))
     # the stage breakdown uses the current swarm (a realistic mix of stages)
     es = state.es_state
@@ -262,7 +290,7 @@ def main(argv=None):
     say(f"  baseline one at a time: {res['baseline_one_at_a_time_s']}")
     res["peak_rss_mb"] = _peak_rss_mb()
     keys = ["device", "dtype", "n_particles", "n_samples", "compile_s", "generation_s", "evals_per_s",
-            "peak_rss_mb", "stages", "robots", "scaling_particles", "scaling_samples",
+            "run", "peak_rss_mb", "stages", "robots", "scaling_particles", "scaling_samples",
             "baseline_one_at_a_time_s"]
     res = {k: res[k] for k in keys}
     text = json.dumps(res, indent=1)
@@ -317,6 +345,11 @@ def markdown(res: dict, a) -> str:
              f"| compile_s (generation 0) | {res['compile_s']:.1f} s |",
              f"| evaluations per second | {res['evals_per_s']:.1f} |",
              f"| peak_rss_mb | {res['peak_rss_mb']:.0f} |"]
+    if res.get("run"):
+        r = res["run"]
+        lines += [f"| run_s ({r['generations']} generations, compile excluded) | {r['run_s']:.1f} s |",
+                  f"| run: mean / last generation | {r['mean_generation_s']:.3f} / "
+                  f"{r['last_generation_s']:.3f} s |"]
     for k, v in res["stages"].items():
         lines.append(f"| stage {k} | {v:.3f} s |")
     for k, v in res["robots"].items():

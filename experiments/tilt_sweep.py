@@ -6,6 +6,7 @@
     python -m experiments.tilt_sweep --quick --refine 20      # + gradient refinement
     python -m experiments.tilt_sweep --shard 0/4 ...          # part 0 of 4 (e.g. a Slurm array)
     python -m experiments.tilt_sweep --merge ...              # combine the parts (same options)
+    python -m experiments.tilt_sweep --jobs 2                 # two runs at a time (2 cores)
 
 Writes into ``--out``: ``study.json`` (the settings), ``results.csv`` (one row per run),
 ``runs/<robot>_<tilt>_<rep>.json`` (best design, diagnostics, first/last generation
@@ -18,6 +19,10 @@ continues where it stopped when started again with the same output directory.
 angle, repetition) into ``--out/shard_I_of_N``; ``--merge`` with the same study options
 checks that the N parts hold every run exactly once and writes the combined ``results.csv``,
 ``runs/`` and figures into ``--out``.
+
+``--jobs N`` runs N whole runs at a time in worker processes (:mod:`experiments.study_workers`),
+one CPU core each; this process still writes every file, in the same form and order, and a
+run's numbers are those of ``--jobs 1``.
 """
 from __future__ import annotations
 
@@ -79,6 +84,9 @@ def parse_args(argv=None):
                         "settings for other robots, angles or repetitions) into OUT")
     p.add_argument("--merge", action="store_true",
                    help="combine the parts OUT/shard_*_of_N of this study into OUT")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="run N optimisation runs at a time, each in its own worker process "
+                        "(default 1: runs one after the other in this process)")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"),
                    help="JAX persistent compilation cache ('' to disable)")
@@ -107,6 +115,8 @@ def validate(a):
         raise ValueError(f"--ts must be positive, got {a.ts}")
     if a.refine < 0:
         raise ValueError(f"--refine must be >= 0 steps, got {a.refine}")
+    if a.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {a.jobs}")
     if a.refine and a.collision:
         raise ValueError("--refine does not include the collision stages yet: leave out "
                          "--refine or --collision")
@@ -339,13 +349,9 @@ def merge(out: Path, settings: dict, parts=None):
 def main(argv=None):
     a = parse_args(argv)
     validate(a)
-    import pkmjax
-    pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    if a.cache_dir:
-        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(a.cache_dir))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+    from experiments.study_io import init_jax
+    # one CPU device per core (the generation is sharded over them), cores / jobs per process
+    init_jax(a.cache_dir, jobs=a.jobs)
     from pkmjax import fitness as F
 
     settings = study_settings(a)
@@ -384,9 +390,40 @@ def main(argv=None):
     for (rob, angle, _) in todo:
         if angle not in tasks:
             tasks[angle] = F.make_task(angle, settings["scenario"], ts=settings["ts"])
-    background = BackgroundCompiler(fitnesses, tasks, todo, settings, bool(a.cache_dir))
+    position = {run_key(*r): i for i, r in enumerate(runs)}
+
+    def store(robot, angle, rep, row, record):
+        nonlocal n_new
+        key = run_key(robot, angle, rep)
+        atomic_write(out / "runs" / f"{key}.json", json.dumps(record))
+        rows.append({k: str(v) for k, v in row.items()})
+        # the study's order (robot, angle, repetition), whichever process finished first
+        rows.sort(key=lambda r: position.get(
+            run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"]), len(position)))
+        write_results(results_path, rows)
+        n_new += 1
+        el = time.perf_counter() - t_start
+        left = len(todo) - n_new
+        eta = el / n_new * left
+        b = best.get(robot)
+        if row["valid"] and (b is None or row["energy_J"] < b):
+            best[robot] = row["energy_J"]
+        print(f"[{total - left}/{total}] robot {robot} tilt {angle:g} rep {rep}: "
+              f"fitness {row['best_fitness']:.4g} ({'valid' if row['valid'] else 'stage ' + str(row['stage'])}), "
+              f"E {row['energy_J']:.4g} J, {row['wall_s']:.1f} s | best valid E so far "
+              f"{best.get(robot, float('nan')):.4g} J | elapsed {el:.0f} s, left ~{eta:.0f} s",
+              flush=True)
+
+    if a.jobs > 1 and todo:
+        from experiments.study_workers import run_in_workers
+        print(f"running {min(a.jobs, len(todo))} runs at a time in worker processes", flush=True)
+        run_in_workers(todo, a.jobs, settings, a.cache_dir, a.refine, store)
+        todo_serial = []
+    else:
+        todo_serial = todo
+    background = BackgroundCompiler(fitnesses, tasks, todo_serial, settings, bool(a.cache_dir))
     try:
-        for robot in order:
+        for robot in order if todo_serial else []:
             mine = [r for r in todo if r[0] == robot]
             background.wait(robot)
             fitness = fitnesses[robot]
@@ -398,22 +435,7 @@ def main(argv=None):
                 row, record = one_run(fitness, tasks[angle], robot, angle, rep, settings)
                 if refiner is not None:
                     row, record = refine_run(refiner, tasks[angle], row, record, a.refine)
-                key = run_key(robot, angle, rep)
-                atomic_write(out / "runs" / f"{key}.json", json.dumps(record))
-                rows.append({k: str(v) for k, v in row.items()})
-                write_results(results_path, rows)
-                n_new += 1
-                el = time.perf_counter() - t_start
-                left = len(todo) - n_new
-                eta = el / n_new * left
-                b = best.get(robot)
-                if row["valid"] and (b is None or row["energy_J"] < b):
-                    best[robot] = row["energy_J"]
-                print(f"[{total - left}/{total}] robot {robot} tilt {angle:g} rep {rep}: "
-                      f"fitness {row['best_fitness']:.4g} ({'valid' if row['valid'] else 'stage ' + str(row['stage'])}), "
-                      f"E {row['energy_J']:.4g} J, {row['wall_s']:.1f} s | best valid E so far "
-                      f"{best.get(robot, float('nan')):.4g} J | elapsed {el:.0f} s, left ~{eta:.0f} s",
-                      flush=True)
+                store(robot, angle, rep, row, record)
     finally:
         background.close()
     if not a.no_figures and a.shard_index is None:

@@ -47,7 +47,7 @@ import warnings
 import jax
 
 __all__ = ["CPU_COMPILER_OPTIONS", "CPU_YNN_OPTIONS", "compiler_options", "xla_accepts", "jit",
-           "cap_cpu_isa"]
+           "cap_cpu_isa", "cpu_cores", "use_cpu_cores"]
 
 CPU_COMPILER_OPTIONS = {"xla_disable_hlo_passes": "fusion"}
 # elementwise operations through YNNPACK (opt-in, module doc); added only where XLA accepts it
@@ -94,6 +94,44 @@ def cap_cpu_isa(environ=None, cpuinfo: str = "/proc/cpuinfo") -> str | None:
                       f"Python with XLA_FLAGS={flag}",
                       RuntimeWarning, stacklevel=2)
     return flag
+
+
+def cpu_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def use_cpu_cores(jobs: int = 1, environ=None) -> int | None:
+    """Give XLA one CPU device per core (``--xla_force_host_platform_device_count``, appended
+    to ``XLA_FLAGS`` in ``environ``, default ``os.environ``), ``cores // jobs`` of them for
+    each of ``jobs`` processes, so that the optimiser's default ``devices="auto"`` shards
+    every generation over the cores.  Measured on 2 cores (BENCHMARKS.md, "Forced CPU
+    devices"): the generation of the main bench row runs 1.29x faster sharded over two
+    devices than on one.  Like :func:`cap_cpu_isa` it only counts before JAX's first
+    computation: after it (a command's ``main()`` called from Python) nothing is changed.
+    Nothing is added either when ``XLA_FLAGS`` already sets the device count, and
+    ``PKMJAX_CPU_DEVICES`` in the environment replaces ``cores // jobs`` (``1``: one
+    device).  Returns the device count set, or None."""
+    environ = os.environ if environ is None else environ
+    flags = environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return None
+    wanted = environ.get("PKMJAX_CPU_DEVICES", "").strip()
+    try:
+        n = int(wanted) if wanted else max(1, cpu_cores() // max(1, int(jobs)))
+    except ValueError:
+        raise ValueError(f"PKMJAX_CPU_DEVICES must be a whole number, got {wanted!r}") from None
+    if n < 1:
+        raise ValueError(f"PKMJAX_CPU_DEVICES must be >= 1, got {n}")
+    if n == 1:
+        return 1
+    if environ is os.environ and _backends_initialised():
+        return None  # too late for this process (e.g. a command's main() called in Python)
+    environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+    return n
 
 
 def _jaxlib_version() -> tuple:

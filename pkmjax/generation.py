@@ -16,7 +16,7 @@ from evosax.algorithms import CMA_ES, PSO
 from .compile import jit
 from .optimiser_config import FAILED_FITNESS, FitnessFn, OptimiserConfig, _is_int
 from .pso import AdaptivePSO
-from .sharding import sharded_fitness
+from .sharding import resolve_devices, sharded_fitness
 
 __all__ = ["OptimiserState", "GenerationRecord"]
 
@@ -107,7 +107,8 @@ def _make_algorithm(config: OptimiserConfig, n_dims: int):
 
 def _evaluate(fitness_fn: FitnessFn, population: jax.Array, fitness_args=(), devices=None):
     """Evaluate and sanitise: returns (raw (P,), safe (P,), aux)."""
-    if devices is not None:
+    devices = resolve_devices(devices)
+    if devices is not None and devices > 1:
         fitness_fn = sharded_fitness(fitness_fn, devices)
     out = fitness_fn(population, *fitness_args)
     if not (isinstance(out, tuple) and len(out) == 2):

@@ -48,18 +48,16 @@ class OptimiserConfig:
             at a bound becomes ``-pso_wall_reflection * v`` (0: absorbing wall, 1: elastic).
             Plain clipping with kept or zeroed velocity lets whole coordinates of the swarm
             collapse exactly onto a bound and stall there; a damped reflection avoids that.
-        devices: ``None`` (default) evaluates the swarm on the default device; an int k
-            shards the swarm axis of every fitness evaluation over the first k devices of
+        devices: ``"auto"`` (default) shards the swarm over every local device when
+            those are CPU devices and more than one (the command-line tools force one per
+            core, :func:`pkmjax.compile.use_cpu_cores`), else uses the default device;
+            ``None`` always evaluates the swarm on the default device; an int k shards the
+            swarm axis of every fitness evaluation over the first k devices of
             ``jax.devices()`` (a 1-D ``Mesh`` with axis ``"swarm"``, ``shard_map`` with
-            ``NamedSharding`` inputs; use ``len(jax.devices())`` for all).  A population that
-            k does not divide is padded with copies of its first particle, and the padding is
-            dropped before ``tell``, so results equal the unsharded ones.  Under
+            ``NamedSharding`` inputs).  A population that k does not divide is padded with
+            copies of its first particle, and the padding is dropped before ``tell``, so
+            results equal the unsharded ones (bit for bit on the CPU).  Under
             ``jax.distributed.initialize`` the devices are those of every process.
-            On the CPU, devices forced with ``--xla_force_host_platform_device_count``
-            share the cores, and at full size the sharded generation deadlocks in XLA's
-            CPU runtime (jaxlib 0.10.2: two LAPACK SVDs running at once, one per device,
-            never complete; BENCHMARKS.md, "Forced CPU devices"), so a warning is issued
-            there.
         swarms: k >= 1 independent swarms (or CMA-ES instances) of ``population_size``
             each, advanced together: every generation evaluates all k P points in one batched
             fitness call, and the best over all swarms is the result (a restart strategy
@@ -83,7 +81,7 @@ class OptimiserConfig:
     init_std: float = 0.3
     init_mean: float = 0.5
     pso_wall_reflection: float = 0.5
-    devices: int | None = None
+    devices: int | str | None = "auto"
     swarms: int = 1
     xla_fusion: bool = False
 
@@ -132,8 +130,10 @@ class OptimiserConfig:
                 and 0.0 <= self.pso_wall_reflection <= 1.0):
             raise ValueError(f"pso_wall_reflection must lie in [0, 1], "
                              f"got {self.pso_wall_reflection!r}")
-        if self.devices is not None and not (_is_int(self.devices) and self.devices >= 1):
-            raise ValueError(f"devices must be None or an int >= 1, got {self.devices!r}")
+        if not (self.devices is None or self.devices == "auto"
+                or (_is_int(self.devices) and self.devices >= 1)):
+            raise ValueError(f"devices must be 'auto', None or an int >= 1, got "
+                             f"{self.devices!r}")
         if not (_is_int(self.swarms) and self.swarms >= 1):
             raise ValueError(f"swarms must be an int >= 1, got {self.swarms!r}")
         if not isinstance(self.xla_fusion, bool):

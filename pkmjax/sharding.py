@@ -4,15 +4,23 @@ for a population the devices do not divide); :class:`pkmjax.optimise.OptimiserCo
 ``devices`` turns it on."""
 from __future__ import annotations
 
-import warnings
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .optimiser_config import FitnessFn
 
-__all__ = ["swarm_mesh", "sharded_fitness"]
+__all__ = ["swarm_mesh", "sharded_fitness", "resolve_devices"]
+
+
+def resolve_devices(devices):
+    """The device count of an :class:`~pkmjax.optimise.OptimiserConfig` ``devices`` value:
+    ``"auto"`` -> every local device if they are CPU devices and more than one, else None;
+    None and ints unchanged."""
+    if devices != "auto":
+        return devices
+    n = jax.local_device_count()
+    return n if n > 1 and jax.devices()[0].platform == "cpu" else None
 
 
 def swarm_mesh(n_devices: int):
@@ -22,12 +30,6 @@ def swarm_mesh(n_devices: int):
         raise ValueError(f"devices={n_devices} but only {len(devs)} devices are visible "
                          f"({devs[0].platform}); on CPU, XLA_FLAGS="
                          f"--xla_force_host_platform_device_count={n_devices} fakes more")
-    if n_devices > 1 and devs[0].platform == "cpu":
-        warnings.warn(f"sharding the swarm over {n_devices} forced CPU devices: they share the "
-                      "cores, and at full size XLA's CPU runtime has deadlocked "
-                      "running such programs (concurrent LAPACK SVDs; pkmjax BENCHMARKS.md, "
-                      "'Forced CPU devices')", RuntimeWarning,
-                      stacklevel=2)
     return jax.sharding.Mesh(np.array(devs[:n_devices]), ("swarm",))
 
 

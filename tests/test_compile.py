@@ -173,3 +173,32 @@ def test_ynn_option_opt_in_where_xla_accepts_it(monkeypatch):
     monkeypatch.setenv("PKMJAX_XLA_YNN", "1")
     assert (key in C.compiler_options()) == C.xla_accepts(C.CPU_YNN_OPTIONS)
     assert C.compiler_options()["xla_disable_hlo_passes"] == "fusion"
+
+
+def test_use_cpu_cores_forces_one_device_per_core(monkeypatch):
+    """cores // jobs devices through XLA_FLAGS; an existing device count and
+    PKMJAX_CPU_DEVICES win; one device adds nothing; bad values raise."""
+    from pkmjax import compile as C
+    monkeypatch.setattr(C, "cpu_cores", lambda: 4)
+    env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
+    assert C.use_cpu_cores(1, env) == 4
+    assert env["XLA_FLAGS"] == "--xla_cpu_max_isa=AVX2 --xla_force_host_platform_device_count=4"
+    assert C.use_cpu_cores(1, env) is None  # already set
+    env = {}
+    assert C.use_cpu_cores(2, env) == 2 and "device_count=2" in env["XLA_FLAGS"]
+    env = {}
+    assert C.use_cpu_cores(4, env) == 1 and env == {}  # one device: nothing to force
+    env = {"PKMJAX_CPU_DEVICES": "3"}
+    assert C.use_cpu_cores(1, env) == 3 and "device_count=3" in env["XLA_FLAGS"]
+    for bad in ("two", "0"):
+        with pytest.raises(ValueError, match="PKMJAX_CPU_DEVICES"):
+            C.use_cpu_cores(1, {"PKMJAX_CPU_DEVICES": bad})
+
+
+def test_auto_devices_shard_only_over_several_cpu_devices():
+    """devices='auto' (the optimiser's default) is unsharded on this one-device test process;
+    None and ints pass through."""
+    from pkmjax.sharding import resolve_devices
+    expected = jax.local_device_count() if jax.local_device_count() > 1 else None
+    assert resolve_devices("auto") == expected
+    assert resolve_devices(None) is None and resolve_devices(3) == 3

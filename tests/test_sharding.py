@@ -41,7 +41,7 @@ def test_sharded_generation_equals_unsharded(sharded_results, P):
 
 
 def test_devices_validation():
-    with pytest.raises(ValueError, match="devices must be None or an int >= 1"):
+    with pytest.raises(ValueError, match="devices must be .auto., None or an int >= 1"):
         optimise.OptimiserConfig(devices=0)
     with pytest.raises(ValueError, match="only 1 devices are visible.*force_host_platform"):
         optimise.swarm_mesh(64)

@@ -35,6 +35,23 @@ def cache_dir(tmp_path_factory):
     return jax.config.jax_compilation_cache_dir or str(tmp_path_factory.mktemp("jax_cache"))
 
 
+def _children(pid):
+    """The child processes of pid (Linux /proc)."""
+    try:
+        return [int(c) for t in Path(f"/proc/{pid}/task").iterdir()
+                for c in (t / "children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid):
+    """pid exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def _rows(path):
     with open(path) as f:
         return list(csv.DictReader(f))
@@ -94,12 +111,37 @@ def test_merge_refuses_incomplete_or_foreign_parts(tmp_path, cache_dir):
         ts.main(STUDY + ["--out", str(out), "--merge"])
 
 
-def test_sigkill_at_random_moment_then_resume(reference, tmp_path, cache_dir):
+def test_jobs_two_equal_jobs_one(reference, tmp_path, cache_dir):
+    """--jobs 2 (two worker processes): the same files, rows in the study's order, and the
+    same numbers as the single-process reference."""
+    out = tmp_path / "jobs2"
+    assert ts.main(STUDY + ["--out", str(out), "--jobs", "2", "--cache-dir", cache_dir]) == 0
+    rows, ref = _rows(out / "results.csv"), _rows(reference / "results.csv")
+    assert _comparable(rows) == _comparable(ref)
+    assert [r["repetition"] for r in rows] == [r["repetition"] for r in ref]
+    for key in _comparable(ref):
+        a = json.loads((out / "runs" / f"{key}.json").read_text())
+        b = json.loads((reference / "runs" / f"{key}.json").read_text())
+        assert a["u"] == b["u"] and a["fitness_last"] == b["fitness_last"]
+    with pytest.raises(ValueError, match="--jobs must be >= 1"):
+        ts.main(STUDY + ["--out", str(out), "--jobs", "0"])
+
+
+def test_interleave_by_robot():
+    from experiments.study_workers import interleave_by_robot
+    runs = [("I", 0, 0), ("I", 0, 1), ("II", 0, 0), ("III", 0, 0), ("III", 30, 0)]
+    assert interleave_by_robot(runs) == [("I", 0, 0), ("II", 0, 0), ("III", 0, 0),
+                                         ("I", 0, 1), ("III", 30, 0)]
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_sigkill_at_random_moment_then_resume(reference, tmp_path, cache_dir, jobs):
     """Kill the sweep process (SIGKILL) at a random moment inside the study, restart it with
-    the same output directory, and compare with the uninterrupted reference."""
+    the same output directory, and compare with the uninterrupted reference; with --jobs 2
+    the workers die with the killed parent."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "experiments.tilt_sweep"] + STUDY + ["--out", str(out),
-                                                                        "--cache-dir", cache_dir]
+    cmd = [sys.executable, "-m", "experiments.tilt_sweep"] + STUDY + [
+        "--out", str(out), "--cache-dir", cache_dir, "--jobs", jobs]
     ref_rows = _rows(reference / "results.csv")
     per_run = min(float(r["wall_s"]) for r in ref_rows)  # run 0 includes compilation
     rng = random.Random(int(os.environ.get("PKMJAX_KILL_SEED", time.time_ns() % 2**32)))
@@ -116,9 +158,14 @@ def test_sigkill_at_random_moment_then_resume(reference, tmp_path, cache_dir):
         time.sleep(0.05)
     time.sleep(extra)
     killed = p.poll() is None
+    workers = _children(p.pid)
     if killed:
         os.kill(p.pid, signal.SIGKILL)
     p.wait(timeout=60)
+    deadline = time.time() + 30
+    while time.time() < deadline and any(map(_alive, workers)):
+        time.sleep(0.1)
+    assert not any(map(_alive, workers)), "a worker outlived the killed study"
     n_before = len(_rows(out / "results.csv")) if (out / "results.csv").exists() else 0
     assert n_before <= len(ref_rows)
     # the interrupted state is intact: a parseable csv, no temporary file left as results

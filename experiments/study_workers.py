@@ -1,0 +1,105 @@
+"""Whole optimisation runs of a study in N worker processes (``--jobs N``).
+
+Each worker is a fresh process (``spawn``: JAX is not fork-safe) with its own JAX runtime on
+cores / N CPU devices (one on 2 cores with 2 jobs); it builds a robot's fitness the first time it gets one of that robot's runs
+and keeps it.  The parent process stays the only writer of the study's files: it receives
+each finished run's (row, record) and stores it exactly as a single-process study does, so
+resume, shards and merge behave the same, and a run's numbers do not depend on which process
+ran it (same seed, same program).
+
+Runs are handed out interleaved by robot (I, II, III, IV, I, II, ...): the workers' first
+runs are then of different robots, each robot's generation program is compiled by one worker
+and the others load it from the persistent compilation cache when they get to that robot.
+
+Workers die with the parent (Linux ``PR_SET_PDEATHSIG``): a study killed with SIGKILL leaves
+no orphaned worker computing a run nobody will store.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import signal
+
+__all__ = ["interleave_by_robot", "run_in_workers"]
+
+_WORKER: dict = {}
+
+
+def interleave_by_robot(runs):
+    """The runs [(robot, angle, rep), ...] reordered round-robin over the robots (each robot's
+    runs keep their order)."""
+    by_robot: dict = {}
+    for r in runs:
+        by_robot.setdefault(r[0], []).append(r)
+    queues = list(by_robot.values())
+    out = []
+    while any(queues):
+        for q in queues:
+            if q:
+                out.append(q.pop(0))
+    return out
+
+
+def _die_with_parent():
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: a killed study may leave workers running
+        pass
+
+
+def _init(settings: dict, cache_dir: str, refine_steps: int, jobs: int):
+    _die_with_parent()
+    from experiments.study_io import init_jax
+    init_jax(cache_dir, jobs=jobs)  # cores / jobs CPU devices (one each on 2 cores, 2 jobs)
+    _WORKER.update(settings=settings, refine=refine_steps, fitness={}, task={}, refiner={})
+
+
+def _run(robot: str, angle: float, rep: int):
+    """One run in a worker: (row, record) as :func:`experiments.tilt_sweep.one_run`."""
+    from experiments import tilt_sweep as ts
+    from pkmjax import fitness as F
+    from pkmjax import paper
+    st = _WORKER["settings"]
+    if robot not in _WORKER["fitness"]:
+        _WORKER["fitness"][robot] = F.make_fitness(
+            paper.design_space(robot, st["scenario"], collision=st.get("collision")), None,
+            st["scenario"])
+    if angle not in _WORKER["task"]:
+        _WORKER["task"][angle] = F.make_task(angle, st["scenario"], ts=st["ts"])
+    fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]
+    row, record = ts.one_run(fitness, task, robot, angle, rep, st,
+                             log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
+    if _WORKER["refine"]:
+        if robot not in _WORKER["refiner"]:
+            from pkmjax.refine import make_refiner
+            _WORKER["refiner"][robot] = make_refiner(robot, st["scenario"])
+        row, record = ts.refine_run(_WORKER["refiner"][robot], task, row, record,
+                                    _WORKER["refine"])
+    return row, record
+
+
+def run_in_workers(todo, jobs: int, settings: dict, cache_dir: str, refine_steps: int,
+                   on_result):
+    """Run ``todo`` [(robot, angle, rep), ...] in ``jobs`` worker processes, calling
+    ``on_result(robot, angle, rep, row, record)`` in this process as each run finishes (in
+    completion order).  A failing run raises here after the runs already finished were
+    stored; the other workers are stopped."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    order = interleave_by_robot(todo)
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(order)) or 1, mp_context=ctx,
+                                initializer=_init,
+                                initargs=(settings, cache_dir or "", refine_steps, jobs)) as pool:
+        futures = {pool.submit(_run, *r): r for r in order}
+        try:
+            for f in cf.as_completed(futures):
+                robot, angle, rep = futures[f]
+                row, record = f.result()
+                on_result(robot, angle, rep, row, record)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
