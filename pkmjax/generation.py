@@ -11,12 +11,11 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-from evosax.algorithms import CMA_ES, PSO
 
 from .compile import jit
 from .optimiser_config import FAILED_FITNESS, FitnessFn, OptimiserConfig, _is_int
 from .pso import AdaptivePSO
-from .sharding import resolve_devices, sharded_fitness
+from .sharding import replicated, resolve_devices, sharded_fitness
 
 __all__ = ["OptimiserState", "GenerationRecord"]
 
@@ -79,6 +78,9 @@ def _dtype():
 
 def _make_algorithm(config: OptimiserConfig, n_dims: int):
     """evosax algorithm object and its params for ``config``."""
+    # imported here: evosax creates arrays when imported, which starts JAX's backends, and
+    # `import pkmjax` must not (XLA_FLAGS set after it, e.g. by cap_cpu_isa, would not count)
+    from evosax.algorithms import CMA_ES, PSO
     dummy = jnp.zeros((n_dims,), _dtype())
     if config.method == "pso":
         algo = AdaptivePSO(config.population_size, n_dims)
@@ -204,9 +206,10 @@ def _fresh_state(seed, fitness_args, *, fitness_fn, config, n_dims):
     # lax.scan), so strengthen every leaf now.
     es_state = jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.result_type(a)), es_state)
     aux0 = _aux_template(fitness_fn, config, n_dims, fitness_args)
-    return OptimiserState(es_state, key, jnp.full((n_dims,), 0.5, _dtype()),
-                          jnp.asarray(jnp.inf, _dtype()), aux0, jnp.asarray(-1, jnp.int32),
-                          jnp.asarray(True))
+    return replicated(OptimiserState(es_state, key, jnp.full((n_dims,), 0.5, _dtype()),
+                                     jnp.asarray(jnp.inf, _dtype()), aux0,
+                                     jnp.asarray(-1, jnp.int32), jnp.asarray(True)),
+                      resolve_devices(config.devices))
 
 
 def _per_swarm(config: OptimiserConfig, fn, key, *args):
@@ -261,7 +264,8 @@ def _step_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_
     best_x, best_f, best_aux = _update_best(
         (state.best_x, state.best_fitness, state.best_aux), population, safe, aux)
     gen = state.generation + 1
-    new_state = OptimiserState(es_told, key, best_x, best_f, best_aux, gen, jnp.asarray(False))
+    new_state = replicated(OptimiserState(es_told, key, best_x, best_f, best_aux, gen,
+                                          jnp.asarray(False)), resolve_devices(config.devices))
     return new_state, GenerationRecord(gen, population, raw, aux, best_f)
 
 

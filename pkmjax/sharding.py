@@ -10,7 +10,7 @@ import numpy as np
 
 from .optimiser_config import FitnessFn
 
-__all__ = ["swarm_mesh", "sharded_fitness", "resolve_devices"]
+__all__ = ["swarm_mesh", "sharded_fitness", "resolve_devices", "replicated"]
 
 
 def resolve_devices(devices):
@@ -56,3 +56,15 @@ def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
         return jax.tree.map(lambda v: v[:P], (raw, aux))
 
     return f
+
+
+def replicated(tree, n_devices):
+    """``tree`` (inside ``jit``) constrained to be replicated over the swarm mesh of
+    ``n_devices``, or unchanged for None or 1.  The optimiser state leaves every compiled
+    step with this sharding, and the fresh state too, so the step sees the same input
+    shardings in every generation and compiles once (a single-device first state and a
+    mesh-sharded second one would compile the step twice)."""
+    if n_devices is None or n_devices <= 1:
+        return tree
+    from jax.sharding import NamedSharding, PartitionSpec as PS
+    return jax.lax.with_sharding_constraint(tree, NamedSharding(swarm_mesh(n_devices), PS()))

@@ -202,3 +202,16 @@ def test_auto_devices_shard_only_over_several_cpu_devices():
     expected = jax.local_device_count() if jax.local_device_count() > 1 else None
     assert resolve_devices("auto") == expected
     assert resolve_devices(None) is None and resolve_devices(3) == 3
+
+
+def test_import_starts_no_backend():
+    """`import pkmjax` (and its modules' imports: evosax, optax) computes nothing, so that
+    cap_cpu_isa and use_cpu_cores called after it still reach XLA."""
+    code = ("import pkmjax, pkmjax.optimise, pkmjax.fitness\n"
+            "from pkmjax.compile import _backends_initialised, use_cpu_cores\n"
+            "assert not _backends_initialised()\n"
+            "import os; os.environ['PKMJAX_CPU_DEVICES'] = '2'; use_cpu_cores()\n"
+            "import jax; assert len(jax.devices()) == 2, jax.devices()\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
+    assert r.returncode == 0, r.stderr[-2000:]
