@@ -147,6 +147,9 @@ def main(argv=None) -> int:
                              f"its file with --space")
         robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
         scenario = st.get("scenario", "paper")
+        if st.get("sections"):
+            raise ValueError(f"{run}: a run with nested cross-sections (--sections nested); "
+                             f"exporting its chosen tubes is not supported yet")
         space = paper.design_space(robot, scenario, collision=st.get("collision"))
         task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
         what = f"{space.label}, tilt {tilt:g} deg"

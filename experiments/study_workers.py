@@ -60,12 +60,10 @@ def _run(robot: str, angle: float, rep: int):
     """One run in a worker: (row, record) as :func:`experiments.tilt_sweep.one_run`."""
     from experiments import tilt_sweep as ts
     from pkmjax import fitness as F
-    from pkmjax import paper
     st = _WORKER["settings"]
     if robot not in _WORKER["fitness"]:
-        _WORKER["fitness"][robot] = F.make_fitness(
-            paper.design_space(robot, st["scenario"], collision=st.get("collision")), None,
-            st["scenario"])
+        _WORKER["fitness"][robot] = F.make_fitness(ts.design_space(robot, st), None,
+                                                   st["scenario"])
     if angle not in _WORKER["task"]:
         _WORKER["task"][angle] = F.make_task(angle, st["scenario"], ts=st["ts"])
     fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]

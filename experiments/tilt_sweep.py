@@ -70,6 +70,14 @@ def parse_args(argv=None):
     p.add_argument("--collision", action="store_true",
                    help="add the collision stages (self-collision of capsules along the links, "
                         "pkmjax.collision) to the published ladder")
+    p.add_argument("--sections", choices=("fixed", "nested", "joint"), default="fixed",
+                   help="link tubes: fixed (the scenario's tube, as published), nested (every "
+                        "design reaching the stress stage gets its best tubes, "
+                        "pkmjax.cross_section) or joint (the tubes are design variables)")
+    p.add_argument("--section-classes", choices=("single", "per-joint"), default="single",
+                   help="nested or joint sections: one tube for all links, or one per joint")
+    p.add_argument("--section-objective", choices=("energy", "mass"), default="energy",
+                   help="what the nested cross-section design minimises")
     p.add_argument("--scenario", default="paper", help="paper (default) or paper-text")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="output directory (default results/tilt_sweep[_quick])")
@@ -120,6 +128,9 @@ def validate(a):
     if a.refine and a.collision:
         raise ValueError("--refine does not include the collision stages yet: leave out "
                          "--refine or --collision")
+    if a.refine and a.sections != "fixed":
+        raise ValueError("--refine does not include the nested cross-section design yet: "
+                         "leave out --refine or --sections nested")
     a.shard_index = None
     if a.shard is not None:
         a.shard_index, a.shard_count = parse_shard(a.shard)
@@ -153,7 +164,33 @@ def study_settings(a) -> dict:
         s["swarms"] = a.swarms
     if a.collision:
         s["collision"] = True
+    if a.sections != "fixed":
+        s["sections"] = dict(mode=a.sections, classes=a.section_classes,
+                             objective=a.section_objective)
     return s
+
+
+def section_design(settings: dict):
+    """The study's :class:`pkmjax.cross_section.SectionDesign`, or None (fixed tubes)."""
+    sec = settings.get("sections")
+    if sec is None:
+        return None
+    from pkmjax import cross_section as CS
+    make = CS.single_class if sec["classes"] == "single" else CS.per_joint_classes
+
+    def design(n_joints):
+        return CS.SectionDesign(make(n_joints), mode=sec["mode"], objective=sec["objective"])
+    return design
+
+
+def design_space(robot: str, settings: dict):
+    """The design space of paper robot ``robot`` under the study's settings."""
+    from pkmjax import paper
+    space = paper.design_space(robot, settings["scenario"], collision=settings.get("collision"))
+    design = section_design(settings)
+    if design is None:
+        return space
+    return space.replace(sections=design(space.chain.n_joints).validate(space.chain.n_joints))
 
 
 def write_results(path: Path, rows: list[dict]):
@@ -278,7 +315,8 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
                   physical=phys, q_start=np.asarray(d.q_start).tolist(),
                   history_best=np.asarray(res.history_best).tolist(),
                   fitness_first=fit_all[0].tolist(), fitness_last=fit_all[-1].tolist(),
-                  stages_last=np.asarray(res.aux.stage[-1]).tolist())
+                  stages_last=np.asarray(res.aux.stage[-1]).tolist(),
+                  tubes_m=np.asarray(d.tubes).tolist())
     return row, record
 
 
@@ -382,10 +420,8 @@ def main(argv=None):
     n_new = 0
     best = {}
     order = [rob for rob in settings["robots"] if any(r[0] == rob for r in todo)]
-    from pkmjax import paper
-    fitnesses = {rob: F.make_fitness(paper.design_space(rob, settings["scenario"],
-                                                        collision=settings.get("collision")),
-                                     None, settings["scenario"]) for rob in order}
+    fitnesses = {rob: F.make_fitness(design_space(rob, settings), None, settings["scenario"])
+                 for rob in order}
     tasks = {}
     for (rob, angle, _) in todo:
         if angle not in tasks:

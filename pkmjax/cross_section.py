@@ -30,13 +30,15 @@ import jax
 import jax.numpy as jnp
 
 from . import dynamics as D
+from . import linalg
 from . import mass as M
 from . import regressor as RG
 from .robot import ParallelRobot
 
-__all__ = ["SectionSpace", "per_joint_classes", "single_class", "tube_properties",
+__all__ = ["SectionDesign", "SectionSpace", "per_joint_classes", "single_class", "tube_properties",
            "sections_from_unit", "tube_directions", "SectionModel", "section_model",
-           "SectionValues", "section_values", "SectionResult", "optimise_sections"]
+           "SectionValues", "section_values", "SectionResult", "optimise_sections",
+           "joint_tubes", "with_tubes", "nested_sections"]
 
 
 class SectionSpace(NamedTuple):
@@ -258,8 +260,11 @@ def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
         keep = ~held[:, None] & ~held[None, :]
         H = jnp.where(keep, H, jnp.eye(n, dtype=dt))
         scale = jnp.maximum(jnp.max(jnp.abs(jnp.diag(H))), 1e-30)
-        newton = jax.vmap(lambda lam: jnp.linalg.solve(
-            H + lam * scale * jnp.eye(n, dtype=dt), -g))(damping)  # (5, n)
+        # one unrolled LU per shift (pkmjax.linalg: no LAPACK call, see pkmjax.singular)
+        shifted = H[None] + (damping * scale)[:, None, None] * jnp.eye(n, dtype=dt)
+        rows = tuple(tuple(shifted[:, i, j] for j in range(n)) for i in range(n))
+        newton = jnp.stack(linalg.solve(rows, tuple(-g[i] + 0 * damping for i in range(n))),
+                           -1)  # (5, n)
         steepest = -g / jnp.maximum(jnp.max(jnp.abs(g)), 1e-300)
         dirs = jnp.concatenate([newton, steepest[None]])
         dirs = jnp.where(jnp.isfinite(dirs), dirs, 0.0)
@@ -273,3 +278,56 @@ def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
     (u, _), hist = jax.lax.scan(step, (u0, jnp.asarray(barrier, dt)), jnp.arange(steps))
     v = values(u)
     return SectionResult(sections_from_unit(space, u), v, v.stress_ratio <= 1.0, u, hist)
+
+
+class SectionDesign(NamedTuple):
+    """How a synthesis chooses the link tubes (a :class:`~pkmjax.design.DesignSpace` field).
+
+    Attributes:
+      space: the tube classes and bounds (:class:`SectionSpace`).
+      mode: 'nested': every design that reaches the stress stage (stage 10) gets the tubes
+        of :func:`optimise_sections` for its motion, and its stages 10 onwards, objective
+        and limits are those of the robot with these tubes; 'joint': each class's outer
+        diameter and wall are variables of the design (appended to its vector), optimised
+        by the outer optimiser with the rest.
+      objective: what the inner optimisation minimises, 'energy' or 'mass' (nested).
+      steps: its barrier steps (nested).
+    """
+    space: SectionSpace
+    mode: str = "nested"
+    objective: str = "energy"
+    steps: int = 60
+
+    def validate(self, n_joints: int) -> "SectionDesign":
+        if self.mode not in ("nested", "joint"):
+            raise ValueError(f"SectionDesign.mode must be 'nested' or 'joint', got "
+                             f"{self.mode!r}")
+        if self.objective not in ("energy", "mass"):
+            raise ValueError(f"SectionDesign.objective must be 'energy' or 'mass', got "
+                             f"{self.objective!r}")
+        if not (isinstance(self.steps, int) and self.steps >= 1):
+            raise ValueError(f"SectionDesign.steps must be an int >= 1, got {self.steps!r}")
+        self.space.validate(n_joints)
+        return self
+
+
+def joint_tubes(space: SectionSpace, tubes):
+    """Per joint index: (diameter (n,), wall (n,)) [m] of the class tubes (C, 2)."""
+    cls = jnp.asarray(space.link_class)
+    return tubes[cls, 0], tubes[cls, 1]
+
+
+def with_tubes(robot: ParallelRobot, space: SectionSpace, tubes,
+               mm: M.MassModel = M.PUBLISHED) -> ParallelRobot:
+    """``robot`` with its links' inertia those of the tubes (C, 2) of their classes."""
+    lm, lc, li = M.tube_inertia(robot, mm, *joint_tubes(space, tubes))
+    return robot.replace(link_mass=lm, link_com=lc, link_inertia=li)
+
+
+def nested_sections(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFactors,
+                    design: SectionDesign, dt, yield_strength,
+                    mm: M.MassModel = M.PUBLISHED) -> SectionResult:
+    """The inner optimisation of the nested mode for one design along its motion."""
+    model = section_model(robot, motion, kin, design.space, dt, mm)
+    return optimise_sections(model, design.space, yield_strength, design.objective,
+                             steps=design.steps, mm=mm)

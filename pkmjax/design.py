@@ -36,6 +36,7 @@ import numpy as np
 
 from . import mass as M
 from . import robot as R
+from .cross_section import SectionDesign, sections_from_unit, with_tubes
 from .collision import CollisionModel, collision_model
 from .couplings import base_coupling, platform_coupling
 
@@ -127,6 +128,10 @@ class DesignSpace:
         collision: :class:`pkmjax.collision.CollisionModel` of the collision stages
             (self-collision, installation space, obstacles), or None: the published
             ladder without them.
+        sections: :class:`pkmjax.cross_section.SectionDesign`: the link tubes chosen per
+            design by the nested cross-section optimisation (mode 'nested') or as design
+            variables D_<class>, wall_<class> (mode 'joint'), or None: the mass model's
+            tube.
     """
 
     name: str
@@ -150,6 +155,7 @@ class DesignSpace:
     qd_max_revolute: float
     qd_max_prismatic: float
     collision: CollisionModel | None = None
+    sections: SectionDesign | None = None
 
     @classmethod
     def create(cls, chain="RRRS", *, free=None, actuated=None, base="G1", platform="P1",
@@ -158,7 +164,7 @@ class DesignSpace:
                n_legs=6, mass_model=M.PUBLISHED, world_pos=(0.0, 0.0, 0.0),
                gravity=(0.0, 0.0, -9.81), prismatic_limits=(-0.5, 100.0),
                qd_max_revolute=8.0, qd_max_prismatic=5.0, collision=CollisionModel(),
-               name=None, label=None):
+               sections=None, name=None, label=None):
         """A validated design space.
 
         Args:
@@ -237,7 +243,8 @@ class DesignSpace:
                    qd_max_revolute=float(qd_max_revolute),
                    qd_max_prismatic=float(qd_max_prismatic),
                    collision=(None if collision is None else collision_model(
-                       **(collision if isinstance(collision, dict) else collision._asdict()))))
+                       **(collision if isinstance(collision, dict) else collision._asdict()))),
+                   sections=None if sections is None else sections.validate(n))
 
     def replace(self, **kw) -> "DesignSpace":
         return dataclasses.replace(self, **kw)
@@ -265,6 +272,12 @@ class DesignSpace:
         rows += [("r_base", *self.r_base), ("r_plf", *self.r_plf)]
         rows += [(nm, lo, hi) for nm, _, lo, hi in self._coupling_variables()]
         rows += list(self.free)
+        if self.sections is not None and self.sections.mode == "joint":
+            # the tubes as variables: outer diameter in m, the wall as the fraction of its
+            # admissible range (pkmjax.cross_section.sections_from_unit)
+            sp = self.sections.space
+            for nm in sp.class_names:
+                rows += [(f"D_{nm}", *sp.diameter), (f"wall_{nm}", 0.0, 1.0)]
         return rows
 
     @property
@@ -333,7 +346,22 @@ class DesignSpace:
         robot = robot.replace(dh_alpha=tile(al), dh_a=tile(a), dh_d=tile(d), dh_theta=tile(th),
                               q_min=tile(q_min), q_max=tile(q_max),
                               qd_max=tile(jnp.asarray(qd_max)))
-        return M.with_mass_model(robot, phys["r_plf"], self.mass_model)
+        robot = M.with_mass_model(robot, phys["r_plf"], self.mass_model)
+        tubes = self.tubes(phys)
+        if tubes is None:
+            return robot
+        return with_tubes(robot, self.sections.space, tubes, self.mass_model)
+
+    def tubes(self, phys: dict):
+        """The tubes (C, 2) (outer diameter, wall; m) that the design variables ``phys``
+        choose (joint cross-section design), else None."""
+        if self.sections is None or self.sections.mode != "joint":
+            return None
+        sp = self.sections.space
+        (d0, d1) = sp.diameter
+        unit = jnp.stack([jnp.stack([(phys[f"D_{nm}"] - d0) / (d1 - d0), phys[f"wall_{nm}"]])
+                          for nm in sp.class_names])
+        return sections_from_unit(sp, unit)
 
     def to_robot(self, u) -> R.ParallelRobot:
         """The robot of normalised design u (n,): pure jnp, vmappable."""

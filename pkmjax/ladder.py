@@ -149,6 +149,9 @@ class Diagnostics(NamedTuple):
     # smallest gap between checked bodies (and obstacles) over the corners and the
     # trajectory, m (negative: overlap); 0 without a collision model
     collision_distance: jax.Array
+    # (C, 2) outer diameter and wall [m] of each link class's tube: the mass model's tube
+    # (C = 1), or those the nested cross-section design chose (pkmjax.cross_section)
+    tubes: jax.Array
 
 
 def _ladder(flags, values, objective, ids):
@@ -168,12 +171,19 @@ def _band_value(lo, hi, scale, rho):
     return lo + (hi - lo) * frac
 
 
+def _tubes(sc: Scenario, tubes, dtype):
+    if tubes is None:
+        return jnp.asarray([[sc.mass_model.tube_diameter, sc.mass_model.tube_wall]], dtype)
+    return jnp.asarray(tubes, dtype)
+
+
 def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: KinematicStage,
-                   ds: DynamicStage, first_failure, collision=None) -> Diagnostics:
+                   ds: DynamicStage, first_failure, collision=None, tubes=None) -> Diagnostics:
     """Masked hierarchy: the fitness of the first violated stage (the ten stages, with the
     collision stages where ``collision`` = (corner :class:`~pkmjax.collision.CollisionState`,
     trajectory CollisionState, depth scale) is given, then the limits on physical values),
-    else the scalar objective (the paper's: energy)."""
+    else the scalar objective (the paper's: energy).  ``tubes`` (C, 2): the link tubes
+    (default: the scenario's tube)."""
     rhos = list(cs.rho) + [ks.frac5, ks.rho6, ks.rho7, ks.frac8, jnp.log(ds.max_cond),
                            ds.stress_ratio - 1.0]
     flags = list(cs.flags) + list(ks.flags) + [ds.max_cond > lim.cond_limit, ds.stress_ratio > 1.0]
@@ -202,7 +212,8 @@ def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: Kinema
                        active_velocity=ks.active_velocity,
                        chain_length=jnp.max(jnp.sum(mass.tube_lengths(robot), -1)),
                        joint_range=jnp.max(revolute * ks.ranges),
-                       collision_distance=distance)
+                       collision_distance=distance,
+                       tubes=_tubes(sc, tubes, ds.energy.dtype))
     lim_flags, lim_values = limit_stages(diag, lim.objective_limits)
     ids = [s for s, *_ in rows] + [len(STAGES) + 1 + i for i in range(len(lim_flags))]
     fitness, stage = _ladder(flags + lim_flags, values + lim_values,

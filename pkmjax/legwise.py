@@ -99,12 +99,13 @@ def trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol) -> LegwiseSolu
     return LegwiseSolution(q, qd, qdd, ev, fac, first_fail)
 
 
-def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section):
+def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section,
+                                with_cond: bool = True):
     """Inverse dynamics, cut wrenches and link stress along the trajectory (as
     :func:`pkmjax.fitness.stage_dynamics`), leg-major.  section: (A0, W) of the link tubes
     (:func:`pkmjax.mass.tube_section`).  Returns (cond (T,) of J^-1, sigma (m, n) largest link
     stress (eq. 29), power (T,) DC-link power (eq. 19), drive_power (T, m), largest
-    |actuator force| ())."""
+    |actuator force| ()); cond is None without ``with_cond``."""
     xs = tuple(S.from_last(v) for v in (x, xd, xdd))
     g0 = D.gravity_base(robot)
 
@@ -122,19 +123,28 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
 
     def wrench_leg(ev_leg, leg_leg, tau_a_leg):
         _, _, jf, jm = D.cut_wrenches_soa(ev_leg, leg_leg, tau_a_leg)
-        A0, W = section
+        n = len(jf)
+        A0, W = (jnp.broadcast_to(v, (n,)) for v in section)
         # eq. (29) at the proximal end of every link, largest along the trajectory
         # (non-finite stresses count as infinite, as in pkmjax.fitness.stage_dynamics)
-        stress = lambda f, mo: D.link_stress(jnp.stack(f, -1), jnp.stack(mo, -1), A0, W)
+        stress = lambda f, mo, a, w: D.link_stress(jnp.stack(f, -1), jnp.stack(mo, -1), a, w)
         return jnp.stack([jnp.max(jnp.where(jnp.isfinite(s), s, jnp.inf))
-                          for s in map(stress, jf, jm)])
+                          for s in map(stress, jf, jm, A0, W)])
 
     sigma = jax.vmap(wrench_leg)(sol.ev, leg_dyn, tau_a)  # (m, n)
     qd_a = sum(e[:, None] * v for e, v in zip(legs[4], sol.qd))  # (m, T)
     drive_power = (tau_a * qd_a).T  # (T, m)
     tau_max = jnp.max(jnp.where(jnp.isfinite(tau_a), jnp.abs(tau_a), jnp.inf))
-    return (D.condition_number_soa(Jinv), sigma, jnp.sum(drive_power, axis=-1), drive_power,
-            tau_max)
+    cond = D.condition_number_soa(Jinv) if with_cond else None
+    return cond, sigma, jnp.sum(drive_power, axis=-1), drive_power, tau_max
+
+
+def sample_major_motion(sol: LegwiseSolution, x, xd, xdd) -> D.MotionSoA:
+    """The solution's motion with the samples first (tuples over joints of (T, m)), as the
+    sample-major kernels (:func:`pkmjax.dynamics.inverse_dynamics_soa`) take it."""
+    t = lambda v: tuple(c.T for c in v)
+    return D.MotionSoA(t(sol.q), t(sol.qd), t(sol.qdd),
+                       *(S.from_last(v) for v in (x, xd, xdd)))
 
 
 def joint_trajectory(v):

@@ -32,10 +32,11 @@ PUBLISHED = MassModel()
 PAPER_TEXT = MassModel(tube_diameter=13e-3, tube_wall=0.8e-3, plf_radius_factor=1.0)
 
 
-def tube_section(mm: MassModel):
-    """(A0, W): cross-section area and section modulus of the tube (eq. 29)."""
-    R = mm.tube_diameter / 2
-    ri = R - mm.tube_wall
+def tube_section(mm: MassModel, diameter=None, wall=None):
+    """(A0, W): cross-section area and section modulus of the tube (eq. 29), of the mass
+    model's tube or of tubes of outer ``diameter`` and ``wall`` (arrays, e.g. per joint)."""
+    R = (mm.tube_diameter if diameter is None else diameter) / 2
+    ri = R - (mm.tube_wall if wall is None else wall)
     A0 = jnp.pi * (R**2 - ri**2)
     W = jnp.pi / 4 * (R**4 - ri**4) / R
     return A0, W
@@ -55,14 +56,16 @@ def tube_lengths(robot: ParallelRobot):
     return jnp.sqrt(jnp.sum(off**2, -1) + 1e-30) * (jnp.sum(off**2, -1) > 0)
 
 
-def tube_inertia(robot: ParallelRobot, mm: MassModel = PUBLISHED):
+def tube_inertia(robot: ParallelRobot, mm: MassModel = PUBLISHED, diameter=None, wall=None):
     """Inertial parameters of the leg links as tubes: mass (..., m, n), centre of mass
-    (..., m, n, 3) in the joint frame, inertia about the centre of mass (..., m, n, 3, 3)."""
+    (..., m, n, 3) in the joint frame, inertia about the centre of mass (..., m, n, 3, 3).
+    The tubes are the mass model's, or of outer ``diameter`` and ``wall`` (arrays that
+    broadcast to (..., m, n), e.g. (n,) per joint)."""
     off = link_offsets(robot)
     L2 = jnp.sum(off**2, -1)
     L = jnp.sqrt(L2 + 1e-30)
-    R = mm.tube_diameter / 2
-    ri = R - mm.tube_wall
+    R = (mm.tube_diameter if diameter is None else jnp.asarray(diameter)) / 2
+    ri = R - (mm.tube_wall if wall is None else jnp.asarray(wall))
     A0 = jnp.pi * (R**2 - ri**2)
     mass = mm.density * A0 * L * (L2 > 0)
     u = off / L[..., None]

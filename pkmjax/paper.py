@@ -89,11 +89,13 @@ def bounds(spec: RobotSpec, scenario: Scenario):
 
 
 def design_space(name: str, scenario: Scenario | str = "paper",
-                 collision=None) -> DesignSpace:
+                 collision=None, sections=None) -> DesignSpace:
     """The :class:`~pkmjax.design.DesignSpace` of paper robot ``name`` (key I..IV, reference
     name or label) under a scenario: its mass model, reference length, base position and
     limits.  ``collision``: None (the published ladder, no collision stages), True (the
-    default :class:`~pkmjax.collision.CollisionModel`), or a model or dict of its fields."""
+    default :class:`~pkmjax.collision.CollisionModel`), or a model or dict of its fields.
+    ``sections``: a :class:`~pkmjax.cross_section.SectionDesign` (nested cross-section
+    design) or None (the scenario's tube, as published)."""
     if collision is True:
         from .collision import CollisionModel
         collision = CollisionModel()
@@ -105,7 +107,7 @@ def design_space(name: str, scenario: Scenario | str = "paper",
         reference_length=reference_length(sc), mass_model=sc.mass_model,
         world_pos=tuple(base_position(sc)), gravity=sc.gravity,
         prismatic_limits=sc.prismatic_limits_lref, qd_max_revolute=sc.qd_max_revolute,
-        qd_max_prismatic=sc.qd_max_prismatic, collision=collision or None)
+        qd_max_prismatic=sc.qd_max_prismatic, collision=collision or None, sections=sections)
 
 
 def _space(spec, scenario) -> DesignSpace:

@@ -14,6 +14,7 @@ from .collision import CollisionGeometry, collision_state
 from .checks import (corner_failed, dynamic_stage, finite_or_inf, kinematic_checks,
                      range_excess, reach_violations)
 from .config import FitnessSettings, Limits
+from .cross_section import SectionDesign, joint_tubes, nested_sections, with_tubes
 from .ik import pose_ik
 from .ik_trajectory import trajectory_ik_soa
 from .ladder import combine_stages
@@ -22,7 +23,8 @@ from .task import Task
 
 __all__ = ["corner_ik", "CornerStage", "corner_stage", "stage_corners", "stage_trajectory",
            "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
-           "stage_collision_trajectory", "evaluate_robot"]
+           "stage_collision_trajectory", "reaches_stress_stage", "stage_sections",
+           "evaluate_robot"]
 
 
 def _corner_sweep(solve, failed_of, corners, keys, hopeless):
@@ -95,19 +97,45 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
                             sol.first_failure)
 
 
-def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol):
+def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol, section=None):
     """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
-    from the cut wrenches, grid energy (eq. 19-21)."""
+    from the cut wrenches, grid energy (eq. 19-21).  ``section``: (A0, W) of the tubes,
+    scalars or (n,) per joint (default: the scenario's tube)."""
     dyn, _ = D.inverse_dynamics_soa(D.dynamics_model(robot),
                                     D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
                                     D.ConstraintFactors(sol.ev, sol.factors), with_cond=True)
-    A0, W = mass.tube_section(sc.mass_model)
+    A0, W = mass.tube_section(sc.mass_model) if section is None else section
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)  # (T, m, n, 3)
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
     sigma = jnp.max(finite_or_inf(D.link_stress(jf, jm, A0, W)), axis=0)  # (m, n)
     tau_max = jnp.max(finite_or_inf(jnp.abs(jnp.stack(dyn.tau_a, -1))))
     return dynamic_stage(robot, task, lim, dyn.cond_J, sigma, dyn.power, dyn.drive_power,
                          tau_max)
+
+
+def reaches_stress_stage(flags, max_cond, lim: Limits):
+    """Whether a design passed every stage before stage 10 (``flags``: the violation flags
+    of stages 1-8, ``max_cond``: its largest condition number)."""
+    return ~jnp.any(jnp.stack([jnp.asarray(f) for f in flags])) & (max_cond <= lim.cond_limit)
+
+
+def stage_sections(robot, motion: D.MotionSoA, kin: D.ConstraintFactors, task: Task,
+                   sc: Scenario, lim: Limits, design: SectionDesign, reached):
+    """Nested cross-section design (:mod:`pkmjax.cross_section`): the tubes (C, 2) of the
+    inner optimisation for a design that ``reached`` stage 10, else the scenario's tube in
+    every class (the optimisation is skipped where the program branches, i.e. outside
+    ``vmap``).  Returns (tubes, the robot with these tubes, their (A0, W) per joint)."""
+    mm = sc.mass_model
+    C = design.space.n_classes
+    default = jnp.tile(jnp.asarray([[mm.tube_diameter, mm.tube_wall]], kin.ev.phi[0].dtype),
+                       (C, 1))
+    tubes = jax.lax.cond(
+        reached,
+        lambda: nested_sections(robot, motion, kin, design, task.dt, lim.yield_strength,
+                                mm).sections,
+        lambda: default)
+    return tubes, with_tubes(robot, design.space, tubes, mm), mass.tube_section(
+        mm, *joint_tubes(design.space, tubes))
 
 
 def stage_collision_corners(geom: CollisionGeometry, robot, q_corners):
@@ -126,19 +154,35 @@ def stage_collision_trajectory(geom: CollisionGeometry, robot, q, first_failure)
 
 def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Limits, key,
                    r_base, r_plf, with_solution: bool = False,
-                   collision: CollisionGeometry | None = None):
+                   collision: CollisionGeometry | None = None,
+                   sections: SectionDesign | None = None, tubes=None):
     """All stages for one design (vmap for a swarm), with the collision stages of
-    ``collision`` (:func:`pkmjax.collision.collision_geometry`) if given.  Returns
+    ``collision`` (:func:`pkmjax.collision.collision_geometry`) if given and the
+    cross-section design ``sections`` if given: nested (:func:`stage_sections`), or joint
+    with the design's ``tubes`` (C, 2) (``robot`` must carry their inertia:
+    :meth:`pkmjax.design.DesignSpace.robot` does).  Returns
     :class:`Diagnostics`, and with ``with_solution`` also the joint trajectory (T, m, n) of
     the trajectory IK."""
     cs = stage_corners(robot, task, lim, st, key, r_base, r_plf)
     sol = stage_trajectory(robot, task, st, lim, cs.q[0])
     ks = stage_kinematic_checks(robot, task, lim, sol)
-    ds = stage_dynamics(robot, task, sc, lim, sol)
+    section = None
+    if sections is not None and sections.mode == "joint":
+        if tubes is None:
+            raise ValueError("evaluate_robot: a joint cross-section design needs the "
+                             "design's tubes (DesignSpace.tubes of its variables)")
+        section = mass.tube_section(sc.mass_model, *joint_tubes(sections.space, tubes))
+    ds = stage_dynamics(robot, task, sc, lim, sol, section)
+    if sections is not None and sections.mode == "nested":
+        reached = reaches_stress_stage(tuple(cs.flags) + tuple(ks.flags), ds.max_cond, lim)
+        tubes, robot, section = stage_sections(
+            robot, D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
+            D.ConstraintFactors(sol.ev, sol.factors), task, sc, lim, sections, reached)
+        ds = stage_dynamics(robot, task, sc, lim, sol, section)
     coll = None
     if collision is not None:
         coll = (stage_collision_corners(collision, robot, cs.q),
                 stage_collision_trajectory(collision, robot, S.to_last(sol.q), sol.first_failure),
                 collision.model.depth_scale)
-    diag = combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure, coll)
+    diag = combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure, coll, tubes)
     return (diag, S.to_last(sol.q)) if with_solution else diag

@@ -20,10 +20,13 @@ from .design import DesignSpace
 from .ik import IKSettings, _step_limits, pose_ik_soa, random_joint_values
 from .ik_trajectory import ScanLegs, trajectory_scan_legs
 from .ladder import combine_stages
-from .legwise import trajectory_stages_legwise as legwise_stages
+from . import dynamics as D
+from .cross_section import joint_tubes, with_tubes
+from .legwise import (sample_major_motion, trajectory_dynamics_legwise,
+                      trajectory_solution_legwise, trajectory_stages_legwise as legwise_stages)
 from .scenario import Scenario
-from .stages import (_corner_sweep, corner_stage, stage_collision_corners,
-                     stage_collision_trajectory)
+from .stages import (_corner_sweep, corner_stage, reaches_stress_stage,
+                     stage_collision_corners, stage_collision_trajectory, stage_sections)
 from .task import Task
 
 __all__ = ["trajectory_chunk_size", "scan_chunk_size", "scan_chunk_wide_size",
@@ -232,22 +235,71 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
 
     section = mass.tube_section(sc.mass_model)
 
-    def vectorised_stages(robot, q_t):
+    # the cross-section design (pkmjax.cross_section): None (the scenario's tube), nested
+    # (tubes chosen per design for its motion) or joint (tubes among the design variables)
+    design = space.sections
+    mm = sc.mass_model
+    C = 1 if design is None else design.space.n_classes
+    default_tubes = jnp.tile(jnp.asarray([[mm.tube_diameter, mm.tube_wall]], pop.dtype), (C, 1))
+    joint = design is not None and design.mode == "joint"
+    tubes_all = (jax.vmap(space.tubes)(phys) if joint
+                 else jnp.broadcast_to(default_tubes, (P, C, 2)))
+
+    def vectorised_stages(robot, q_t, tubes):
         # leg-major (pkmjax.legwise): the same results as stage_trajectory's solution pass,
         # stage_kinematic_checks and stage_dynamics, ~1.5x faster on the CPU
-        r = legwise_stages(robot, task.x, task.xd, task.xdd, S.from_last(q_t),
-                           lim.traj_fail_tol, section)
-        ks = kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure)
-        ds = dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power,
-                           r.actuator_force)
+        if design is None or joint:
+            sec = section if design is None else mass.tube_section(
+                mm, *joint_tubes(design.space, tubes))
+            r = legwise_stages(robot, task.x, task.xd, task.xdd, S.from_last(q_t),
+                               lim.traj_fail_tol, sec)
+            q, qd, ff = r.q, r.qd, r.first_failure
+            ks = kinematic_checks(robot, task, lim, q, qd, ff)
+            ds = dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power,
+                               r.actuator_force)
+        else:
+            ks, ds, q, ff, tubes = nested_stages(robot, q_t)
         if geom is None:
-            return ks, ds, r.first_failure
-        return ks, ds, r.first_failure, stage_collision_trajectory(geom, robot, r.q,
-                                                                   r.first_failure)
+            return ks, ds, ff, tubes
+        return ks, ds, ff, tubes, stage_collision_trajectory(geom, robot, q, ff)
+
+    def nested_stages(robot, q_t):
+        # as stages.evaluate_robot with sections: the fixed tube's dynamics decide stages
+        # 5-9; a design that reaches stage 10 gets its tubes and their dynamics
+        x, xd, xdd = task.x, task.xd, task.xdd
+        sol = trajectory_solution_legwise(robot, x, xd, xdd, S.from_last(q_t), lim.traj_fail_tol)
+        cond, sigma, power, drive_power, tau_max = trajectory_dynamics_legwise(
+            robot, x, xd, xdd, sol, section)
+        q = jnp.stack([c.T for c in sol.q], -1)
+        qd = jnp.stack([c.T for c in sol.qd], -1)
+        ks = kinematic_checks(robot, task, lim, q, qd, sol.first_failure)
+        ds0 = dynamic_stage(robot, task, lim, cond, sigma, power, drive_power, tau_max)
+        reached = reaches_stress_stage(ks.flags, ds0.max_cond, lim)
+        motion = sample_major_motion(sol, x, xd, xdd)
+
+        def with_sections():
+            kin = D.constraint_factors(D.dynamics_model(robot), motion)
+            tubes, robot2, section2 = stage_sections(robot, motion, kin, task, sc, lim, design,
+                                                     True)
+            _, *rest = trajectory_dynamics_legwise(robot2, x, xd, xdd, sol, section2,
+                                                   with_cond=False)
+            return (tubes, *rest)
+
+        tubes, sigma, power, drive_power, tau_max = jax.lax.cond(
+            reached, with_sections,
+            lambda: (default_tubes, sigma, power, drive_power, tau_max))
+        ds = dynamic_stage(robot, task, lim, cond, sigma, power, drive_power, tau_max)
+        return ks, ds, q, sol.first_failure, tubes
 
     @jax.jit  # one trace for the template and the loop body, as scan_chunk
     def stages_chunk(idx):
-        return jax.vmap(vectorised_stages)(pick(idx), q_all[idx])
+        if design is not None and not joint and idx.shape[0] == 1:
+            # one design unbatched, so that lax.cond skips the inner optimisation of a
+            # design that fails before stage 10 (under vmap both branches would run)
+            out = vectorised_stages(jax.tree.map(lambda v: v[0], pick(idx)), q_all[idx[0]],
+                                    tubes_all[idx[0]])
+            return jax.tree.map(lambda v: v[None], out)
+        return jax.vmap(vectorised_stages)(pick(idx), q_all[idx], tubes_all[idx])
 
     Kc = trajectory_chunk_size(P, st)
     # designs not run keep the zero buffers: no violated trajectory stage flag, first_failure 0
@@ -255,15 +307,20 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
     out = _packed_loop(
         stages_chunk, (n_alive + Kc - 1) // Kc, 0, n_alive, order, P, Kc,
         _zero_buffers(jax.eval_shape(stages_chunk, jnp.zeros((Kc,), order.dtype)), P))
+    ks, ds, first_failure, tubes = out[:4]
+    # designs not run hold zero tubes: they have the scenario's (joint: their own)
+    tubes = jnp.where(tubes[..., :1] > 0, tubes, tubes_all)
+    if design is not None and not joint:
+        robots = jax.vmap(lambda r, t: with_tubes(r, design.space, t, mm))(robots, tubes)
     if geom is None:
-        ks, ds, first_failure = out
-        diag = jax.vmap(lambda r, c, k, d, ff: combine_stages(r, sc, lim, c, k, d, ff))(
-            robots, cs, ks, ds, first_failure)
+        diag = jax.vmap(lambda r, c, k, d, ff, t: combine_stages(
+            r, sc, lim, c, k, d, ff, None, t))(robots, cs, ks, ds, first_failure, tubes)
     else:
-        ks, ds, first_failure, ct = out
+        ct = out[4]
         scale = geom.model.depth_scale
-        diag = jax.vmap(lambda r, c, k, d, ff, c1, c2: combine_stages(
-            r, sc, lim, c, k, d, ff, (c1, c2, scale)))(robots, cs, ks, ds, first_failure, cc, ct)
+        diag = jax.vmap(lambda r, c, k, d, ff, t, c1, c2: combine_stages(
+            r, sc, lim, c, k, d, ff, (c1, c2, scale), t))(robots, cs, ks, ds, first_failure,
+                                                          tubes, cc, ct)
     if not with_solution:
         return diag
     return diag, jnp.where(jnp.isfinite(q_all), q_all, 0.0)
