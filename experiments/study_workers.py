@@ -41,16 +41,20 @@ def interleave_by_robot(runs):
     return out
 
 
-def _die_with_parent():
+def _die_with_parent(parent_pid: int):
     try:
         import ctypes
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # not Linux: a killed study may leave workers running
         pass
+    # a parent killed while this worker was starting (before the line above) left it
+    # orphaned already, and the signal will never come
+    if os.getppid() != parent_pid:
+        os._exit(1)
 
 
-def _init(settings: dict, cache_dir: str, refine_steps: int, jobs: int):
-    _die_with_parent()
+def _init(settings: dict, cache_dir: str, refine_steps: int, jobs: int, parent_pid: int):
+    _die_with_parent(parent_pid)
     from experiments.study_io import init_jax
     init_jax(cache_dir, jobs=jobs)  # cores / jobs CPU devices (one each on 2 cores, 2 jobs)
     _WORKER.update(settings=settings, refine=refine_steps, fitness={}, task={}, refiner={})
@@ -90,7 +94,8 @@ def run_in_workers(todo, jobs: int, settings: dict, cache_dir: str, refine_steps
     ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=min(jobs, len(order)) or 1, mp_context=ctx,
                                 initializer=_init,
-                                initargs=(settings, cache_dir or "", refine_steps, jobs)) as pool:
+                                initargs=(settings, cache_dir or "", refine_steps, jobs,
+                                          os.getpid())) as pool:
         futures = {pool.submit(_run, *r): r for r in order}
         try:
             for f in cf.as_completed(futures):
