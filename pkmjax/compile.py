@@ -130,8 +130,18 @@ def use_cpu_cores(jobs: int = 1, environ=None) -> int | None:
         return 1
     if environ is os.environ and _backends_initialised():
         return None  # too late for this process (e.g. a command's main() called in Python)
-    environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+    # XLA's CPU collectives abort the process when one device reaches a collective more
+    # than 40 s after another; the shards of a generation may differ that much (the nested
+    # cross-section design runs only for the designs that reach stage 10, a loaded host),
+    # so the wait is limited to a week instead
+    wait = " ".join(f"--{f}=604800" for f in _COLLECTIVE_TIMEOUTS if f not in flags)
+    environ["XLA_FLAGS"] = (f"{flags} --xla_force_host_platform_device_count={n} "
+                            f"{wait}").strip()
     return n
+
+
+_COLLECTIVE_TIMEOUTS = ("xla_cpu_collective_call_terminate_timeout_seconds",
+                        "xla_cpu_collective_timeout_seconds")
 
 
 def _jaxlib_version() -> tuple:

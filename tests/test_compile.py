@@ -182,7 +182,10 @@ def test_use_cpu_cores_forces_one_device_per_core(monkeypatch):
     monkeypatch.setattr(C, "cpu_cores", lambda: 4)
     env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
     assert C.use_cpu_cores(1, env) == 4
-    assert env["XLA_FLAGS"] == "--xla_cpu_max_isa=AVX2 --xla_force_host_platform_device_count=4"
+    assert env["XLA_FLAGS"] == (
+        "--xla_cpu_max_isa=AVX2 --xla_force_host_platform_device_count=4 "
+        "--xla_cpu_collective_call_terminate_timeout_seconds=604800 "
+        "--xla_cpu_collective_timeout_seconds=604800")  # shards may arrive minutes apart
     assert C.use_cpu_cores(1, env) is None  # already set
     env = {}
     assert C.use_cpu_cores(2, env) == 2 and "device_count=2" in env["XLA_FLAGS"]
