@@ -270,6 +270,12 @@ def condition_number_soa(A):
 
 # ----------------------------------------------------------------------------- public API
 
+def condition_number(A):
+    """2-norm condition number of square matrices A (..., k, k), e.g. J^-1 (..., m, 6) of a
+    trajectory (stage 9), by one-sided Jacobi (:func:`condition_number_soa`)."""
+    return condition_number_soa(S.mat_from_last(jnp.asarray(A)))
+
+
 def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd) -> DynamicsResult:
     """Implicit inverse dynamics (eq. 9-18) at samples: q, qd, qdd (..., m, n); x, xd, xdd
     (..., 6).  See :class:`DynamicsResult`."""

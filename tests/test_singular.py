@@ -125,3 +125,10 @@ def test_no_lapack_call_in_the_programs():
              .compile().as_text()]
     for t in texts:
         assert re.findall(r'custom_call_target="([^"]+)"', t) == []
+
+
+def test_dynamics_condition_number_takes_arrays(rng):
+    """pkmjax.dynamics.condition_number (the notebooks' entry point) on (..., k, k) arrays."""
+    from pkmjax import dynamics as D
+    A = rng.normal(size=(3, 4, 6, 6))
+    np.testing.assert_allclose(np.asarray(D.condition_number(A)), np.linalg.cond(A), rtol=1e-10)
