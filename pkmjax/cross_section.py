@@ -93,11 +93,8 @@ def single_class(n_joints: int, **bounds) -> SectionSpace:
 def tube_properties(D, t):
     """Area A0, section modulus W (eq. 29) and s = R^2 + r_i^2 of tubes of outer diameter D
     and wall t (any shape)."""
-    R = D / 2
-    ri = R - t
-    A0 = jnp.pi * (R**2 - ri**2)
-    W = jnp.pi / 4 * (R**4 - ri**4) / R
-    return A0, W, R**2 + ri**2
+    A0, W = M.tube_section(M.PUBLISHED, D, t)  # the mass model's constants are not used
+    return A0, W, (D / 2) ** 2 + (D / 2 - t) ** 2
 
 
 def sections_from_unit(space: SectionSpace, u):

@@ -22,7 +22,7 @@ from .ik_trajectory import ScanLegs, trajectory_scan_legs
 from .ladder import combine_stages
 from . import dynamics as D
 from .cross_section import joint_tubes, with_tubes
-from .legwise import (sample_major_motion, trajectory_dynamics_legwise,
+from .legwise import (joint_trajectory, sample_major_motion, trajectory_dynamics_legwise,
                       trajectory_solution_legwise, trajectory_stages_legwise as legwise_stages)
 from .scenario import Scenario
 from .stages import (_corner_sweep, corner_stage, reaches_stress_stage,
@@ -270,8 +270,7 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         sol = trajectory_solution_legwise(robot, x, xd, xdd, S.from_last(q_t), lim.traj_fail_tol)
         cond, sigma, power, drive_power, tau_max = trajectory_dynamics_legwise(
             robot, x, xd, xdd, sol, section)
-        q = jnp.stack([c.T for c in sol.q], -1)
-        qd = jnp.stack([c.T for c in sol.qd], -1)
+        q, qd = joint_trajectory(sol.q), joint_trajectory(sol.qd)
         ks = kinematic_checks(robot, task, lim, q, qd, sol.first_failure)
         ds0 = dynamic_stage(robot, task, lim, cond, sigma, power, drive_power, tau_max)
         reached = reaches_stress_stage(ks.flags, ds0.max_cond, lim)
