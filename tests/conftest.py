@@ -28,12 +28,36 @@ _LONGEST_FIRST = ("test_sweep.py", "test_refine.py", "test_synthesis.py", "test_
                   "test_pso.py", "test_dynamics.py", "test_kinematics.py", "test_legwise.py",
                   "test_sharding.py")
 
+import gc  # noqa: E402
+
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import pkmjax as pk  # noqa: E402
 from pkmjax import robot as R  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _free_compiled_programs():
+    """Frees every compiled program at the end of each test module (after the module's own
+    fixtures).  An XLA:CPU executable keeps a few dozen memory mappings, and a worker that
+    runs many modules would otherwise hold thousands of executables and reach the kernel's
+    limit of mappings per process (vm.max_map_count, 65530): the next mapping fails and the
+    process dies of a segmentation fault, e.g. while serialising a program into the cache.
+    A later module that needs a program again loads it from the persistent cache."""
+    yield
+    jax.clear_caches()
+    gc.collect()
+
+
+def map_count() -> int:
+    """The number of memory mappings of this process (Linux; 0 elsewhere)."""
+    try:
+        with open("/proc/self/maps") as f:
+            return sum(1 for _ in f)
+    except OSError:
+        return 0
 
 
 def random_chain(rng, types="RRRRRR", name="rand"):

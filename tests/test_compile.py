@@ -1,4 +1,5 @@
 """pkmjax.jit: XLA fusion off on the CPU (see pkmjax/compile.py), same numbers as jax.jit."""
+import gc
 import os
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import pkmjax as pk
 from pkmjax import compile as C, kinematics as K, soa as S
 from pkmjax.compile import _cpu_flags, cap_cpu_isa
 from pkmjax.sensitivity import newton_polish
-from conftest import random_chain
+from conftest import map_count, random_chain
 
 
 @pytest.fixture(scope="module")
@@ -218,3 +219,20 @@ def test_import_starts_no_backend():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/maps")
+def test_cleared_caches_free_the_programs_memory_mappings():
+    """Each executable holds memory mappings until JAX's caches drop it (conftest.py frees
+    the programs after every module so that a test worker stays far below
+    vm.max_map_count)."""
+    jax.block_until_ready(jnp.ones(1))
+    before = map_count()
+    fs = [jax.jit(lambda x, k=k: jnp.sin(x) * k + jnp.cos(x * k)) for k in range(40)]
+    for f in fs:
+        jax.block_until_ready(f(jnp.ones(3)))
+    grown = map_count()
+    assert grown >= before + 40
+    jax.clear_caches()  # fs still refers to the jitted functions: their programs go anyway
+    gc.collect()
+    assert map_count() <= before + (grown - before) // 4
