@@ -37,14 +37,19 @@ def _peak_rss_mb():
 
 def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
                      xla_fusion=False, trajectory_chunk=None, scan_chunk=None,
-                     scan_chunk_wide=None):
+                     scan_chunk_wide=None, sections="fixed"):
     """(compile_s, median generation_s, n_samples, fitness, task, state, times) of a PSO on
     one robot, ``times`` the wall time of each of the ``n_gen`` generations (``devices``:
     shard the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
-    ``trajectory_chunk``, ``scan_chunk``, ``scan_chunk_wide``: see FitnessSettings)."""
+    ``trajectory_chunk``, ``scan_chunk``, ``scan_chunk_wide``: see FitnessSettings;
+    ``sections``: the cross-section design mode of experiments.tilt_sweep, one tube class)."""
     import jax
     from pkmjax import fitness as F, optimise
     task = F.make_task(tilt, ts=ts)
+    if sections != "fixed":
+        from experiments.tilt_sweep import design_space
+        robot = design_space(robot, dict(scenario="paper", sections=dict(
+            mode=sections, classes="single", objective="energy")))
     fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk,
                                                            scan_chunk=scan_chunk,
                                                            scan_chunk_wide=scan_chunk_wide))
@@ -193,10 +198,16 @@ def main(argv=None):
                    help="designs per wide call of the trajectory IK scan (default: "
                         "FitnessSettings' choice, 2 scan chunks up to 68 designs on the CPU; "
                         "1 turns wide calls off)")
+    p.add_argument("--sections", choices=("fixed", "nested", "joint"), default="fixed",
+                   help="cross-section design of the main row (pkmjax.cross_section, one tube "
+                        "class); the other rows, which time the fixed tubes, are skipped")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: run stages robots scaling_particles scaling_samples "
                         "baseline")
     a = p.parse_args(argv)
+    if a.sections != "fixed":  # the stage breakdown and the other rows time the fixed tubes
+        a.skip = sorted(set(a.skip) | {"stages", "robots", "scaling_particles",
+                                       "scaling_samples", "baseline"})
     import os
 
     import pkmjax
@@ -221,7 +232,8 @@ def main(argv=None):
     others = [] if quick else [r for r in ("I", "II", "III", "IV") if r != a.robot]
     say = lambda *m: print(*m, file=sys.stderr, flush=True)
 
-    say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations")
+    say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations, "
+        f"{a.sections} cross-sections")
     fusion = a.xla_fusion == "on"
     opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
                 scan_chunk_wide=a.scan_chunk_wide)
@@ -229,7 +241,8 @@ def main(argv=None):
     # median of its first G generations, run_s the sum of all RUN_GENERATIONS
     n_run = 0 if (quick or "run" in a.skip) else RUN_GENERATIONS
     compile_s, _, n_samples, fit, task, state, times = time_generations(
-        a.robot, a.tilt, ts, P, max(G, n_run), devices=a.devices or "auto", **opts)
+        a.robot, a.tilt, ts, P, max(G, n_run), devices=a.devices or "auto",
+        sections=a.sections, **opts)
     gen_s = statistics.median(times[:G])
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
     run = {}
@@ -249,7 +262,7 @@ def main(argv=None):
                       f"compiled with XLA fusion "
                       f"{'on' if fusion_on else 'off'}, scan chunk {scan_chunk} (wide {scan_wide}), "
                       f"trajectory chunk {chunk})",
-               dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
+               sections=a.sections, dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
                compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s, run=run)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))
     # the stage breakdown uses the current swarm (a realistic mix of stages)
@@ -289,7 +302,7 @@ def main(argv=None):
                                        else baseline_one_at_a_time(fit, task, np.asarray(U)))
     say(f"  baseline one at a time: {res['baseline_one_at_a_time_s']}")
     res["peak_rss_mb"] = _peak_rss_mb()
-    keys = ["device", "dtype", "n_particles", "n_samples", "compile_s", "generation_s", "evals_per_s",
+    keys = ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s", "generation_s", "evals_per_s",
             "run", "peak_rss_mb", "stages", "robots", "scaling_particles", "scaling_samples",
             "baseline_one_at_a_time_s"]
     res = {k: res[k] for k in keys}

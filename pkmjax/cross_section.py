@@ -37,7 +37,8 @@ from .robot import ParallelRobot
 
 __all__ = ["SectionDesign", "SectionSpace", "per_joint_classes", "single_class", "tube_properties",
            "sections_from_unit", "tube_directions", "SectionModel", "section_model",
-           "SectionValues", "section_values", "SectionResult", "optimise_sections",
+           "SectionValues", "section_values", "SectionResult", "peak_samples", "at_samples",
+           "optimise_sections",
            "joint_tubes", "with_tubes", "nested_sections"]
 
 
@@ -194,10 +195,41 @@ class SectionResult(NamedTuple):
     history: jax.Array
 
 
+def peak_samples(model: SectionModel, space: SectionSpace, sections, k: int,
+                 mm: M.MassModel = M.PUBLISHED):
+    """Sample indices (3 k, m, n): per link, the k samples of its largest stress, force norm
+    and moment norm with tubes ``sections`` (C, 2) [m].  A link's stress |f|/A0 + |m|/W
+    is a positive combination of the two norms, so for any tube its peak lies where one of
+    them is large; the forces change with the tubes' inertia too, hence the recomputation at
+    the tubes of interest (:func:`optimise_sections`)."""
+    A0, W, s = tube_properties(sections[:, 0], sections[:, 1])
+    y = RG.apply_columns(model.columns, jnp.stack([A0, A0 * s], -1).reshape(-1), model.offset)
+    cls = jnp.asarray(space.link_class)
+    fn = jnp.sqrt(jnp.sum(y.joint_force**2, -1))  # (T, m, n)
+    mn = jnp.sqrt(jnp.sum(y.joint_moment**2, -1))
+    crit = jnp.stack([fn / A0[cls] + mn / W[cls], fn, mn])  # (3, T, m, n)
+    k = min(int(k), crit.shape[1])
+    _, idx = jax.lax.top_k(jnp.moveaxis(crit, 1, -1), k)  # (3, m, n, k)
+    return jnp.moveaxis(idx, -1, 1).reshape((3 * k,) + crit.shape[2:])
+
+
+def at_samples(model: SectionModel, idx) -> SectionModel:
+    """``model`` with each link's cut wrenches at its samples ``idx`` (K, m, n) only (the
+    power, and so the energy, keeps every sample)."""
+    def pick(Y, axis):
+        i = jnp.expand_dims(idx, tuple(range(axis)))[..., None]
+        return jnp.take_along_axis(Y, i, axis=axis)
+
+    def reduce(ld, axis):
+        return ld._replace(joint_force=pick(ld.joint_force, axis),
+                           joint_moment=pick(ld.joint_moment, axis))
+    return model._replace(offset=reduce(model.offset, 0), columns=reduce(model.columns, 1))
+
+
 def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
                       objective: str = "energy", steps: int = 60, barrier: float = 1e-2,
-                      barrier_decay: float = 0.8, u0=None, mm: M.MassModel = M.PUBLISHED
-                      ) -> SectionResult:
+                      barrier_decay: float = 0.8, u0=None, mm: M.MassModel = M.PUBLISHED,
+                      peaks: int | None = 8) -> SectionResult:
     """Minimise ``objective`` ('energy' or 'mass') over the tubes under the stress limit.
 
     A log-barrier method in the unit box of :func:`sections_from_unit`: every step tries
@@ -210,11 +242,17 @@ def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
         score(u) = 1e6 + stress ratio(u)                                    (otherwise)
 
     (r_c: the stress ratio of class c's links, one barrier each); mu shrinks by
-    ``barrier_decay`` per step from ``barrier``.  The score never increases, so an infeasible start first descends the
-    stress ratio, and once feasible the iterates stay feasible and approach the limit as mu
-    falls (the barrier's gap to the constrained optimum is about mu in units of the start's
-    objective).  Starts at u0 (C, 2) (default: the widest tube with the thickest wall, the
-    strongest admissible one).
+    ``barrier_decay`` per step from ``barrier``.  The score never increases, so an
+    infeasible start first descends the stress ratio, and once feasible the iterates stay
+    feasible and approach the limit as mu falls (the barrier's gap to the constrained
+    optimum is about mu in units of the start's objective).  Starts at u0 (C, 2) (default:
+    the widest tube with the thickest wall, the strongest admissible one).
+
+    The stress limit binds at a link's few peak samples, so with ``peaks`` = k the method
+    runs twice on the cut wrenches of 3 k samples per link (:func:`peak_samples`): those of
+    the start's tubes, then those and the ones of the first result's tubes (both runs from
+    u0).  The energy always sums every sample, and the returned values are those of the
+    whole motion; ``peaks`` None runs once on every sample.
 
     Returns:
       :class:`SectionResult`; with no feasible iterate, the one of the smallest stress ratio
@@ -222,9 +260,30 @@ def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
     """
     if objective not in ("energy", "mass"):
         raise ValueError(f"objective must be 'energy' or 'mass', got {objective!r}")
+    if peaks is not None and not (isinstance(peaks, int) and peaks >= 1):
+        raise ValueError(f"peaks must be None or an int >= 1, got {peaks!r}")
+    dt = model.dt.dtype
+    u0 = jnp.ones((space.n_classes, 2), dt) if u0 is None else jnp.asarray(u0, dt)
+    run = lambda m: _barrier_method(m, space, yield_strength, objective, steps, barrier,
+                                    barrier_decay, u0, mm)
+    if peaks is None:
+        u, hist = run(model)
+    else:
+        first = peak_samples(model, space, sections_from_unit(space, u0), peaks, mm)
+        u, _ = run(at_samples(model, first))
+        both = jnp.concatenate(
+            [first, peak_samples(model, space, sections_from_unit(space, u), peaks, mm)])
+        u, hist = run(at_samples(model, both))
+    v = section_values(model, space, sections_from_unit(space, u), yield_strength, mm)
+    return SectionResult(sections_from_unit(space, u), v, v.stress_ratio <= 1.0, u, hist)
+
+
+def _barrier_method(model, space, yield_strength, objective, steps, barrier, barrier_decay,
+                    u0, mm):
+    """The iteration of :func:`optimise_sections`: (final unit tubes (C, 2), objective per
+    step (steps,))."""
     C = space.n_classes
     dt = model.dt.dtype
-    u0 = jnp.ones((C, 2), dt) if u0 is None else jnp.asarray(u0, dt)
 
     def values(u):
         return section_values(model, space, sections_from_unit(space, u), yield_strength, mm)
@@ -273,8 +332,7 @@ def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
         return (u, mu * barrier_decay), obj(values(u))
 
     (u, _), hist = jax.lax.scan(step, (u0, jnp.asarray(barrier, dt)), jnp.arange(steps))
-    v = values(u)
-    return SectionResult(sections_from_unit(space, u), v, v.stress_ratio <= 1.0, u, hist)
+    return u, hist
 
 
 class SectionDesign(NamedTuple):
@@ -289,11 +347,14 @@ class SectionDesign(NamedTuple):
         by the outer optimiser with the rest.
       objective: what the inner optimisation minimises, 'energy' or 'mass' (nested).
       steps: its barrier steps (nested).
+      peaks: the peak samples per link and criterion it works on, or None for every
+        sample (nested; :func:`optimise_sections`).
     """
     space: SectionSpace
     mode: str = "nested"
     objective: str = "energy"
     steps: int = 60
+    peaks: int | None = 8
 
     def validate(self, n_joints: int) -> "SectionDesign":
         if self.mode not in ("nested", "joint"):
@@ -304,6 +365,9 @@ class SectionDesign(NamedTuple):
                              f"{self.objective!r}")
         if not (isinstance(self.steps, int) and self.steps >= 1):
             raise ValueError(f"SectionDesign.steps must be an int >= 1, got {self.steps!r}")
+        if self.peaks is not None and not (isinstance(self.peaks, int) and self.peaks >= 1):
+            raise ValueError(f"SectionDesign.peaks must be None or an int >= 1, got "
+                             f"{self.peaks!r}")
         self.space.validate(n_joints)
         return self
 
@@ -327,4 +391,4 @@ def nested_sections(robot: ParallelRobot, motion: D.MotionSoA, kin: D.Constraint
     """The inner optimisation of the nested mode for one design along its motion."""
     model = section_model(robot, motion, kin, design.space, dt, mm)
     return optimise_sections(model, design.space, yield_strength, design.objective,
-                             steps=design.steps, mm=mm)
+                             steps=design.steps, mm=mm, peaks=design.peaks)

@@ -173,7 +173,7 @@ def _band_value(lo, hi, scale, rho):
 
 def _tubes(sc: Scenario, tubes, dtype):
     if tubes is None:
-        return jnp.asarray([[sc.mass_model.tube_diameter, sc.mass_model.tube_wall]], dtype)
+        return mass.scenario_tubes(sc.mass_model, 1, dtype)
     return jnp.asarray(tubes, dtype)
 
 

@@ -42,6 +42,12 @@ def tube_section(mm: MassModel, diameter=None, wall=None):
     return A0, W
 
 
+def scenario_tubes(mm: MassModel, n_classes: int = 1, dtype=None):
+    """(n_classes, 2): the mass model's tube (outer diameter, wall) [m] in every link class,
+    the tubes of a design without cross-section design (:mod:`pkmjax.cross_section`)."""
+    return jnp.tile(jnp.asarray([[mm.tube_diameter, mm.tube_wall]], dtype), (n_classes, 1))
+
+
 def link_offsets(robot: ParallelRobot):
     """Constant offset from joint frame j to j+1 in frame j: [a_{j+1}, 0, 0] + rotx(alpha_{j+1})
     [0, 0, d_{j+1}], shape (..., m, n, 3); zero for the last joint (its body is the platform's)."""

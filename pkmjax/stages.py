@@ -126,9 +126,7 @@ def stage_sections(robot, motion: D.MotionSoA, kin: D.ConstraintFactors, task: T
     every class (the optimisation is skipped where the program branches, i.e. outside
     ``vmap``).  Returns (tubes, the robot with these tubes, their (A0, W) per joint)."""
     mm = sc.mass_model
-    C = design.space.n_classes
-    default = jnp.tile(jnp.asarray([[mm.tube_diameter, mm.tube_wall]], kin.ev.phi[0].dtype),
-                       (C, 1))
+    default = mass.scenario_tubes(mm, design.space.n_classes, kin.ev.phi[0].dtype)
     tubes = jax.lax.cond(
         reached,
         lambda: nested_sections(robot, motion, kin, design, task.dt, lim.yield_strength,

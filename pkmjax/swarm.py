@@ -240,7 +240,7 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
     design = space.sections
     mm = sc.mass_model
     C = 1 if design is None else design.space.n_classes
-    default_tubes = jnp.tile(jnp.asarray([[mm.tube_diameter, mm.tube_wall]], pop.dtype), (C, 1))
+    default_tubes = mass.scenario_tubes(mm, C, pop.dtype)
     joint = design is not None and design.mode == "joint"
     tubes_all = (jax.vmap(space.tubes)(phys) if joint
                  else jnp.broadcast_to(default_tubes, (P, C, 2)))

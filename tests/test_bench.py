@@ -24,9 +24,9 @@ def test_bench_quick_writes_all_keys(tmp_path):
                        capture_output=True, text=True, timeout=1200, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     d = json.loads(out.read_text())
-    assert list(d) == ["device", "dtype", "n_particles", "n_samples", "compile_s", "generation_s",
-                       "evals_per_s", "run", "peak_rss_mb", "stages", "robots", "scaling_particles",
-                       "scaling_samples", "baseline_one_at_a_time_s"]
+    assert list(d) == ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s",
+                       "generation_s", "evals_per_s", "run", "peak_rss_mb", "stages", "robots",
+                       "scaling_particles", "scaling_samples", "baseline_one_at_a_time_s"]
     assert d["dtype"] == "float64" and d["generation_s"] > 0 and d["n_particles"] == 100
     assert d["run"] == {}  # the run row is off in quick mode
     assert set(d["stages"]) == {"corner_ik", "trajectory_ik", "kinematic_checks",

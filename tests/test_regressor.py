@@ -143,6 +143,26 @@ def test_inner_optimisation_repairs_an_overstressed_design(section_case):
     r1 = jax.jit(lambda m: CS.optimise_sections(m, classes[0], weak, "mass"))(models[0])
     r6 = jax.jit(lambda m: CS.optimise_sections(m, classes[1], weak, "mass"))(models[1])
     assert float(r6.values.mass) <= float(r1.values.mass) * (1 + 1e-6)
+    # working on each link's peak samples finds what working on every sample finds
+    full = jax.jit(lambda m: CS.optimise_sections(m, classes[0], weak, "mass",
+                                                  peaks=None))(models[0])
+    np.testing.assert_allclose(np.asarray(r1.sections), np.asarray(full.sections), rtol=1e-9)
+
+
+def test_peak_samples_hold_every_links_peak(section_case):
+    """The cut wrenches at the peak samples of some tubes give those tubes' stress of every
+    link exactly, and the energy of every sample."""
+    diag, lim, classes, models = section_case
+    space, model = classes[1], models[1]
+    tubes = CS.sections_from_unit(space, jnp.asarray(
+        np.random.default_rng(3).uniform(0, 1, (space.n_classes, 2))))
+    idx = CS.peak_samples(model, space, tubes, 2)
+    T, m, n = model.offset.joint_force.shape[:3]
+    assert idx.shape == (6, m, n) and int(idx.min()) >= 0 and int(idx.max()) < T
+    full = CS.section_values(model, space, tubes, lim.yield_strength)
+    few = CS.section_values(CS.at_samples(model, idx), space, tubes, lim.yield_strength)
+    np.testing.assert_allclose(np.asarray(few.stress), np.asarray(full.stress), rtol=1e-14)
+    assert float(few.energy) == float(full.energy)
 
 
 def test_section_space_validation():
