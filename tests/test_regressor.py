@@ -101,8 +101,11 @@ def test_sections_of_the_paper_tube_reproduce_the_fitness(section_case):
 def _grid_best(model, space, lim, objective, n=121):
     g = jnp.stack(jnp.meshgrid(jnp.linspace(0, 1, n), jnp.linspace(0, 1, n), indexing="ij"),
                   -1).reshape(-1, 1, 2)
-    vals = jax.jit(jax.vmap(lambda uu: CS.section_values(
-        model, space, CS.sections_from_unit(space, uu), lim.yield_strength)))(g)
+    # a row of the grid at a time: all n^2 tubes at once would hold n^2 copies of the cut
+    # wrenches of every sample (gigabytes)
+    vals = jax.jit(lambda g: jax.lax.map(lambda uu: CS.section_values(
+        model, space, CS.sections_from_unit(space, uu), lim.yield_strength), g,
+        batch_size=n))(g)
     o = vals.energy if objective == "energy" else vals.mass
     return float(jnp.min(jnp.where(vals.stress_ratio <= 1.0, o, jnp.inf)))
 
