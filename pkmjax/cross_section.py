@@ -166,14 +166,20 @@ class SectionValues(NamedTuple):
     class_ratio: jax.Array
 
 
+def _dynamics_with(model: SectionModel, space: SectionSpace, sections):
+    """(*) at tubes ``sections`` (C, 2): the dynamics and each joint index's A0 and W (n,)
+    (broadcast over the legs)."""
+    A0, W, s = tube_properties(sections[:, 0], sections[:, 1])
+    y = RG.apply_columns(model.columns, jnp.stack([A0, A0 * s], -1).reshape(-1), model.offset)
+    cls = jnp.asarray(space.link_class)
+    return y, A0[cls], W[cls]
+
+
 def section_values(model: SectionModel, space: SectionSpace, sections, yield_strength,
                    mm: M.MassModel = M.PUBLISHED) -> SectionValues:
     """:class:`SectionValues` of tubes ``sections`` (C, 2) = (D, t) [m] per class."""
-    A0, W, s = tube_properties(sections[:, 0], sections[:, 1])
-    theta = jnp.stack([A0, A0 * s], -1).reshape(-1)
-    y = RG.apply_columns(model.columns, theta, model.offset)
+    y, A_j, W_j = _dynamics_with(model, space, sections)
     cls = jnp.asarray(space.link_class)
-    A_j, W_j = A0[cls], W[cls]  # (n,): per joint index, broadcast over the legs
     sigma = jnp.max(D.link_stress(y.joint_force, y.joint_moment, A_j, W_j), axis=0)  # (m, n)
     sigma = jnp.where(model.lengths > 0, sigma, 0.0)
     limit = yield_strength / space.safety_factor
@@ -195,19 +201,16 @@ class SectionResult(NamedTuple):
     history: jax.Array
 
 
-def peak_samples(model: SectionModel, space: SectionSpace, sections, k: int,
-                 mm: M.MassModel = M.PUBLISHED):
+def peak_samples(model: SectionModel, space: SectionSpace, sections, k: int):
     """Sample indices (3 k, m, n): per link, the k samples of its largest stress, force norm
     and moment norm with tubes ``sections`` (C, 2) [m].  A link's stress |f|/A0 + |m|/W
     is a positive combination of the two norms, so for any tube its peak lies where one of
     them is large; the forces change with the tubes' inertia too, hence the recomputation at
     the tubes of interest (:func:`optimise_sections`)."""
-    A0, W, s = tube_properties(sections[:, 0], sections[:, 1])
-    y = RG.apply_columns(model.columns, jnp.stack([A0, A0 * s], -1).reshape(-1), model.offset)
-    cls = jnp.asarray(space.link_class)
+    y, A_j, W_j = _dynamics_with(model, space, sections)
     fn = jnp.sqrt(jnp.sum(y.joint_force**2, -1))  # (T, m, n)
     mn = jnp.sqrt(jnp.sum(y.joint_moment**2, -1))
-    crit = jnp.stack([fn / A0[cls] + mn / W[cls], fn, mn])  # (3, T, m, n)
+    crit = jnp.stack([D.link_stress(y.joint_force, y.joint_moment, A_j, W_j), fn, mn])
     k = min(int(k), crit.shape[1])
     _, idx = jax.lax.top_k(jnp.moveaxis(crit, 1, -1), k)  # (3, m, n, k)
     return jnp.moveaxis(idx, -1, 1).reshape((3 * k,) + crit.shape[2:])
@@ -269,10 +272,10 @@ def optimise_sections(model: SectionModel, space: SectionSpace, yield_strength,
     if peaks is None:
         u, hist = run(model)
     else:
-        first = peak_samples(model, space, sections_from_unit(space, u0), peaks, mm)
+        first = peak_samples(model, space, sections_from_unit(space, u0), peaks)
         u, _ = run(at_samples(model, first))
         both = jnp.concatenate(
-            [first, peak_samples(model, space, sections_from_unit(space, u), peaks, mm)])
+            [first, peak_samples(model, space, sections_from_unit(space, u), peaks)])
         u, hist = run(at_samples(model, both))
     v = section_values(model, space, sections_from_unit(space, u), yield_strength, mm)
     return SectionResult(sections_from_unit(space, u), v, v.stress_ratio <= 1.0, u, hist)
