@@ -27,8 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import cross_section as CS
 from . import multiobjective as mo
-from . import optimise
+from . import optimise, stages
+from . import tube_catalogue as TC
 from .compile import jit
 from .design import DesignSpace
 from .fitness import (
@@ -38,6 +40,7 @@ from .fitness import (
     FitnessSettings,
     Task,
     default_limits,
+    design_key,
     make_design_evaluator,
     make_task,
     resolve_space,
@@ -230,6 +233,55 @@ class Problem:
         task, without compiling the evaluator for one design."""
         u = jnp.asarray(result.best_x, jnp.result_type(float))
         return self._report(u, jax.tree.map(np.asarray, result.best_aux), None)
+
+    def design_motion(self, design, task: Task | None = None):
+        """The robot of design u (n,) and its motion on ``task`` as the dynamics stages see
+        it (:func:`pkmjax.stages.design_motion`): (robot, :class:`~pkmjax.dynamics.MotionSoA`
+        (T samples), :class:`~pkmjax.dynamics.ConstraintFactors`), the input of
+        :mod:`pkmjax.cross_section` and :mod:`pkmjax.regressor`.
+
+        Raises:
+          ValueError: if the design's trajectory IK fails (it has no complete motion).
+        """
+        u = jnp.asarray(design, jnp.result_type(float))
+        if u.shape != (self.num_dims,):
+            raise ValueError(f"design must have shape ({self.num_dims},) for {self.space.name}, "
+                             f"got {u.shape}")
+        task = self.task if task is None else task
+        phys = self.space.physical(u)
+        robot = self.space.robot(phys)
+        if getattr(self, "_motion", None) is None:
+            self._motion = jit(partial(stages.design_motion, st=self.settings))
+        motion, kin, first_failure = self._motion(
+            robot, task, lim=self.limits, key=design_key(u, self.settings.seed),
+            r_base=phys["r_base"], r_plf=phys["r_plf"])
+        if int(first_failure) < task.n_samples:
+            raise ValueError(f"the design's trajectory IK fails at sample {int(first_failure)} "
+                             f"of {task.n_samples}: it has no complete motion")
+        return robot, motion, kin
+
+    def choose_tubes(self, design, materials=("aluminium",), sizes=TC.METRIC_TUBES,
+                     objective: str = "energy", section_space: CS.SectionSpace | None = None,
+                     task: Task | None = None) -> TC.TubeChoice:
+        """The best link tubes of one design u (n,) for its motion on ``task``: per material
+        the continuous optimum and, with ``sizes``, the best catalogue tubes
+        (:func:`pkmjax.tube_catalogue.choose_tubes`).  ``section_space``: the tube classes
+        and bounds (default: the design space's cross-section design, else one tube for all
+        links in the default bounds).  The kinematic stages do not depend on the tubes, so a
+        valid design stays valid with admissible tubes unless a limit on the mass, forces or
+        energy binds (check with a joint-mode design space).
+
+        Raises:
+          ValueError: if the design's trajectory IK fails (it has no motion to size).
+        """
+        task = self.task if task is None else task
+        robot, motion, kin = self.design_motion(design, task)
+        n = self.space.chain.n_joints
+        if section_space is None:
+            section_space = (self.space.sections.space if self.space.sections is not None
+                             else CS.single_class(n))
+        return TC.choose_tubes(robot, motion, kin, section_space.validate(n), task.dt,
+                               materials, objective, sizes, self.scenario.mass_model)
 
     def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}

@@ -22,7 +22,7 @@ from .scenario import Scenario
 from .task import Task
 
 __all__ = ["corner_ik", "CornerStage", "corner_stage", "stage_corners", "stage_trajectory",
-           "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
+           "design_motion", "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
            "stage_collision_trajectory", "reaches_stress_stage", "stage_sections",
            "evaluate_robot"]
 
@@ -89,6 +89,16 @@ def stage_trajectory(robot, task: Task, st: FitnessSettings, lim: Limits, q_star
     """Stage 5 input: IK along the trajectory from the first corner's solution (m, n)."""
     return trajectory_ik_soa(robot, task.x, task.xd, task.xdd, S.from_last(q_start), task.dt,
                              st.traj_ik, lim.traj_fail_tol)
+
+
+def design_motion(robot, task: Task, st: FitnessSettings, lim: Limits, key, r_base, r_plf):
+    """The motion the dynamics stages see: the corner IK (stages 1-4) and the trajectory IK
+    from the first corner's solution.  Returns (:class:`~pkmjax.dynamics.MotionSoA` (T
+    samples), :class:`~pkmjax.dynamics.ConstraintFactors`, first failing sample (T: none))."""
+    cs = stage_corners(robot, task, lim, st, key, r_base, r_plf)
+    sol = stage_trajectory(robot, task, st, lim, cs.q[0])
+    return (D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
+            D.ConstraintFactors(sol.ev, sol.factors), sol.first_failure)
 
 
 def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):

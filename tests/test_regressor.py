@@ -55,34 +55,30 @@ def test_regressor_equals_inverse_dynamics(ups_motion, seed):
 
 # ------------------------------------------------------------------ cross-section design
 
-from pkmjax import cross_section as CS, mass as M, paper, stages  # noqa: E402
+from pkmjax import cross_section as CS, mass as M, paper  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def section_case():
+def section_motion():
     """Robot III's example design at tilt 0 (valid, stress ratio ~0.66 with the paper's
-    tube), its motion, and its section models for one tube class and one per joint."""
-    name = "III"
-    space = paper.design_space(name, "paper")
-    u = jnp.asarray(paper.EXAMPLE_DESIGNS[name])
-    task = F.make_task(0.0, ts=0.04)
-    st = F.FitnessSettings()
-    lim = F.default_limits("paper", st)
-    _, diag = F.make_fitness(name)(u[None], task)
-    phys = space.physical(u)
-    robot = space.robot(phys)
+    tube): its problem, design and (robot, motion, constraint factors)."""
+    u = jnp.asarray(paper.EXAMPLE_DESIGNS["III"])
+    problem = pk.Problem("III", F.make_task(0.0, ts=0.04))
+    return problem, u, problem.design_motion(u)
+
+
+@pytest.fixture(scope="module")
+def section_case(section_motion):
+    """The example's diagnostics, limits, and section models for one tube class and one per
+    joint."""
+    problem, u, (robot, ms, kin) = section_motion
+    lim = F.default_limits("paper", F.FitnessSettings())
+    _, diag = F.make_fitness("III")(u[None], problem.task)
     classes = (CS.single_class(robot.n_joints), CS.per_joint_classes(robot.n_joints))
-
-    @pk.jit
-    def models(robot, task):
-        cs = stages.stage_corners(robot, task, lim, st, F.design_key(u), phys["r_base"],
-                                  phys["r_plf"])
-        sol = stages.stage_trajectory(robot, task, st, lim, cs.q[0])
-        ms = D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task)
-        kin = D.ConstraintFactors(sol.ev, sol.factors)
-        return tuple(CS.section_model(robot, ms, kin, c, task.dt) for c in classes)
-
-    return diag, lim, classes, models(robot, task)
+    models = pk.jit(lambda robot, ms, kin, dt: tuple(
+        CS.section_model(robot, ms, kin, c, dt) for c in classes))(robot, ms, kin,
+                                                                    problem.task.dt)
+    return diag, lim, classes, models
 
 
 def test_sections_of_the_paper_tube_reproduce_the_fitness(section_case):
@@ -173,3 +169,140 @@ def test_section_space_validation():
         CS.SectionSpace((0, 0), ("tube",)).validate(6)
     with pytest.raises(ValueError, match="t_min"):
         CS.single_class(6, diameter=(1e-3, 2e-3), wall=(1e-3, 2e-3))
+
+
+# ------------------------------------------------------------------ standard tubes, materials
+
+from pkmjax import tube_catalogue as TC  # noqa: E402
+
+
+def _score(v, objective):
+    o = v.energy if objective == "energy" else v.mass
+    return jnp.where(v.stress_ratio <= 1.0, o, 1e6 + v.stress_ratio)
+
+
+def _all_combinations(model, space, ys, cat, objective):
+    """Score of every combination of catalogue tubes over the classes (brute force)."""
+    C = space.n_classes
+    idx = np.stack(np.meshgrid(*[np.arange(len(cat))] * C, indexing="ij"), -1).reshape(-1, C)
+    tubes = jnp.asarray(cat)[jnp.asarray(idx)]  # (N, C, 2)
+    s = jax.jit(lambda tb: jax.lax.map(lambda t: _score(CS.section_values(
+        model, space, t, ys), objective), tb, batch_size=64))(tubes)
+    return idx, np.asarray(s)
+
+
+def test_catalogue_tubes_respect_bounds_and_the_wall_rule():
+    space = CS.single_class(6)
+    cat = TC.catalogue_tubes(space)
+    D, t = cat.T
+    assert len(cat) > 100 and np.all(t <= D / 4 * (1 + 1e-12))
+    assert D.min() >= 10e-3 * (1 - 1e-12) and D.max() <= 80e-3 * (1 + 1e-12)
+    assert np.any(np.isclose(D, 25e-3) & np.isclose(t, 1.5e-3))
+    assert not np.any(np.isclose(D, 10e-3) & np.isclose(t, 3e-3))  # wall over D / 4
+    with pytest.raises(ValueError, match="no catalogue tube"):
+        TC.catalogue_tubes(CS.single_class(6, diameter=(20.5e-3, 21e-3), wall=(1e-3, 2e-3)))
+    with pytest.raises(ValueError, match="unknown material"):
+        TC.material_model(M.PUBLISHED, "unobtainium")
+
+
+@pytest.mark.parametrize("objective", ["energy", "mass"])
+def test_standard_tubes_are_the_best_catalogue_tubes(section_case, objective):
+    """One class: the rounded tube is the best of the whole catalogue (brute force), is
+    admissible, costs at most a little more than the continuous optimum and is no worse than
+    rounding the continuous optimum's diameter and wall up."""
+    diag, lim, classes, models = section_case
+    space, model, ys = classes[0], models[0], lim.yield_strength
+    r = jax.jit(lambda m: CS.optimise_sections(m, space, ys, objective))(model)
+    std = jax.jit(lambda m, s: TC.round_sections(m, space, ys, s, objective=objective))(
+        model, r.sections)
+    cat = TC.catalogue_tubes(space)
+    idx, s = _all_combinations(model, space, ys, cat, objective)
+    assert bool(std.feasible) and float(std.values.stress_ratio) <= 1.0
+    np.testing.assert_allclose(float(_score(std.values, objective)), s.min(), rtol=1e-12)
+    val = lambda v: float(v.energy if objective == "energy" else v.mass)
+    assert val(r.values) * (1 - 1e-3) <= val(std.values) <= val(r.values) * 1.2
+    D, t = np.asarray(r.sections[0])
+    up = (min(d for d in TC.METRIC_TUBES.diameters if d >= D - 1e-12),
+          min(w for w in TC.METRIC_TUBES.walls if w >= t - 1e-12))
+    v_up = CS.section_values(model, space, jnp.asarray([up]), ys)
+    assert val(std.values) <= val(v_up) * (1 + 1e-12)
+
+
+def test_coordinate_descent_finds_the_best_pair_of_catalogue_tubes(section_case):
+    """Two classes (the legs' first three links and the others) under half the yield
+    strength: the columns of a class are the sums of its joints' columns (the dynamics are
+    linear in the tubes' parameters), and the rounded tubes equal the best of all pairs of
+    a small catalogue."""
+    diag, lim, classes, models = section_case
+    per_joint, model6 = classes[1], models[1]
+    n = len(per_joint.link_class)
+    space = CS.SectionSpace(tuple(int(j >= n // 2) for j in range(n)), ("proximal", "distal"))
+    merge = lambda a: jnp.stack([sum(a[2 * j + k] for j in range(n) if space.link_class[j] == c)
+                                 for c in range(2) for k in range(2)])
+    model = model6._replace(columns=jax.tree.map(merge, model6.columns))
+    ys = lim.yield_strength / 2
+    sizes = TC.TubeSizes(diameters=(10e-3, 16e-3, 20e-3, 25e-3, 32e-3, 40e-3, 50e-3),
+                         walls=(0.5e-3, 1e-3, 1.5e-3, 2e-3, 3e-3))
+    r = jax.jit(lambda m: CS.optimise_sections(m, space, ys, "mass"))(model)
+    std = jax.jit(lambda m, s: TC.round_sections(m, space, ys, s, sizes, "mass"))(
+        model, r.sections)
+    idx, s = _all_combinations(model, space, ys, TC.catalogue_tubes(space, sizes), "mass")
+    assert bool(std.feasible)
+    np.testing.assert_allclose(float(std.values.mass), s.min(), rtol=1e-12)
+    assert float(std.values.mass) >= float(r.values.mass) * (1 - 1e-3)
+
+
+def test_tubes_per_material_of_a_problems_design(section_motion, section_case):
+    """Problem.choose_tubes: the aluminium result is the inner optimisation of the fixed
+    section model (the material's constants are traced in choose_tubes), steel's tubes
+    are admissible under steel's yield strength and its tube mass is density x volume, and
+    ``best`` is the feasible material of the lowest energy."""
+    problem, u, _ = section_motion
+    diag, lim, classes, models = section_case
+    ch = problem.choose_tubes(u, materials=("aluminium", "steel-S355"))
+    ref = jax.jit(lambda m: CS.optimise_sections(m, classes[0], lim.yield_strength))(models[0])
+    np.testing.assert_allclose(np.asarray(ch.continuous["aluminium"].sections),
+                               np.asarray(ref.sections), rtol=1e-9)
+    steel = TC.MATERIALS["steel-S355"]
+    for res in (ch.continuous["steel-S355"], ch.standard["steel-S355"]):
+        assert bool(res.feasible) and float(res.values.stress_ratio) <= 1.0
+        A0, _, _ = CS.tube_properties(res.sections[0, 0], res.sections[0, 1])
+        tube_mass = float(res.values.mass - models[0].plf_mass)
+        np.testing.assert_allclose(tube_mass, steel.density * float(
+            A0 * jnp.sum(models[0].lengths)), rtol=1e-12)
+    energies = {k: float(v.values.energy) for k, v in ch.standard.items() if bool(v.feasible)}
+    assert ch.best == min(energies, key=energies.get)
+    with pytest.raises(ValueError, match="shape"):
+        problem.choose_tubes(u[:-1])
+
+
+def test_standard_tubes_cli_sizes_the_valid_runs_of_a_study(section_motion, tmp_path):
+    """experiments.standard_tubes on a study of two runs: the valid one gets a row per
+    material with Problem.choose_tubes' tubes, the invalid one is skipped."""
+    import csv
+    import json
+
+    from experiments import standard_tubes as stc
+    problem, u, _ = section_motion
+    study = tmp_path / "study"
+    (study / "runs").mkdir(parents=True)
+    (study / "study.json").write_text(json.dumps(dict(scenario="paper", ts=0.04)))
+    row = dict(robot="III", nominal_tilt_deg=0.0, repetition=0, energy_J=90.0, valid=True,
+               best_fitness=0.9)
+    (study / "runs" / "III_0_0.json").write_text(json.dumps(dict(row=row, u=list(map(float, u)))))
+    (study / "runs" / "III_30_0.json").write_text(json.dumps(dict(
+        row=dict(row, valid=False, best_fitness=5e3), u=list(map(float, u)))))
+    out = tmp_path / "tubes.csv"
+    assert stc.main([str(study), "--materials", "aluminium", "titanium-grade5", "--out",
+                     str(out), "--cache-dir", ""]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert [r["material"] for r in rows] == ["aluminium", "titanium-grade5"]
+    ch = problem.choose_tubes(u, materials=("aluminium",))
+    std = ch.standard["aluminium"]
+    assert rows[0]["std_feasible"] == "True" and rows[0]["mode"] == "fixed"
+    np.testing.assert_allclose(float(rows[0]["std_energy_J"]), float(std.values.energy),
+                               rtol=1e-9)
+    np.testing.assert_allclose(float(rows[0]["std_D_mm"]), 1e3 * float(std.sections[0, 0]),
+                               atol=1e-3)
+    with pytest.raises(ValueError, match="study.json"):
+        stc.main([str(tmp_path), "--cache-dir", ""])
