@@ -13,12 +13,11 @@ with one tube class for all links.  One CSV row per run and material.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 from pathlib import Path
 
-from experiments.study_io import init_jax, run_command
+from experiments.study_io import init_jax, run_command, write_results
 
 FIELDS = ("robot", "nominal_tilt_deg", "repetition", "mode", "material", "run_energy_J",
           "run_tubes_mm", "D_mm", "t_mm", "energy_J", "stress_ratio", "mass_kg",
@@ -91,10 +90,7 @@ def main(argv=None):
                          log=lambda s: print(s, flush=True))
     out = Path(a.out) if a.out else study / "standard_tubes.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=FIELDS)
-        w.writeheader()
-        w.writerows(rows)
+    write_results(out, rows, list(FIELDS))
     print(f"wrote {out} ({len(rows)} rows)")
     return 0
 

@@ -234,11 +234,12 @@ class Problem:
         u = jnp.asarray(result.best_x, jnp.result_type(float))
         return self._report(u, jax.tree.map(np.asarray, result.best_aux), None)
 
-    def design_motion(self, design, task: Task | None = None):
+    def motion(self, design, task: Task | None = None):
         """The robot of design u (n,) and its motion on ``task`` as the dynamics stages see
-        it (:func:`pkmjax.stages.design_motion`): (robot, :class:`~pkmjax.dynamics.MotionSoA`
+        it (:func:`pkmjax.stages.stage_motion`): (robot, :class:`~pkmjax.dynamics.MotionSoA`
         (T samples), :class:`~pkmjax.dynamics.ConstraintFactors`), the input of
-        :mod:`pkmjax.cross_section` and :mod:`pkmjax.regressor`.
+        :mod:`pkmjax.cross_section` and :mod:`pkmjax.regressor`.  (The motion as a
+        differentiable function of the design is :func:`pkmjax.sensitivity.design_motion`.)
 
         Raises:
           ValueError: if the design's trajectory IK fails (it has no complete motion).
@@ -251,7 +252,7 @@ class Problem:
         phys = self.space.physical(u)
         robot = self.space.robot(phys)
         if getattr(self, "_motion", None) is None:
-            self._motion = jit(partial(stages.design_motion, st=self.settings))
+            self._motion = jit(partial(stages.stage_motion, st=self.settings))
         motion, kin, first_failure = self._motion(
             robot, task, lim=self.limits, key=design_key(u, self.settings.seed),
             r_base=phys["r_base"], r_plf=phys["r_plf"])
@@ -275,7 +276,7 @@ class Problem:
           ValueError: if the design's trajectory IK fails (it has no motion to size).
         """
         task = self.task if task is None else task
-        robot, motion, kin = self.design_motion(design, task)
+        robot, motion, kin = self.motion(design, task)
         n = self.space.chain.n_joints
         if section_space is None:
             section_space = (self.space.sections.space if self.space.sections is not None

@@ -22,7 +22,7 @@ from .scenario import Scenario
 from .task import Task
 
 __all__ = ["corner_ik", "CornerStage", "corner_stage", "stage_corners", "stage_trajectory",
-           "design_motion", "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
+           "stage_motion", "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
            "stage_collision_trajectory", "reaches_stress_stage", "stage_sections",
            "evaluate_robot"]
 
@@ -91,7 +91,7 @@ def stage_trajectory(robot, task: Task, st: FitnessSettings, lim: Limits, q_star
                              st.traj_ik, lim.traj_fail_tol)
 
 
-def design_motion(robot, task: Task, st: FitnessSettings, lim: Limits, key, r_base, r_plf):
+def stage_motion(robot, task: Task, st: FitnessSettings, lim: Limits, key, r_base, r_plf):
     """The motion the dynamics stages see: the corner IK (stages 1-4) and the trajectory IK
     from the first corner's solution.  Returns (:class:`~pkmjax.dynamics.MotionSoA` (T
     samples), :class:`~pkmjax.dynamics.ConstraintFactors`, first failing sample (T: none))."""

@@ -192,7 +192,7 @@ def choose_tubes(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFac
     end-of-synthesis step for one design (eager over the materials), not a stage.
 
     Args:
-      robot, motion, kin: the design and its motion (:meth:`pkmjax.Problem.design_motion`).
+      robot, motion, kin: the design and its motion (:meth:`pkmjax.Problem.motion`).
       space: the tube classes and bounds (:class:`~pkmjax.cross_section.SectionSpace`).
       dt: sample time [s].
       materials: names of :data:`MATERIALS` or :class:`Material` s.

@@ -64,7 +64,7 @@ def section_motion():
     tube): its problem, design and (robot, motion, constraint factors)."""
     u = jnp.asarray(paper.EXAMPLE_DESIGNS["III"])
     problem = pk.Problem("III", F.make_task(0.0, ts=0.04))
-    return problem, u, problem.design_motion(u)
+    return problem, u, problem.motion(u)
 
 
 @pytest.fixture(scope="module")
