@@ -15,7 +15,7 @@ jax.config.update("jax_enable_x64", True)
 
 from . import (  # noqa: E402
     soa, linalg, singular, leg_kinematics, kinematics, ik, ik_trajectory, mass, leg_dynamics, dynamics,
-    regressor, cross_section, tube_catalogue,
+    regressor, cross_section, section_sensitivity, tube_catalogue,
 )
 from .robot import (  # noqa: E402
     LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
@@ -44,7 +44,7 @@ __all__ = [
     "cap_cpu_isa", "jit",
     # modules, in pipeline order
     "soa", "linalg", "singular", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
-    "dynamics", "regressor", "cross_section", "tube_catalogue", "couplings", "distance", "collision", "export", "optimise", "pareto", "multiobjective",
+    "dynamics", "regressor", "cross_section", "section_sensitivity", "tube_catalogue", "couplings", "distance", "collision", "export", "optimise", "pareto", "multiobjective",
     # the robot model
     "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",
     "astype", "base_circular", "base_pairwise_pyramid", "platform_circular",

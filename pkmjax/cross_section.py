@@ -391,7 +391,10 @@ def with_tubes(robot: ParallelRobot, space: SectionSpace, tubes,
 def nested_sections(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFactors,
                     design: SectionDesign, dt, yield_strength,
                     mm: M.MassModel = M.PUBLISHED) -> SectionResult:
-    """The inner optimisation of the nested mode for one design along its motion."""
+    """The inner optimisation of the nested mode for one design along its motion; its tubes
+    and values are differentiable in the design's motion and parameters
+    (:func:`pkmjax.section_sensitivity.optimal_sections`)."""
+    from .section_sensitivity import optimal_sections  # it builds on this module
     model = section_model(robot, motion, kin, design.space, dt, mm)
-    return optimise_sections(model, design.space, yield_strength, design.objective,
-                             steps=design.steps, mm=mm, peaks=design.peaks)
+    return optimal_sections(model, design.space, yield_strength, design.objective,
+                            steps=design.steps, mm=mm, peaks=design.peaks)

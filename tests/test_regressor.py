@@ -306,3 +306,48 @@ def test_standard_tubes_cli_sizes_the_valid_runs_of_a_study(section_motion, tmp_
                                atol=1e-3)
     with pytest.raises(ValueError, match="study.json"):
         stc.main([str(tmp_path), "--cache-dir", ""])
+
+
+# ------------------------------------------------------------------ derivative of the optimum
+
+from pkmjax import section_sensitivity as SS  # noqa: E402
+
+
+def test_derivative_of_the_inner_optimum_equals_central_differences(section_case):
+    """optimal_sections' energy and diameter, differentiated in the yield strength and in a
+    scaling of the platform's share of the dynamics (all its inertial parameters and the
+    payload x (1 + s)), against central differences of re-run optimisations.  At the
+    example's optimum the wall sits at its bound and the stress limit binds, so the
+    derivative is the active-set one (a plain derivative at fixed tubes would differ)."""
+    diag, lim, classes, models = section_case
+    space, model = classes[0], models[0]
+    ys0 = float(lim.yield_strength)
+
+    def values(s, ys):
+        m = model._replace(offset=jax.tree.map(lambda a: a * (1 + s), model.offset))
+        r = SS.optimal_sections(m, space, ys)
+        return jnp.stack([r.values.energy, r.sections[0, 0], r.unit[0, 1],
+                          r.values.stress_ratio])
+
+    # one program gives the values (for the differences) and their derivative
+    jvp = jax.jit(lambda s, ys, ds, dy: jax.jvp(values, (s, ys), (ds, dy)))
+    v0, _ = jvp(0.0, ys0, 0.0, 0.0)
+    assert float(v0[2]) == 0.0 and float(v0[3]) > 1 - 1e-4  # wall at its bound, limit binds
+    for ds, dy, h in ((0.0, ys0, 1e-4), (1.0, 0.0, 1e-4)):  # d/d ln(ys), d/ds
+        got = np.asarray(jvp(0.0, ys0, ds, dy)[1][:2])
+        fd = (np.asarray(jvp(h * ds, ys0 + h * dy, 0.0, 0.0)[0][:2])
+              - np.asarray(jvp(-h * ds, ys0 - h * dy, 0.0, 0.0)[0][:2])) / (2 * h)
+        np.testing.assert_allclose(got, fd, rtol=1e-4, atol=0)
+        assert np.all(np.abs(got) > 1e-6 * np.abs(np.asarray(v0[:2])))
+    # reverse mode transposes the same rule
+    g = jax.jit(jax.grad(lambda ys: values(0.0, ys)[0]))(ys0) * ys0
+    np.testing.assert_allclose(float(g), float(jvp(0.0, ys0, 0.0, ys0)[1][0]), rtol=1e-10)
+    # at fixed tubes a heavier platform costs measurably less energy than with the tubes
+    # following it to the stress limit (the implicit part matters)
+    tubes = CS.sections_from_unit(space, jnp.asarray(
+        jax.jit(lambda: SS.optimal_sections(model, space, ys0).unit)()))
+    at_fixed = jax.jit(lambda s: jax.jvp(lambda ss: CS.section_values(
+        model._replace(offset=jax.tree.map(lambda a: a * (1 + ss), model.offset)), space,
+        tubes, ys0).energy, (s,), (1.0,))[1])(0.0)
+    implicit = float(jvp(0.0, ys0, 1.0, 0.0)[1][0])
+    assert abs(float(at_fixed) - implicit) > 0.01 * abs(implicit)
