@@ -31,33 +31,49 @@ from experiments.study_io import init_jax, run_command
 import numpy as np
 
 
-def export_run(space, task, u, out: Path, name: str):
+def export_run(space, task, u, out: Path, name: str, tubes=None):
     """MJCF and trajectory CSV of design u (n,) of ``space`` on ``task``; returns
-    (xml path, csv path)."""
+    (xml path, csv path).  ``tubes`` (C, 2) [m]: the link tubes a nested cross-section
+    design chose for it (the run's ``tubes_m``)."""
     import jax.numpy as jnp
 
     from pkmjax import dynamics as Dy
     from pkmjax import export
     from pkmjax import kinematics as K
+    from pkmjax.cross_section import with_tubes
+    from pkmjax.ladder import STAGE_NAMES
     from pkmjax.problem import Problem
 
-    # the trajectory of the ladder without collision stages: the MJCF is of the mechanism
-    problem = Problem(space.replace(collision=None), task)
+    nested = space.sections is not None and space.sections.mode == "nested"
+    if nested and tubes is None:
+        raise ValueError("a design of a nested cross-section design needs its tubes "
+                         "(the run's tubes_m)")
+    # the trajectory of the ladder without collision stages (the MJCF is of the mechanism);
+    # the motion does not depend on the tubes, so a nested design's is that of the space
+    # without the inner optimisation, and only its stages from the stress stage on (which
+    # the chosen tubes pass) may fail there
+    problem = Problem(space.replace(collision=None, sections=None if nested else space.sections),
+                      task)
     rep = problem.evaluate(np.asarray(u, float), with_trajectory=True)
-    if not rep.valid:
+    if not rep.valid and not (nested and rep.stage >= STAGE_NAMES.index("stress") + 1):
         print(f"warning: the design is not valid (stage {rep.stage}, {rep.stage_name}); "
               "exporting the part of the trajectory its IK solved", file=sys.stderr)
     T = int(rep.diagnostics.first_failure)
     if T == 0:
         raise ValueError("the design's trajectory IK did not start: nothing to export")
-    robot = export.exported_robot(space.to_robot(jnp.asarray(u, jnp.float64)))
+    designed = space.to_robot(jnp.asarray(u, jnp.float64))
+    if nested:
+        tubes = jnp.asarray(tubes, jnp.float64)
+        designed = with_tubes(designed, space.sections.space, tubes, space.mass_model)
+    radius = (0.5 * space.mass_model.tube_diameter if tubes is None
+              else 0.5 * float(jnp.max(jnp.asarray(tubes)[:, 0])))
+    robot = export.exported_robot(designed)
     x, xd, xdd = (np.asarray(v)[:T] for v in (task.x, task.xd, task.xdd))
     q = jnp.asarray(rep.q[:T])
     qd = K.joint_velocities(robot, q, x, xd)
     qdd = K.joint_accelerations(robot, q, x, xd, xdd)
     tau = np.asarray(Dy.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd).tau_a)
-    xml = export.write_mjcf(out, space.to_robot(jnp.asarray(u, jnp.float64)), np.asarray(q[0]),
-                            name=name)
+    xml = export.write_mjcf(out, designed, np.asarray(q[0]), name=name, tube_radius=radius)
     path = out.with_name(out.stem + "_trajectory.csv")
     header = (["t", "x", "y", "z", "rx", "ry", "rz"]
               + export.joint_names(robot) + export.actuator_names(robot))
@@ -147,14 +163,13 @@ def main(argv=None) -> int:
                              f"its file with --space")
         robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
         scenario = st.get("scenario", "paper")
-        if st.get("sections"):
-            raise ValueError(f"{run}: a run with nested cross-sections (--sections nested); "
-                             f"exporting its chosen tubes is not supported yet")
-        space = paper.design_space(robot, scenario, collision=st.get("collision"))
+        from experiments.tilt_sweep import design_space
+        space = design_space(robot, dict(st, scenario=scenario))
         task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
         what = f"{space.label}, tilt {tilt:g} deg"
     out = Path(a.out) if a.out else Path("results/export") / f"{run.stem}.xml"
-    xml, path = export_run(space, task, rec["u"], out, f"{space.label}_{run.stem}")
+    xml, path = export_run(space, task, rec["u"], out, f"{space.label}_{run.stem}",
+                           tubes=rec.get("tubes_m"))
     print(f"wrote {xml} and {path}")
     if a.render:
         png = render_start(xml, xml.with_suffix(".png"), f"{what}: MuJoCo, keyframe start")

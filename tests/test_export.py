@@ -107,3 +107,52 @@ def test_export_cli_writes_mjcf_trajectory_and_rendering(tmp_path):
         bad = study / "runs" / "rep_0.json"
         bad.write_text(json.dumps(dict(u=[0.5], variables=["r_base"])))
         ex.main([str(bad), "--cache-dir", ""])
+
+
+def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
+    """A run of a nested cross-section study: the MJCF's link bodies carry the mass of the
+    run's tubes (pkmjax.mass's tube model, independent of the exporter) and its capsules
+    their radius; the actuator forces in the CSV are those of the robot with these tubes."""
+    import csv
+    import json
+
+    import jax.numpy as jnp
+
+    from experiments import export as ex
+    from pkmjax import dynamics as Dy, kinematics as K, mass as Ms
+    study = tmp_path / "study"
+    (study / "runs").mkdir(parents=True)
+    (study / "study.json").write_text(json.dumps(dict(
+        scenario="paper", ts=0.04,
+        sections=dict(mode="nested", classes="single", objective="energy"))))
+    D, t = 18e-3, 0.5e-3
+    u = list(paper.EXAMPLE_DESIGNS["III"])
+    run = study / "runs" / "III_0_0.json"
+    run.write_text(json.dumps(dict(row=dict(robot="III", nominal_tilt_deg=0.0), u=u,
+                                   tubes_m=[[D, t]])))
+    out = tmp_path / "nested.xml"
+    assert ex.main([str(run), "--out", str(out), "--cache-dir", ""]) == 0
+    M = mujoco.MjModel.from_xml_path(str(out))
+    robot = paper.design_space("III").to_robot(jnp.asarray(u))
+    A0, _ = Ms.tube_section(Ms.PUBLISHED, D, t)
+    L = np.asarray(Ms.tube_lengths(robot))
+    for i in range(robot.n_legs):
+        for j in range(robot.n_joints):
+            if L[i, j] > 0:
+                b = mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, f"leg{i + 1}_link{j + 1}")
+                np.testing.assert_allclose(M.body_mass[b], Ms.PUBLISHED.density * float(A0)
+                                           * L[i, j], rtol=1e-12)
+    caps = M.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
+    np.testing.assert_allclose(M.geom_size[caps, 0], D / 2, rtol=1e-12)
+    rows = list(csv.reader(open(tmp_path / "nested_trajectory.csv")))
+    k, nq = 3, M.nq
+    q = np.asarray(rows[1 + k][7:7 + nq], float).reshape(robot.n_legs, robot.n_joints)
+    task = make_task(0.0, ts=0.04)
+    from pkmjax.cross_section import single_class, with_tubes
+    tubed = with_tubes(robot, single_class(robot.n_joints), jnp.asarray([[D, t]]))
+    x, xd, xdd = task.x[k], task.xd[k], task.xdd[k]
+    qd = K.joint_velocities(tubed, q, x, xd)
+    tau = Dy.inverse_dynamics(tubed, q, qd, K.joint_accelerations(tubed, q, x, xd, xdd),
+                              x, xd, xdd).tau_a
+    np.testing.assert_allclose(np.asarray(rows[1 + k][7 + nq:], float), np.asarray(tau),
+                               rtol=1e-7, atol=1e-9)
