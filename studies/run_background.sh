@@ -3,7 +3,9 @@
 #   lane A: the paper's study (#27), tilts 0 and 30 first (they double as the 'pso' column of
 #           the optimiser study), then the other tilts; merged with `--merge-from` when done.
 #   lane B: the optimiser robustness study (#30): evosax global-best PSO and CMA-ES at 0 and 30.
-# Usage: studies/run_background.sh A|B [CODE_DIR]
+#   lane C: the restart strategy of #30 (4 swarms of 100 per run) on the cells not yet run
+#           with it: the four robots at tilt 0, robot III at tilt 30.
+# Usage: studies/run_background.sh A|B|C [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
@@ -25,5 +27,9 @@ B)
   for m in gbest_pso cmaes; do
     $PY -m experiments.tilt_sweep --angles 0 30 --optimiser $m --out $S/optimiser_robustness/$m --no-figures
   done
+  ;;
+C)
+  $PY -m experiments.tilt_sweep --robots I II III IV --angles 0 --swarms 4 --repetitions 5 --out $S/optimiser_robustness/pso_4_swarms_0 --no-figures
+  $PY -m experiments.tilt_sweep --robots III --angles 30 --swarms 4 --repetitions 5 --out $S/optimiser_robustness/pso_4_swarms_III30 --no-figures
   ;;
 esac
