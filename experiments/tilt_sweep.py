@@ -237,10 +237,12 @@ def optimiser_config(settings, seed):
 class BackgroundCompiler:
     """Compiles the generation programs of the robots after the first in a worker thread,
     into JAX's persistent compilation cache, while the main thread compiles and runs the first
-    robot: XLA compiles on one core, so on a 2-core machine this hides most of the compile time
-    of a study with several robots.  The main thread waits for a robot's compile before its
-    first run (which then loads the program from the cache).  Off without a cache directory
-    or with a single robot; a failed background compile only costs the time it took."""
+    robot: the compilations overlap the runs (whose generations leave cores idle between
+    their kernels and in their sequential scans).  The main thread waits for a robot's
+    compile before its first run, which then loads the program from the cache
+    (``compile_generation`` builds the run's own program, sharded like it).  Off without a
+    cache directory or with a single robot; a failed background compile only costs the time
+    it took."""
 
     def __init__(self, fitnesses, tasks, todo, settings, cache_on: bool):
         self.futures = {}

@@ -43,6 +43,7 @@ from .optimiser_config import (  # noqa: F401  (re-exported)
     FAILED_FITNESS, METHODS, MIN_POPULATION, FitnessFn, OptimiserConfig, _is_finite_real,
     _is_int,
 )
+from .sharding import replicated_shapes, resolve_devices
 from .sharding import sharded_fitness, swarm_mesh  # noqa: F401  (re-exported)
 
 __all__ = [
@@ -144,12 +145,14 @@ def compile_generation(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: i
     Returns the compiled executable, ``compiled(state, fitness_args) -> (state, record)``.  Its
     use is the side effect: with JAX's persistent compilation cache on
     (``jax_compilation_cache_dir``), a later :func:`run` with the same shapes loads the program
-    instead of compiling it.  XLA compiles on one core and releases the GIL, so a study can
-    compile the next robot's program in a background thread while the current one runs
-    (``experiments.tilt_sweep`` does)."""
+    instead of compiling it.  The state's shapes carry the sharding of the real state (over
+    the swarm mesh with ``config.devices``), else the program compiled here would be another
+    one than the run's: a single-device program where the run's is sharded."""
     static = _static_args(fitness_fn, config, n_dims)
     seed = jnp.asarray(config.seed, jnp.uint32)
-    state = jax.eval_shape(lambda s, a: _fresh_state(s, a, **static), seed, fitness_args)
+    state = replicated_shapes(
+        jax.eval_shape(lambda s, a: _fresh_state(s, a, **static), seed, fitness_args),
+        resolve_devices(config.devices))
     return _STEP[config.xla_fusion].lower(state, fitness_args, **static).compile()
 
 

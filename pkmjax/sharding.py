@@ -10,7 +10,7 @@ import numpy as np
 
 from .optimiser_config import FitnessFn
 
-__all__ = ["swarm_mesh", "sharded_fitness", "resolve_devices", "replicated"]
+__all__ = ["swarm_mesh", "sharded_fitness", "resolve_devices", "replicated", "replicated_shapes"]
 
 
 def resolve_devices(devices):
@@ -68,3 +68,16 @@ def replicated(tree, n_devices):
         return tree
     from jax.sharding import NamedSharding, PartitionSpec as PS
     return jax.lax.with_sharding_constraint(tree, NamedSharding(swarm_mesh(n_devices), PS()))
+
+
+def replicated_shapes(shapes, n_devices):
+    """The ``jax.ShapeDtypeStruct`` tree ``shapes`` with the sharding :func:`replicated` gives
+    (replicated over the swarm mesh of ``n_devices``; unchanged for None or 1): lowering a
+    step for these shapes gives the program that the step's real inputs (whose shardings
+    :func:`replicated` fixed) run, and so the same persistent-cache entry."""
+    if n_devices is None or n_devices <= 1:
+        return shapes
+    from jax.sharding import NamedSharding, PartitionSpec as PS
+    sharding = NamedSharding(swarm_mesh(n_devices), PS())
+    return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding),
+                        shapes)

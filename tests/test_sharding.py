@@ -40,6 +40,15 @@ def test_sharded_generation_equals_unsharded(sharded_results, P):
     assert len(ref["fitness1"]) == int(P)
 
 
+@pytest.mark.parametrize("P", ["8", "6"])
+@pytest.mark.parametrize("devices", ["None", "4"])
+def test_compile_generation_builds_the_program_the_run_executes(sharded_results, P, devices):
+    """A study compiles the next robot's program ahead (``compile_generation``) into the
+    persistent cache; that is only of use if it is the program the run then executes (the
+    same executable, sharded over the mesh where the run is)."""
+    assert sharded_results[P][devices]["same_program"]
+
+
 def test_devices_validation():
     with pytest.raises(ValueError, match="devices must be .auto., None or an int >= 1"):
         optimise.OptimiserConfig(devices=0)

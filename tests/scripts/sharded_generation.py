@@ -4,7 +4,9 @@ sharded over the devices vs unsharded, for swarm sizes 8 (divisible) and 6 (padd
 The fitness uses real pkmjax kernels but compiles in seconds: robot III built from the
 design vector, its full constraint residual at the first cube corner for a design-dependent
 joint guess, and a fixed-point iteration in a while_loop whose trip count differs per design
-(so each device iterating its own block of the swarm is exercised).  Prints one JSON line."""
+(so each device iterating its own block of the swarm is exercised).  Also whether
+``optimise.compile_generation`` (a study's background compile) builds the program the run
+executes (``same_program``).  Prints one JSON line."""
 import json
 
 import jax
@@ -13,6 +15,7 @@ import numpy as np
 
 import pkmjax as pk
 from pkmjax import optimise, paper
+from pkmjax.generation import _STEP, _static_args
 from pkmjax.trajectory import cube_corners
 
 assert len(jax.devices()) == 4, jax.devices()
@@ -44,7 +47,12 @@ for P in (8, 6):
     for devices in (None, 4):
         cfg = optimise.OptimiserConfig("pso", population_size=P, generations=1, seed=5,
                                        devices=devices)
-        state, rec0 = optimise.make_init(fitness, cfg, len(spec.variables))()
+        n = len(spec.variables)
+        state, rec0 = optimise.make_init(fitness, cfg, n)()
+        # the executable the step runs on this state vs the one compile_generation builds
+        run_text = _STEP[cfg.xla_fusion].lower(state, (), **_static_args(fitness, cfg, n)) \
+            .compile().as_text()
+        same_program = optimise.compile_generation(fitness, cfg, n).as_text() == run_text
         state, rec1 = optimise.make_generation_step(fitness, cfg, len(spec.variables))(state)
         res[str(devices)] = dict(
             fitness0=np.asarray(rec0.fitness).tolist(), fitness1=np.asarray(rec1.fitness).tolist(),
@@ -52,7 +60,7 @@ for P in (8, 6):
             next_position=np.asarray(state.es_state.position).tolist(),
             next_velocity=np.asarray(state.es_state.velocity).tolist(),
             iterations=np.asarray(rec1.aux["iterations"]).tolist(),
-            best=float(state.best_fitness),
+            best=float(state.best_fitness), same_program=same_program,
             sharding=str(getattr(rec1.fitness, "sharding", None)))
     out[str(P)] = res
 print("RESULT " + json.dumps(out))
