@@ -18,7 +18,7 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed-run
 
 run: $(VENV)/.installed-run
-	$(BIN)/python -m experiments.tilt_sweep --quick
+	$(BIN)/python -m experiments.tilt_sweep --quick --jobs auto
 
 # The suite is dominated by single-threaded XLA compilation, so two pytest workers (one file
 # each at a time: module fixtures are built once) use both cores; files are handed out in

@@ -21,9 +21,50 @@ import multiprocessing as mp
 import os
 import signal
 
-__all__ = ["interleave_by_robot", "run_in_workers"]
+__all__ = ["interleave_by_robot", "run_in_workers", "auto_jobs", "parse_jobs", "WORKER_MEMORY_GB"]
 
 _WORKER: dict = {}
+
+# Peak resident memory of one worker running a paper study's run (100 particles, Ts 0.01 s:
+# about 2.5 GB, BENCHMARKS.md "Current figures"), with room for the compiler's peaks.
+WORKER_MEMORY_GB = 3.5
+
+
+def _available_memory_gb(meminfo: str = "/proc/meminfo") -> float | None:
+    try:
+        with open(meminfo) as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) / 2**20
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def auto_jobs(n_runs: int, cores: int | None = None, memory_gb: float | None = None) -> int:
+    """``--jobs auto``: one worker per core, at most one per run and as many as the available
+    memory holds (``WORKER_MEMORY_GB`` each); 1 on one core.  Whole runs side by side use
+    the cores better than one run sharded over them (BENCHMARKS.md, "Parallel study runs":
+    a study of 8 paper runs 1.53x faster with 2 jobs on 2 cores, the quick study 1.85x).
+    ``cores`` and ``memory_gb`` default to this host's (affinity mask, MemAvailable)."""
+    from pkmjax.compile import cpu_cores
+    cores = cpu_cores() if cores is None else cores
+    memory_gb = _available_memory_gb() if memory_gb is None else memory_gb
+    by_memory = cores if memory_gb is None else int(memory_gb // WORKER_MEMORY_GB)
+    return max(1, min(cores, int(n_runs), by_memory))
+
+
+def parse_jobs(value: str) -> int | str:
+    """The ``--jobs`` argument: a whole number >= 1 or ``auto``."""
+    if str(value).strip().lower() == "auto":
+        return "auto"
+    try:
+        n = int(value)
+    except ValueError:
+        raise ValueError(f"--jobs must be a whole number >= 1 or 'auto', got {value!r}") from None
+    if n < 1:
+        raise ValueError(f"--jobs must be >= 1, got {n}")
+    return n
 
 
 def interleave_by_robot(runs):
