@@ -41,15 +41,17 @@ def _available_memory_gb(meminfo: str = "/proc/meminfo") -> float | None:
     return None
 
 
-def auto_jobs(n_runs: int, cores: int | None = None, memory_gb: float | None = None) -> int:
+def auto_jobs(n_runs: int, cores: int | None = None, memory_gb: float | None = None,
+              meminfo: str = "/proc/meminfo") -> int:
     """``--jobs auto``: one worker per core, at most one per run and as many as the available
     memory holds (``WORKER_MEMORY_GB`` each); 1 on one core.  Whole runs side by side use
     the cores better than one run sharded over them (BENCHMARKS.md, "Parallel study runs":
     a study of 8 paper runs 1.53x faster with 2 jobs on 2 cores, the quick study 1.85x).
-    ``cores`` and ``memory_gb`` default to this host's (affinity mask, MemAvailable)."""
+    ``cores`` and ``memory_gb`` default to this host's (affinity mask, MemAvailable of
+    ``meminfo``; where that cannot be read, the cores alone decide)."""
     from pkmjax.compile import cpu_cores
     cores = cpu_cores() if cores is None else cores
-    memory_gb = _available_memory_gb() if memory_gb is None else memory_gb
+    memory_gb = _available_memory_gb(meminfo) if memory_gb is None else memory_gb
     by_memory = cores if memory_gb is None else int(memory_gb // WORKER_MEMORY_GB)
     return max(1, min(cores, int(n_runs), by_memory))
 

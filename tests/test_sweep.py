@@ -134,14 +134,18 @@ def test_interleave_by_robot():
                                          ("I", 0, 1), ("III", 30, 0)]
 
 
-def test_jobs_auto_takes_cores_runs_and_memory_into_account():
+def test_jobs_auto_takes_cores_runs_and_memory_into_account(tmp_path):
     from experiments.study_workers import WORKER_MEMORY_GB, auto_jobs, parse_jobs
     assert auto_jobs(240, cores=2, memory_gb=20.0) == 2
     assert auto_jobs(1, cores=2, memory_gb=20.0) == 1  # one run: no second worker
     assert auto_jobs(240, cores=1, memory_gb=20.0) == 1
     assert auto_jobs(240, cores=16, memory_gb=20.0) == int(20.0 // WORKER_MEMORY_GB)
     assert auto_jobs(240, cores=8, memory_gb=1.0) == 1  # never fewer than one
-    assert auto_jobs(240, cores=4, memory_gb=None) == 4  # memory unknown: by the cores
+    # the host's memory from its meminfo; unreadable: the cores alone decide
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:       16777216 kB\nMemAvailable:    8388608 kB\n")
+    assert auto_jobs(240, cores=4, meminfo=str(meminfo)) == int(8.0 // WORKER_MEMORY_GB)
+    assert auto_jobs(240, cores=4, meminfo=str(tmp_path / "missing")) == 4
     assert parse_jobs("auto") == "auto" and parse_jobs(" AUTO ") == "auto"
     assert parse_jobs("3") == 3
     for bad, msg in (("x", "whole number >= 1 or 'auto'"), ("0", ">= 1"), ("-2", ">= 1")):
