@@ -1,15 +1,19 @@
-"""Whole optimisation runs of a study in N worker processes (``--jobs N``).
+"""Whole optimisation runs of a study in N worker processes (``--jobs N`` of
+``experiments.tilt_sweep`` and ``experiments.synthesise``).
 
 Each worker is a fresh process (``spawn``: JAX is not fork-safe) with its own JAX runtime on
-cores / N CPU devices (one on 2 cores with 2 jobs); it builds a robot's fitness the first time it gets one of that robot's runs
-and keeps it.  The parent process stays the only writer of the study's files: it receives
-each finished run's (row, record) and stores it exactly as a single-process study does, so
-resume, shards and merge behave the same, and a run's numbers do not depend on which process
-ran it (same seed, same program).
+cores / N CPU devices (one on 2 cores with 2 jobs); it builds a problem (the tilt sweep: a
+robot's fitness, the first time it gets one of that robot's runs) once and keeps it.  The
+parent process stays the only writer of the study's files: it receives each finished run's
+(row, record) and stores it exactly as a single-process study does, so resume, shards and
+merge behave the same, and a run's numbers do not depend on which process ran it (same
+seed, same program).  :func:`run_pool` is the pool; :func:`run_in_workers` the tilt sweep's
+use of it.
 
-Runs are handed out interleaved by robot (I, II, III, IV, I, II, ...): the workers' first
-runs are then of different robots, each robot's generation program is compiled by one worker
-and the others load it from the persistent compilation cache when they get to that robot.
+The tilt sweep's runs are handed out interleaved by robot (I, II, III, IV, I, II, ...): the
+workers' first runs are then of different robots, each robot's generation program is
+compiled by one worker and the others load it from the persistent compilation cache when
+they get to that robot.
 
 Workers die with the parent (Linux ``PR_SET_PDEATHSIG``): a study killed with SIGKILL leaves
 no orphaned worker computing a run nobody will store.
@@ -21,7 +25,7 @@ import multiprocessing as mp
 import os
 import signal
 
-__all__ = ["interleave_by_robot", "run_in_workers", "auto_jobs", "parse_jobs", "WORKER_MEMORY_GB"]
+__all__ = ["interleave_by_robot", "run_pool", "run_in_workers", "auto_jobs", "parse_jobs", "WORKER_MEMORY_GB"]
 
 _WORKER: dict = {}
 
@@ -96,14 +100,46 @@ def _die_with_parent(parent_pid: int):
         os._exit(1)
 
 
-def _init(settings: dict, cache_dir: str, refine_steps: int, jobs: int, parent_pid: int):
+def _pool_init(cache_dir: str, jobs: int, parent_pid: int, worker_init, init_args):
     _die_with_parent(parent_pid)
     from experiments.study_io import init_jax
     init_jax(cache_dir, jobs=jobs)  # cores / jobs CPU devices (one each on 2 cores, 2 jobs)
+    worker_init(*init_args)
+
+
+def run_pool(items, jobs: int, worker_init, init_args: tuple, worker_run, on_result,
+             cache_dir: str | None):
+    """Call ``worker_run(*item)`` for every item of ``items`` in ``jobs`` worker processes
+    and ``on_result(item, result)`` in this process as each finishes (completion order).
+
+    Each worker runs :func:`experiments.study_io.init_jax` (cores / jobs CPU devices, the
+    persistent compilation cache ``cache_dir``), then ``worker_init(*init_args)`` once;
+    ``worker_init`` and ``worker_run`` are module-level functions (they are pickled by
+    name).  A failing item raises here after the items already finished were handed to
+    ``on_result``; the items not started are cancelled."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    items = list(items)
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(items)) or 1, mp_context=ctx,
+                                initializer=_pool_init,
+                                initargs=(cache_dir or "", jobs, os.getpid(), worker_init,
+                                          init_args)) as pool:
+        futures = {pool.submit(worker_run, *item): item for item in items}
+        try:
+            for f in cf.as_completed(futures):
+                on_result(futures[f], f.result())
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _init_sweep(settings: dict, refine_steps: int):
     _WORKER.update(settings=settings, refine=refine_steps, fitness={}, task={}, refiner={})
 
 
-def _run(robot: str, angle: float, rep: int):
+def _run_sweep(robot: str, angle: float, rep: int):
     """One run in a worker: (row, record) as :func:`experiments.tilt_sweep.one_run`."""
     from experiments import tilt_sweep as ts
     from pkmjax import fitness as F
@@ -127,25 +163,8 @@ def _run(robot: str, angle: float, rep: int):
 
 def run_in_workers(todo, jobs: int, settings: dict, cache_dir: str, refine_steps: int,
                    on_result):
-    """Run ``todo`` [(robot, angle, rep), ...] in ``jobs`` worker processes, calling
-    ``on_result(robot, angle, rep, row, record)`` in this process as each run finishes (in
-    completion order).  A failing run raises here after the runs already finished were
-    stored; the other workers are stopped."""
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
-    order = interleave_by_robot(todo)
-    ctx = mp.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(order)) or 1, mp_context=ctx,
-                                initializer=_init,
-                                initargs=(settings, cache_dir or "", refine_steps, jobs,
-                                          os.getpid())) as pool:
-        futures = {pool.submit(_run, *r): r for r in order}
-        try:
-            for f in cf.as_completed(futures):
-                robot, angle, rep = futures[f]
-                row, record = f.result()
-                on_result(robot, angle, rep, row, record)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+    """The tilt sweep's runs ``todo`` [(robot, angle, rep), ...] in ``jobs`` worker
+    processes (interleaved by robot), calling ``on_result(robot, angle, rep, row, record)``
+    in this process as each run finishes (in completion order)."""
+    run_pool(interleave_by_robot(todo), jobs, _init_sweep, (settings, refine_steps),
+             _run_sweep, lambda item, result: on_result(*item, *result), cache_dir)

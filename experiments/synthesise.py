@@ -3,6 +3,7 @@
     python -m experiments.synthesise examples/6-RUS.toml
     python -m experiments.synthesise examples/6-UPS.toml --repetitions 3 --out results/ups
     python -m experiments.synthesise examples/6-RUS.toml --particles 30 --generations 10
+    python -m experiments.synthesise examples/6-UPS.toml --repetitions 4 --jobs 2
 
 The file (see ``examples/``) has the tables ``[robot]`` (leg chain from the catalogue or
 ``[robot.chain]`` with an MDH table, couplings, free entries and bounds, mass model),
@@ -18,18 +19,20 @@ Writes into ``--out`` (default ``results/synthesise/<file stem>``): ``study.json
 settings), ``results.csv`` (one row per repetition: fitness, validity, stage, every
 objective's physical value), ``runs/rep_<k>.json`` (best design: normalised and physical
 parameters, diagnostics, history) and ``convergence.png``.  Finished repetitions are kept:
-started again with the same file and ``--out`` it continues where it stopped.
+started again with the same file and ``--out`` it continues where it stopped.  ``--jobs N``
+runs N repetitions at a time in worker processes (:mod:`experiments.study_workers`); the
+files and every repetition's numbers are those of ``--jobs 1``.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
-from experiments.study_io import atomic_write, check_study, read_results, write_results
+from experiments.study_io import (atomic_write, check_study, read_results, run_command,
+                                  write_results)
 
 TABLES = {"robot", "task", "objectives", "limits", "optimiser", "collision"}
 ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", "r_base",
@@ -194,6 +197,9 @@ def parse_args(argv=None):
     p.add_argument("--repetitions", type=int, default=None)
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
+    p.add_argument("--jobs", default="1", metavar="N",
+                   help="repetitions run side by side in N worker processes, each on cores / N "
+                        "CPU devices; 'auto': one per core, as memory allows (default 1)")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"),
                    help="JAX persistent compilation cache ('' to disable)")
@@ -204,64 +210,100 @@ FIELDS_BASE = ["repetition", "seed", "optimiser", "best_fitness", "valid", "stag
                "stage_name", "valid_share", "evaluations", "wall_s"]
 
 
+def repetition_seed(opt: dict, rep: int) -> int:
+    return (opt["seed"] * 1_000_003 + rep) % 2**31
+
+
+def one_repetition(problem, opt: dict, rep: int):
+    """Optimise repetition ``rep`` of ``problem`` with the optimiser settings ``opt`` (as
+    :func:`optimiser_settings`); returns (csv row, run record)."""
+    import numpy as np
+    from pkmjax import optimise
+    seed = repetition_seed(opt, rep)
+    cfg_o = optimise.OptimiserConfig(method=opt["method"], population_size=opt["particles"],
+                                     generations=opt["generations"], seed=seed)
+    t0 = time.perf_counter()
+    every = max(1, opt["generations"] // 5)
+    res = problem.run(cfg_o, optimise.progress_printer(opt["generations"], every=every))
+    wall = time.perf_counter() - t0
+    rep_ = problem.report(res)
+    fit_all = np.asarray(res.fitness)
+    row = dict(repetition=rep, seed=seed, optimiser=opt["method"],
+               best_fitness=float(res.best_fitness), valid=rep_.valid, stage=rep_.stage,
+               stage_name=rep_.stage_name, valid_share=float(np.mean(fit_all < 1e3)),
+               evaluations=int(res.n_evaluations), wall_s=round(wall, 3), **rep_.objectives)
+    record = dict(row=row, variables=list(problem.space.variables),
+                  u=np.asarray(res.best_x).tolist(), physical=rep_.physical,
+                  normalised=rep_.normalised,
+                  q_start=np.asarray(rep_.diagnostics.q_start).tolist(),
+                  history_best=np.asarray(res.history_best).tolist(),
+                  fitness_first=fit_all[0].tolist(), fitness_last=fit_all[-1].tolist())
+    return row, record
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(config: str, ts_override, opt: dict):
+    """A ``--jobs`` worker builds the problem from the file once (study_workers.run_pool)."""
+    path = Path(config)
+    _WORKER.update(problem=build_problem(path, load_config(path), ts_override)[0], opt=opt)
+
+
+def _worker_run(rep: int):
+    return one_repetition(_WORKER["problem"], _WORKER["opt"], rep)
+
+
 def main(argv=None):
     a = parse_args(argv)
     path = Path(a.config)
     cfg = load_config(path)
-    import pkmjax
-    pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
-    import jax
-    import numpy as np
-    if a.cache_dir:
-        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(a.cache_dir))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
-    from pkmjax import optimise
+    from experiments.study_workers import auto_jobs, parse_jobs
+    jobs = parse_jobs(a.jobs)
+    opt = optimiser_settings(path, cfg, a)
+    from experiments.study_io import init_jax
+    out = Path(a.out or f"results/synthesise/{path.stem}")
+    rows = read_results(out / "results.csv")
+    done = {int(r["repetition"]) for r in rows}
+    todo = [rep for rep in range(opt["repetitions"]) if rep not in done]
+    if jobs == "auto":
+        jobs = auto_jobs(len(todo))
+    # one CPU device per core (the generation is sharded over them), cores / jobs per process
+    init_jax(a.cache_dir, jobs=jobs)
     from pkmjax.objectives import OBJECTIVES
 
     problem, settings = build_problem(path, cfg, a.ts)
-    opt = optimiser_settings(path, cfg, a)
     settings["optimiser"] = opt
-    out = Path(a.out or f"results/synthesise/{path.stem}")
     (out / "runs").mkdir(parents=True, exist_ok=True)
     check_study(out, settings)
     fields = FIELDS_BASE + [f"{n}" for n in OBJECTIVES]
-    rows = read_results(out / "results.csv")
-    done = {int(r["repetition"]) for r in rows}
     print(problem.space.describe(), flush=True)
     lims = {n: float(v) for n, v in zip(OBJECTIVES, problem.limits.objective_limits)
             if n in problem.limit_names}
     print(f"objectives {problem.objective_names}, limits {lims}"
           f"; {problem.task.n_samples} samples; {opt['repetitions']} repetition(s), "
           f"{len(done)} done -> {out}", flush=True)
-    for rep in range(opt["repetitions"]):
-        if rep in done:
-            continue
-        seed = (opt["seed"] * 1_000_003 + rep) % 2**31
-        cfg_o = optimise.OptimiserConfig(method=opt["method"], population_size=opt["particles"],
-                                         generations=opt["generations"], seed=seed)
-        t0 = time.perf_counter()
-        every = max(1, opt["generations"] // 5)
-        res = problem.run(cfg_o, optimise.progress_printer(opt["generations"], every=every))
-        wall = time.perf_counter() - t0
-        rep_ = problem.report(res)
-        fit_all = np.asarray(res.fitness)
-        row = dict(repetition=rep, seed=seed, optimiser=opt["method"],
-                   best_fitness=float(res.best_fitness), valid=rep_.valid, stage=rep_.stage,
-                   stage_name=rep_.stage_name, valid_share=float(np.mean(fit_all < 1e3)),
-                   evaluations=int(res.n_evaluations), wall_s=round(wall, 3), **rep_.objectives)
-        record = dict(row=row, variables=list(problem.space.variables),
-                      u=np.asarray(res.best_x).tolist(), physical=rep_.physical,
-                      normalised=rep_.normalised, q_start=np.asarray(rep_.diagnostics.q_start).tolist(),
-                      history_best=np.asarray(res.history_best).tolist(),
-                      fitness_first=fit_all[0].tolist(), fitness_last=fit_all[-1].tolist())
+
+    def store(rep, row, record):
         atomic_write(out / "runs" / f"rep_{rep}.json", json.dumps(record))
         rows.append({k: str(v) for k, v in row.items()})
+        rows.sort(key=lambda r: int(r["repetition"]))
         write_results(out / "results.csv", rows, fields)
-        print(f"[{rep + 1}/{opt['repetitions']}] fitness {row['best_fitness']:.4g} "
-              f"({'valid' if rep_.valid else rep_.stage_name}), "
-              + ", ".join(f"{n} {rep_.objectives[n]:.4g} {OBJECTIVES[n].unit}"
+        print(f"[{len(rows)}/{opt['repetitions']}] repetition {rep}: fitness "
+              f"{row['best_fitness']:.4g} ({'valid' if row['valid'] else row['stage_name']}), "
+              + ", ".join(f"{n} {row[n]:.4g} {OBJECTIVES[n].unit}"
                           for n in problem.objective_names + problem.limit_names)
-              + f", {wall:.1f} s", flush=True)
+              + f", {row['wall_s']:.1f} s", flush=True)
+
+    if jobs > 1 and len(todo) > 1:
+        from experiments.study_workers import run_pool
+        print(f"running {min(jobs, len(todo))} repetitions at a time in worker processes",
+              flush=True)
+        run_pool([(rep,) for rep in todo], jobs, _worker_init, (str(path), a.ts, opt),
+                 _worker_run, lambda item, result: store(item[0], *result), a.cache_dir)
+    else:
+        for rep in todo:
+            store(rep, *one_repetition(problem, opt, rep))
     if not a.no_figures:
         print("figure:", convergence_figure(out), flush=True)
     return 0
@@ -287,8 +329,4 @@ def convergence_figure(out: Path) -> Path:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run_command(main)

@@ -74,15 +74,28 @@ def test_cli_runs_resumes_and_reports(tmp_path):
     out = tmp_path / "rus"
     # the shapes are those of the synthesis fixture (40 designs, Ts 0.04)
     cache = jax.config.jax_compilation_cache_dir or ""
-    args = [str(REPO / "examples" / "6-RUS.toml"), "--out", str(out), "--particles", "40",
-            "--generations", "1", "--ts", str(TS), "--no-figures", "--cache-dir", cache]
-    assert syn.main(args + ["--repetitions", "1"]) == 0
+    args = [str(REPO / "examples" / "6-RUS.toml"), "--particles", "40", "--generations", "1",
+            "--ts", str(TS), "--no-figures", "--cache-dir", cache, "--repetitions", "2"]
+    assert syn.main(args + ["--out", str(out)]) == 0
     rows = syn.read_results(out / "results.csv")
-    assert len(rows) == 1 and float(rows[0]["energy"]) >= 0 and rows[0]["stage_name"]
+    assert [r["repetition"] for r in rows] == ["0", "1"]
+    assert all(float(r["energy"]) >= 0 and r["stage_name"] for r in rows)
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert set(rec["physical"]) >= {"r_base", "r_plf", "a2", "d4"}
     with pytest.raises(ValueError, match="different study"):
-        syn.main(args + ["--repetitions", "1", "--seed", "5"])
+        syn.main(args + ["--out", str(out), "--seed", "5"])
+    # the same study with --jobs 2 (two worker processes): the same files and numbers
+    out2 = tmp_path / "rus_jobs2"
+    assert syn.main(args + ["--out", str(out2), "--jobs", "2"]) == 0
+
+    def comparable(path):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in syn.read_results(path)]
+    assert comparable(out2 / "results.csv") == comparable(out / "results.csv")
+    for rep in (0, 1):
+        a, b = (json.loads((o / "runs" / f"rep_{rep}.json").read_text()) for o in (out, out2))
+        assert a["u"] == b["u"] and a["fitness_last"] == b["fitness_last"]
+    with pytest.raises(ValueError, match="--jobs must be >= 1"):
+        syn.main(args + ["--out", str(out2), "--jobs", "0"])
 
 
 @pytest.mark.parametrize("text, match", [
