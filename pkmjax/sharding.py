@@ -58,6 +58,12 @@ def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
     return f
 
 
+def _replicated_sharding(n_devices):
+    """The sharding of an array replicated on every device of the swarm mesh."""
+    from jax.sharding import NamedSharding, PartitionSpec as PS
+    return NamedSharding(swarm_mesh(n_devices), PS())
+
+
 def replicated(tree, n_devices):
     """``tree`` (inside ``jit``) constrained to be replicated over the swarm mesh of
     ``n_devices``, or unchanged for None or 1.  The optimiser state leaves every compiled
@@ -66,8 +72,7 @@ def replicated(tree, n_devices):
     mesh-sharded second one would compile the step twice)."""
     if n_devices is None or n_devices <= 1:
         return tree
-    from jax.sharding import NamedSharding, PartitionSpec as PS
-    return jax.lax.with_sharding_constraint(tree, NamedSharding(swarm_mesh(n_devices), PS()))
+    return jax.lax.with_sharding_constraint(tree, _replicated_sharding(n_devices))
 
 
 def replicated_shapes(shapes, n_devices):
@@ -77,7 +82,6 @@ def replicated_shapes(shapes, n_devices):
     :func:`replicated` fixed) run, and so the same persistent-cache entry."""
     if n_devices is None or n_devices <= 1:
         return shapes
-    from jax.sharding import NamedSharding, PartitionSpec as PS
-    sharding = NamedSharding(swarm_mesh(n_devices), PS())
+    sharding = _replicated_sharding(n_devices)
     return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding),
                         shapes)
