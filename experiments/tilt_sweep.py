@@ -249,12 +249,13 @@ class BackgroundCompiler:
     their kernels and in their sequential scans).  The main thread waits for a robot's
     compile before its first run, which then loads the program from the cache
     (``compile_generation`` builds the run's own program, sharded like it).  Off without a
-    cache directory or with a single robot; a failed background compile only costs the time
-    it took."""
+    cache directory or with fewer than two robots to run here (none when worker processes
+    run them); a failed background compile only costs the time it took."""
 
     def __init__(self, fitnesses, tasks, todo, settings, cache_on: bool):
         self.futures = {}
-        robots = list(fitnesses)
+        # the robots this process runs (none when worker processes ran them)
+        robots = [rob for rob in fitnesses if any(r[0] == rob for r in todo)]
         self.pool = None
         if not cache_on or len(robots) < 2:
             return

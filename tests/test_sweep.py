@@ -236,3 +236,10 @@ def test_swarms_option_reaches_the_optimiser_config():
     assert "swarms" not in T.study_settings(one)
     with pytest.raises(ValueError, match="swarms must be an int >= 1"):
         T.validate(T.parse_args(["--robots", "III", "--swarms", "0", "--out", "unused"]))
+
+
+def test_background_compiler_only_for_robots_this_process_runs():
+    """With --jobs N the workers run every robot: the main process compiles nothing."""
+    assert ts.BackgroundCompiler({"I": None, "II": None}, {}, [], {}, True).pool is None
+    one = ts.BackgroundCompiler({"I": None, "II": None}, {}, [("I", 0.0, 0)], {}, True)
+    assert one.pool is None and one.futures == {}
