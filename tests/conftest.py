@@ -21,12 +21,15 @@ if _cache:
 # a time in collection order (--no-loadscope-reorder), so longest-first keeps both busy until
 # the end instead of leaving one long file for last.  test_sweep.py and test_refine.py come
 # before test_notebooks.py: notebooks 03 and 04 load the programs they compile from the cache.
-_LONGEST_FIRST = ("test_sweep.py", "test_refine.py", "test_synthesis.py", "test_notebooks.py",
-                  "test_problem.py", "test_pareto_robot.py", "test_fitness.py",
-                  "test_sensitivity.py", "test_bench.py", "test_pareto.py", "test_collision.py",
-                  "test_export.py",
-                  "test_pso.py", "test_dynamics.py", "test_kinematics.py", "test_legwise.py",
-                  "test_sharding.py")
+# (Summed durations in a clean-clone `make test`, two workers: regressor 874 s, synthesis 634,
+# sweep 556, sections 462, notebooks 333, export 325, refine 297, ... 6394 s in all.)
+_LONGEST_FIRST = ("test_sweep.py", "test_refine.py", "test_regressor.py", "test_synthesis.py",
+                  "test_notebooks.py", "test_sections.py", "test_export.py", "test_pareto.py",
+                  "test_dynamics.py", "test_collision.py", "test_kinematics.py",
+                  "test_legwise.py", "test_sensitivity.py", "test_fitness.py", "test_problem.py",
+                  "test_pareto_robot.py", "test_optimise.py", "test_bench.py", "test_pso.py",
+                  "test_compile.py", "test_sharding.py", "test_singular.py", "test_robustness.py",
+                  "test_design.py", "test_paper.py")
 
 import gc  # noqa: E402
 
