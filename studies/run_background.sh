@@ -5,7 +5,9 @@
 #   lane B: the optimiser robustness study (#30): evosax global-best PSO and CMA-ES at 0 and 30.
 #   lane C: the restart strategy of #30 (4 swarms of 100 per run) on the cells not yet run
 #           with it: the four robots at tilt 0, robot III at tilt 30.
-# Usage: studies/run_background.sh A|B|C [CODE_DIR]
+#   lane D: a larger budget (#27) for the cells with the fewest valid runs: robot II at 90 and
+#           75 deg (2 and 3 of 10 valid with PSO 100 x 30) with one swarm of 400 x 50.
+# Usage: studies/run_background.sh A|B|C|D [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
@@ -31,5 +33,8 @@ B)
 C)
   $PY -m experiments.tilt_sweep --robots I II III IV --angles 0 --swarms 4 --repetitions 5 --out $S/optimiser_robustness/pso_4_swarms_0 --no-figures
   $PY -m experiments.tilt_sweep --robots III --angles 30 --swarms 4 --repetitions 5 --out $S/optimiser_robustness/pso_4_swarms_III30 --no-figures
+  ;;
+D)
+  $PY -m experiments.tilt_sweep --robots II --angles 75 90 --particles 400 --generations 50 --repetitions 5 --out $S/paper_tilt_sweep/larger_budget_II --no-figures
   ;;
 esac

@@ -31,6 +31,20 @@ _LONGEST_FIRST = ("test_sweep.py", "test_refine.py", "test_regressor.py", "test_
                   "test_compile.py", "test_sharding.py", "test_singular.py", "test_robustness.py",
                   "test_design.py", "test_paper.py")
 
+# PKMJAX_COMPILE_LOG=path: one JSON line per compilation, per test (tests/compile_log.py)
+_compile_log = None
+if os.environ.get("PKMJAX_COMPILE_LOG"):
+    import sys  # noqa: E402
+    sys.path.insert(0, os.path.dirname(__file__))
+    import compile_log  # noqa: E402
+    _compile_log = compile_log.install(os.environ["PKMJAX_COMPILE_LOG"])
+
+
+def pytest_runtest_setup(item):
+    if _compile_log is not None:
+        _compile_log.test = item.nodeid
+
+
 import gc  # noqa: E402
 
 import jax.numpy as jnp  # noqa: E402
