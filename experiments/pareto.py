@@ -27,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+from experiments import study_io
 from experiments.study_io import atomic_write, check_study, read_results, write_results
 
 PAPER_ROBOTS = ("I", "II", "III", "IV")
@@ -99,18 +100,6 @@ def problems(a):
                        limits=load_config(path).get("limits", {}), scenario=base.scenario)
         out.append((path.stem, settings["tilt_deg"], prob))
     return out
-
-
-def seed_designs(study, robot, tilt, n_dims):
-    """(d, n) valid best designs of a tilt-sweep study for one paper robot and tilt (d may
-    be 0), read from its ``runs/<robot>_<tilt>_<rep>.json``."""
-    import numpy as np
-    out = []
-    for p in sorted(Path(study, "runs").glob(f"{robot}_{float(tilt):g}_*.json")):
-        rec = json.loads(p.read_text())
-        if rec["row"].get("valid") in (True, "True") and len(rec["u"]) == n_dims:
-            out.append(rec["u"])
-    return np.asarray(out, float).reshape(-1, n_dims)
 
 
 def run_key(robot, tilt):
@@ -196,7 +185,7 @@ def main(argv=None):
             from pkmjax.paper import EXAMPLE_DESIGNS
             starts.append(np.asarray(EXAMPLE_DESIGNS[robot])[None])
         if a.seed_from and robot in PAPER_ROBOTS:
-            starts.append(seed_designs(a.seed_from, robot, tilt, prob.num_dims))
+            starts.append(study_io.best_designs(a.seed_from, robot, prob.num_dims, tilt=tilt))
         initial = np.concatenate(starts)[:a.particles] if starts else None
         if initial is not None:
             print(f"  generation 0 starts from {len(initial)} given design(s)", flush=True)

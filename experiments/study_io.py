@@ -50,6 +50,38 @@ def write_results(path: Path, rows: list[dict], fields: list[str]):
     atomic_write(path, buf.getvalue())
 
 
+def best_designs(studies, robot: str, n_dims: int, tilt=None, other_than=None, limit=None):
+    """The valid best designs (d, n) in [0, 1]^n of one paper robot in tilt-sweep study
+    directories (their ``runs/<robot>_<tilt>_<rep>.json``), lowest fitness first.
+
+    Args:
+        studies: a study directory or a list of them.
+        robot: paper robot key (I, II, III, IV).
+        n_dims: n; runs of another design space (other length of ``u``) are skipped.
+        tilt: only runs at this nominal tilt [deg] (None: every tilt).
+        other_than: leave out runs at this nominal tilt [deg] (None: leave out none).
+        limit: at most this many designs (those of lowest fitness).
+
+    Returns:
+        (d, n) array, in the order of the studies and their run files.
+    """
+    import numpy as np
+    studies = [studies] if isinstance(studies, (str, Path)) else list(studies)
+    found = []
+    for study in studies:
+        for p in sorted(Path(study, "runs").glob(f"{robot}_*.json")):
+            rec = json.loads(p.read_text())
+            row = rec["row"]
+            angle = float(row["nominal_tilt_deg"])
+            if (row.get("valid") not in (True, "True") or len(rec["u"]) != n_dims
+                    or (tilt is not None and angle != float(tilt))
+                    or (other_than is not None and angle == float(other_than))):
+                continue
+            found.append((float(row["best_fitness"]), len(found), rec["u"]))
+    kept = sorted(sorted(found)[:limit], key=lambda t: t[1])
+    return np.asarray([u for _, _, u in kept], float).reshape(-1, n_dims)
+
+
 def init_jax(cache_dir: str | None, jobs: int = 1):
     """The command-line tools' JAX setup, before the first computation: the CPU instruction
     set cap (:func:`pkmjax.cap_cpu_isa`), one CPU device per core for each of ``jobs``

@@ -8,6 +8,7 @@
     python -m experiments.tilt_sweep --merge ...              # combine the parts (same options)
     python -m experiments.tilt_sweep --jobs 2                 # two runs at a time (2 cores)
     python -m experiments.tilt_sweep --jobs auto              # one run per core (make run)
+    python -m experiments.tilt_sweep --seed-from OLD_STUDY ...  # start from earlier best designs
 
 Writes into ``--out``: ``study.json`` (the settings), ``results.csv`` (one row per run),
 ``runs/<robot>_<tilt>_<rep>.json`` (best design, diagnostics, first/last generation
@@ -27,6 +28,10 @@ order, and a run's numbers are those of ``--jobs 1``.  ``--jobs auto`` takes one
 core (at most one per run, as many as the available memory holds): on 2 cores the quick
 study ran 1.85x faster than with ``--jobs 1`` from a cold compilation cache, a study of 8
 paper runs 1.53x.
+
+``--seed-from DIR ...`` starts every run's swarm from the valid best designs of the same
+robot in earlier studies (at most ``--seed-share`` of the particles, the best first; the rest
+drawn uniformly as without), ``--seed-other-tilts`` from those found at other tilts only.
 """
 from __future__ import annotations
 
@@ -85,6 +90,15 @@ def parse_args(argv=None):
                    help="what the nested cross-section design minimises")
     p.add_argument("--scenario", default="paper", help="paper (default) or paper-text")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed-from", nargs="+", default=None, metavar="DIR",
+                   help="start each run's swarm from the valid best designs of the same robot "
+                        "in these tilt-sweep studies (at most --seed-share of the particles, "
+                        "the lowest fitness first; the rest drawn uniformly as without)")
+    p.add_argument("--seed-share", type=float, default=0.5,
+                   help="with --seed-from: the largest share of the swarm the designs take")
+    p.add_argument("--seed-other-tilts", action="store_true",
+                   help="with --seed-from: only designs found at other nominal tilts than the "
+                        "run's own")
     p.add_argument("--out", default=None, help="output directory (default results/tilt_sweep[_quick])")
     p.add_argument("--quick", action="store_true",
                    help="small study for a smoke run: " + ", ".join(f"{k}={v}" for k, v in QUICK.items()))
@@ -133,6 +147,11 @@ def validate(a):
     a.jobs = parse_jobs(a.jobs)
     if a.jobs == "auto":
         a.jobs = auto_jobs(len(a.robots) * len(a.angles) * a.repetitions)
+    if not 0.0 < a.seed_share <= 1.0:
+        raise ValueError(f"--seed-share must lie in (0, 1], got {a.seed_share}")
+    for d in a.seed_from or ():
+        if not (Path(d) / "runs").is_dir():
+            raise ValueError(f"--seed-from {d}: not a tilt-sweep study (no runs/ directory)")
     if a.refine and a.collision:
         raise ValueError("--refine does not include the collision stages yet: leave out "
                          "--refine or --collision")
@@ -172,6 +191,9 @@ def study_settings(a) -> dict:
         s["swarms"] = a.swarms
     if a.collision:
         s["collision"] = True
+    if a.seed_from:
+        s["seed_from"] = dict(studies=[str(d) for d in a.seed_from], share=a.seed_share,
+                              other_tilts=a.seed_other_tilts)
     if a.sections != "fixed":
         s["sections"] = dict(mode=a.sections, classes=a.section_classes,
                              objective=a.section_objective)
@@ -297,6 +319,17 @@ class BackgroundCompiler:
             self.pool.shutdown(wait=False, cancel_futures=True)
 
 
+def seed_designs(settings, robot, angle, n_dims):
+    """The designs a run's generation 0 starts from (``--seed-from``), or None."""
+    seed = settings.get("seed_from")
+    if not seed:
+        return None
+    limit = max(1, int(seed["share"] * settings["particles"]))
+    d = study_io.best_designs(seed["studies"], robot, n_dims, limit=limit,
+                              other_than=angle if seed["other_tilts"] else None)
+    return d if len(d) else None
+
+
 def one_run(fitness, task, robot, angle, rep, settings, log=print):
     """Optimise one (robot, tilt, repetition); returns (csv row, run record)."""
     import jax
@@ -307,7 +340,11 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
     cfg = optimiser_config(settings, seed)
     t0, c0 = time.perf_counter(), time.process_time()
     every = max(1, settings["generations"] // 5)
-    res = optimise.run(fitness, fitness.n_dims, cfg, fitness_args=(task,),
+    initial = seed_designs(settings, robot, angle, fitness.n_dims)
+    if initial is not None:
+        log(f"robot {robot} tilt {angle:g} rep {rep}: generation 0 starts from {len(initial)} "
+            "designs of earlier runs")
+    res = optimise.run(fitness, fitness.n_dims, cfg, fitness_args=(task,), initial=initial,
                        callback=optimise.progress_printer(settings["generations"], every=every))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     d = jax.tree.map(np.asarray, res.best_aux)
@@ -323,6 +360,7 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
                valid_share=float(np.mean(fit_all < VALID_BELOW)), evaluations=int(res.n_evaluations),
                wall_s=round(wall, 3), cpu_s=round(cpu, 3))
     record = dict(row=row, variables=list(spec.variables), u=np.asarray(res.best_x).tolist(),
+                  seeded_designs=0 if initial is None else len(initial),
                   physical=phys, q_start=np.asarray(d.q_start).tolist(),
                   history_best=np.asarray(res.history_best).tolist(),
                   fitness_first=fit_all[0].tolist(), fitness_last=fit_all[-1].tolist(),

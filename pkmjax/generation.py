@@ -17,7 +17,7 @@ from .optimiser_config import FAILED_FITNESS, FitnessFn, OptimiserConfig, _is_in
 from .pso import AdaptivePSO
 from .sharding import replicated, resolve_devices, sharded_fitness
 
-__all__ = ["OptimiserState", "GenerationRecord"]
+__all__ = ["OptimiserState", "GenerationRecord", "initial_designs"]
 
 
 class OptimiserState(NamedTuple):
@@ -31,6 +31,9 @@ class OptimiserState(NamedTuple):
         best_aux: aux pytree of that point (per-particle leading axis removed), or None.
         generation: () int32, index of the last completed generation (0 after init).
         fresh: () bool, True before generation 0 has been evaluated.
+        initial: (k P, n) designs that generation 0 evaluates in place of its uniform draw
+            where ``seeded`` (e.g. earlier runs' best designs; :func:`initial_designs`).
+        seeded: (k P,) bool, which rows of generation 0 are ``initial`` rows.
     """
 
     es_state: Any
@@ -40,6 +43,8 @@ class OptimiserState(NamedTuple):
     best_aux: Any
     generation: jax.Array
     fresh: jax.Array
+    initial: jax.Array
+    seeded: jax.Array
 
 
 class GenerationRecord(NamedTuple):
@@ -186,10 +191,41 @@ def _aux_template(fitness_fn, config, n_dims, fitness_args):
     return jax.tree.map(lambda leaf: jnp.zeros(leaf.shape[1:], leaf.dtype), out[2])
 
 
+def initial_designs(config: OptimiserConfig, n_dims: int, designs=None):
+    """The designs generation 0 starts from, as the state holds them.
+
+    Args:
+        config: :class:`OptimiserConfig` (population size P, number of swarms k).
+        n_dims: n.
+        designs: None, or (d, n) points in [0, 1]^n with d <= P: they take the first d rows of
+            every swarm's generation 0, the other rows are drawn uniformly as without them.
+
+    Returns:
+        ``(initial (k P, n), seeded (k P,) bool)`` numpy arrays (zeros and all False for None).
+    """
+    import numpy as np
+    P, k = config.population_size, config.swarms
+    initial = np.zeros((k * P, n_dims), np.dtype(_dtype()))
+    seeded = np.zeros(k * P, bool)
+    if designs is None:
+        return initial, seeded
+    d = np.asarray(designs, initial.dtype)
+    if d.ndim != 2 or d.shape[1] != n_dims or len(d) > P:
+        raise ValueError(f"initial designs must have shape (d, {n_dims}) with d <= the "
+                         f"population size {P}, got {d.shape}")
+    if not np.all(np.isfinite(d)) or (d.size and (d.min() < 0 or d.max() > 1)):
+        raise ValueError("initial designs must be finite and lie in [0, 1] (the unit box)")
+    for s in range(k):
+        initial[s * P:s * P + len(d)] = d
+        seeded[s * P:s * P + len(d)] = True
+    return initial, seeded
+
+
 @partial(jit, static_argnames=("fitness_fn", "config", "n_dims"))
-def _fresh_state(seed, fitness_args, *, fitness_fn, config, n_dims):
+def _fresh_state(seed, fitness_args, initial=None, *, fitness_fn, config, n_dims):
     """State before generation 0 (nothing evaluated).  Generation 0 is then run by the very same
-    compiled step as every later generation, so the fitness is compiled once."""
+    compiled step as every later generation, so the fitness is compiled once.  ``initial``:
+    the pair of :func:`initial_designs` (None: no designs given)."""
     algo, params = _make_algorithm(config, n_dims)
     P = config.population_size
     key = jax.random.PRNGKey(seed)
@@ -206,9 +242,14 @@ def _fresh_state(seed, fitness_args, *, fitness_fn, config, n_dims):
     # lax.scan), so strengthen every leaf now.
     es_state = jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.result_type(a)), es_state)
     aux0 = _aux_template(fitness_fn, config, n_dims, fitness_args)
+    if initial is None:
+        initial = (jnp.zeros((config.swarms * P, n_dims), _dtype()),
+                   jnp.zeros(config.swarms * P, bool))
     return replicated(OptimiserState(es_state, key, jnp.full((n_dims,), 0.5, _dtype()),
                                      jnp.asarray(jnp.inf, _dtype()), aux0,
-                                     jnp.asarray(-1, jnp.int32), jnp.asarray(True)),
+                                     jnp.asarray(-1, jnp.int32), jnp.asarray(True),
+                                     jnp.asarray(initial[0], _dtype()),
+                                     jnp.asarray(initial[1], bool)),
                       resolve_devices(config.devices))
 
 
@@ -237,6 +278,7 @@ def _step_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_
                                  state.es_state)
     asked = _flat(config, asked)
     uniform = jax.random.uniform(k_pop, asked.shape, _dtype())
+    uniform = jnp.where(state.seeded[:, None], state.initial, uniform)
     population = jnp.where(fresh, uniform, _into_box(asked))
     if config.method == "gbest_pso":
         # evosax PSO knows no bounds.  The clipped position is what we tell it; the velocity
@@ -265,7 +307,8 @@ def _step_impl(state: OptimiserState, fitness_args=(), *, fitness_fn, config, n_
         (state.best_x, state.best_fitness, state.best_aux), population, safe, aux)
     gen = state.generation + 1
     new_state = replicated(OptimiserState(es_told, key, best_x, best_f, best_aux, gen,
-                                          jnp.asarray(False)), resolve_devices(config.devices))
+                                          jnp.asarray(False), state.initial, state.seeded),
+                           resolve_devices(config.devices))
     return new_state, GenerationRecord(gen, population, raw, aux, best_f)
 
 

@@ -37,7 +37,7 @@ import numpy as np
 from .generation import (  # noqa: F401  (re-exported: pkmjax.optimise is the public entry)
     _SCAN, _STEP, GenerationRecord, OptimiserState, _aux_template, _best_of, _ByIdentity,
     _check_n_dims, _dtype, _evaluate, _fresh_state, _into_box, _make_algorithm, _scan_impl,
-    _static_args, _step_impl, _update_best,
+    _static_args, _step_impl, _update_best, initial_designs,
 )
 from .optimiser_config import (  # noqa: F401  (re-exported)
     FAILED_FITNESS, METHODS, MIN_POPULATION, FitnessFn, OptimiserConfig, _is_finite_real,
@@ -49,7 +49,7 @@ from .sharding import sharded_fitness, swarm_mesh  # noqa: F401  (re-exported)
 __all__ = [
     "OptimiserConfig", "OptimiserState", "GenerationRecord", "OptimiserResult",
     "make_init", "make_generation_step", "compile_generation", "run", "run_scan",
-    "progress_printer",
+    "progress_printer", "initial_designs",
     "FAILED_FITNESS", "METHODS", "MIN_POPULATION", "swarm_mesh", "sharded_fitness",
 ]
 
@@ -91,19 +91,22 @@ class OptimiserResult(NamedTuple):
 # building blocks
 
 
-def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int, fitness_args=()):
+def make_init(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: int, fitness_args=(),
+              initial=None):
     """Generation 0 as ``init() -> (OptimiserState, GenerationRecord)``.
 
     Evaluates a seeded uniform population (P, n) in the box with the same compiled step as
-    every later generation.  PSO is initialised from it (its personal bests); CMA-ES starts at
-    ``config.init_mean`` with ``config.init_std`` and uses the uniform population only for the
-    best-so-far / history.
+    every later generation; ``initial`` (d, n) designs in the box (d <= P), if given, take the
+    first d rows of every swarm (:func:`initial_designs`; the program does not depend on d).
+    PSO is initialised from it (its personal bests); CMA-ES starts at ``config.init_mean``
+    with ``config.init_std`` and uses the population only for the best-so-far / history.
     """
     static = _static_args(fitness_fn, config, n_dims)
     seed = jnp.asarray(config.seed, jnp.uint32)
+    rows = None if initial is None else initial_designs(config, n_dims, initial)
 
     def init():
-        state = _fresh_state(seed, fitness_args, **static)
+        state = _fresh_state(seed, fitness_args, rows, **static)
         return _STEP[config.xla_fusion](state, fitness_args, **static)
 
     return init
@@ -175,7 +178,7 @@ def _result(state, records: GenerationRecord, config, wall_times, wall_total) ->
 
 def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserConfig(),
         callback: Callable[[int, GenerationRecord, OptimiserState], Any] | None = None,
-        fitness_args=()) -> OptimiserResult:
+        fitness_args=(), initial=None) -> OptimiserResult:
     """Minimise ``fitness_fn`` over [0, 1]^n: generation 0 plus ``config.generations`` steps.
 
     One jitted call per generation from a Python loop, so ``callback(gen, record, state)`` is
@@ -186,11 +189,21 @@ def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserC
         n_dims: n.
         config: :class:`OptimiserConfig`.
         callback: optional ``callback(gen: int, record: GenerationRecord, state)``.
+        fitness_args: pytree of arrays passed to ``fitness_fn`` (traced).
+        initial: optional (d, n) designs in [0, 1]^n, d <= P, that generation 0 evaluates in
+            its first d rows (of every swarm), e.g. earlier runs' best designs.
 
     Returns:
         :class:`OptimiserResult` with per-generation ``wall_times`` (G+1,).
+
+    Example:
+        >>> res = run(lambda x: (jnp.sum((x - 0.3) ** 2, axis=1), None), 2,
+        ...           OptimiserConfig(population_size=8, generations=5),
+        ...           initial=[[0.3, 0.3]])
+        >>> float(res.best_fitness)
+        0.0
     """
-    init = make_init(fitness_fn, config, n_dims, fitness_args)
+    init = make_init(fitness_fn, config, n_dims, fitness_args, initial)
     step = make_generation_step(fitness_fn, config, n_dims, fitness_args)
     times, records = [], []
     t_start = time.perf_counter()
@@ -209,12 +222,13 @@ def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserC
 
 
 def run_scan(fitness_fn: FitnessFn, n_dims: int,
-             config: OptimiserConfig = OptimiserConfig(), fitness_args=()) -> OptimiserResult:
+             config: OptimiserConfig = OptimiserConfig(), fitness_args=(),
+             initial=None) -> OptimiserResult:
     """Same as :func:`run` (bitwise identical result) with the G steps in one ``lax.scan``.
 
     No callback and no per-generation timing (``wall_times`` is None).
     """
-    init = make_init(fitness_fn, config, n_dims, fitness_args)
+    init = make_init(fitness_fn, config, n_dims, fitness_args, initial)
     static = _static_args(fitness_fn, config, n_dims)
     t_start = time.perf_counter()
     # generation 0 through the very same jitted step as run()

@@ -210,11 +210,12 @@ class Problem:
                          initial=initial)
 
     def run(self, config: optimise.OptimiserConfig = optimise.OptimiserConfig(),
-            callback=None) -> optimise.OptimiserResult:
+            callback=None, initial=None) -> optimise.OptimiserResult:
         """Minimise the fitness with :func:`pkmjax.optimise.run` (one jitted call per
-        generation)."""
+        generation); ``initial``: designs (d, n) in [0, 1]^n to start from (d <= the
+        population size), e.g. the best designs of earlier runs."""
         return optimise.run(self.fitness, self.num_dims, config, callback=callback,
-                            fitness_args=(self.task, self.limits))
+                            fitness_args=(self.task, self.limits), initial=initial)
 
     def evaluate(self, design, task: Task | None = None, with_trajectory: bool = False) -> Report:
         """Every diagnostic of one design u (n,) (and its joint trajectory on request)."""

@@ -315,3 +315,36 @@ def test_independent_swarms_in_one_call(method):
     assert np.all(best_per_swarm < 1e-2), best_per_swarm
     with pytest.raises(ValueError, match="swarms must be an int >= 1"):
         OptimiserConfig(swarms=0)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_initial_designs_take_the_first_rows_of_generation_zero(method):
+    """Given designs replace the first d rows of every swarm's generation 0 and nothing else:
+    the other rows are the unseeded run's uniform draw, and a design at the optimum is the
+    best from generation 0 on.  Without designs (None or d = 0) the run is bit for bit the
+    unseeded one."""
+    cfg = OptimiserConfig(method=method, swarms=2, **dict(SMALL, generations=3))
+    P = SMALL["population_size"]
+    plain = run(sphere, N, cfg)
+    _assert_same(_comparable(run(sphere, N, cfg, initial=np.zeros((0, N)))), _comparable(plain))
+    designs = np.stack([np.asarray(CENTRE), np.full(N, 0.9)])
+    seeded = run(sphere, N, cfg, initial=designs)
+    pop0, pop0_plain = np.asarray(seeded.populations[0]), np.asarray(plain.populations[0])
+    for s in range(2):
+        np.testing.assert_array_equal(pop0[s * P:s * P + 2], designs)
+        np.testing.assert_array_equal(pop0[s * P + 2:(s + 1) * P], pop0_plain[s * P + 2:(s + 1) * P])
+    assert float(seeded.history_best[0]) == 0.0 and float(seeded.best_fitness) == 0.0
+    assert float(plain.history_best[0]) > 0.0
+
+
+def test_initial_designs_are_checked_and_share_the_compiled_step():
+    cfg = OptimiserConfig(method="pso", **dict(SMALL, generations=1))
+    for bad, msg in ((np.zeros((2, N + 1)), "shape"), (np.zeros((SMALL["population_size"] + 1, N)), "shape"),
+                     (np.full((1, N), 1.5), r"\[0, 1\]"), (np.full((1, N), np.nan), "finite")):
+        with pytest.raises(ValueError, match=msg):
+            run(sphere, N, cfg, initial=bad)
+    from pkmjax.optimise import _STEP
+    run(sphere, N, cfg)
+    size = _STEP[cfg.xla_fusion]._get()._cache_size()
+    run(sphere, N, cfg, initial=np.full((3, N), 0.5))
+    assert _STEP[cfg.xla_fusion]._get()._cache_size() == size  # the seeded run compiled nothing new

@@ -87,15 +87,29 @@ def test_pareto_cli_builds_design_space_files():
         pareto.parse_args(["--robots", "V"])
 
 
-def test_seed_designs_from_a_tilt_sweep_study(tmp_path):
-    """--seed-from: the valid best designs of a study's runs for the robot and tilt."""
-    from experiments import pareto
+def test_best_designs_of_tilt_sweep_studies(tmp_path):
+    """--seed-from (pareto and tilt_sweep): the valid best designs of a robot's runs, by tilt,
+    leaving a tilt out, the lowest fitness first when limited, in run-file order."""
+    from experiments.study_io import best_designs
     runs = tmp_path / "runs"
     runs.mkdir()
-    for rep, (valid, u) in enumerate([(True, [0.1, 0.2]), (False, [0.3, 0.4]),
-                                      (True, [0.5, 0.6])]):
-        (runs / f"III_30_{rep}.json").write_text(json.dumps({"row": {"valid": valid}, "u": u}))
-    (runs / "III_0_0.json").write_text(json.dumps({"row": {"valid": True}, "u": [0.9, 0.9]}))
-    got = pareto.seed_designs(tmp_path, "III", 30.0, 2)
-    np.testing.assert_array_equal(got, [[0.1, 0.2], [0.5, 0.6]])
-    assert pareto.seed_designs(tmp_path, "II", 30.0, 2).shape == (0, 2)
+
+    def put(name, tilt, valid, fitness, u):
+        row = {"valid": valid, "nominal_tilt_deg": tilt, "best_fitness": fitness}
+        (runs / f"{name}.json").write_text(json.dumps({"row": row, "u": u}))
+
+    put("III_30_0", 30.0, True, 500.0, [0.1, 0.2])
+    put("III_30_1", 30.0, False, 1e4, [0.3, 0.4])
+    put("III_30_2", 30.0, True, 400.0, [0.5, 0.6])
+    put("III_0_0", 0.0, True, 300.0, [0.9, 0.9])
+    put("III_10_0", 10.0, True, 450.0, [0.7, 0.7, 0.7])  # another design space: skipped
+    np.testing.assert_array_equal(best_designs(tmp_path, "III", 2, tilt=30.0),
+                                  [[0.1, 0.2], [0.5, 0.6]])
+    assert best_designs(tmp_path, "II", 2, tilt=30.0).shape == (0, 2)
+    # every tilt, files in name order: III_0_0, III_30_0, III_30_2
+    np.testing.assert_array_equal(best_designs([tmp_path], "III", 2),
+                                  [[0.9, 0.9], [0.1, 0.2], [0.5, 0.6]])
+    np.testing.assert_array_equal(best_designs(tmp_path, "III", 2, other_than=0.0),
+                                  [[0.1, 0.2], [0.5, 0.6]])
+    np.testing.assert_array_equal(best_designs(tmp_path, "III", 2, limit=2),
+                                  [[0.9, 0.9], [0.5, 0.6]])

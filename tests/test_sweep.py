@@ -212,6 +212,36 @@ def test_merge_from_sub_studies(reference, tmp_path, cache_dir):
 
 
 
+def test_seed_from_starts_every_run_from_the_earlier_best(reference, tmp_path, cache_dir):
+    """--seed-from: every run's generation 0 evaluates the seed study's design, so no run ends
+    worse than that design (the reference runs' best, which other reference runs did not
+    reach); the seeding is part of the study's settings; a directory that is not a study is
+    refused before anything runs."""
+    recs = [json.loads(p.read_text()) for p in sorted((reference / "runs").glob("*.json"))]
+    best = min(recs, key=lambda r: r["row"]["best_fitness"])
+    f_best = best["row"]["best_fitness"]
+    assert max(r["row"]["best_fitness"] for r in recs) > f_best  # else the test shows nothing
+    seeds = tmp_path / "seeds"
+    (seeds / "runs").mkdir(parents=True)
+    # --seed-from takes valid designs only; this one-generation design stands in for one
+    rec = dict(best, row=dict(best["row"], valid=True))
+    (seeds / "runs" / "III_0_0.json").write_text(json.dumps(rec))
+    out = tmp_path / "seeded"
+    assert ts.main(STUDY + ["--out", str(out), "--cache-dir", cache_dir,
+                            "--seed-from", str(seeds)]) == 0
+    for p in sorted((out / "runs").glob("*.json")):
+        r = json.loads(p.read_text())
+        assert r["seeded_designs"] == 1
+        assert r["row"]["best_fitness"] <= f_best * (1 + 1e-9) + 1e-9
+    assert json.loads((out / "study.json").read_text())["seed_from"] == dict(
+        studies=[str(seeds)], share=0.5, other_tilts=False)
+    with pytest.raises(ValueError, match="not a tilt-sweep study"):
+        ts.main(STUDY + ["--out", str(tmp_path / "x"), "--seed-from", str(tmp_path / "none")])
+    # leaving out the run's own tilt leaves no design here: the runs start unseeded
+    assert ts.seed_designs(dict(seed_from=dict(studies=[str(seeds)], share=0.5, other_tilts=True),
+                                particles=100), "III", 0.0, len(best["u"])) is None
+
+
 @pytest.mark.slow  # three more generation programs: about 12 minutes of a 2-core suite
 def test_quick_study_finds_a_valid_design_for_every_robot(reference, tmp_path, cache_dir):
     """``make run``'s study (``--quick``): every robot at every quick tilt ends valid."""
