@@ -7,7 +7,10 @@
 #           with it: the four robots at tilt 0, robot III at tilt 30.
 #   lane D: a larger budget (#27) for the cells with the fewest valid runs: robot II at 90 and
 #           75 deg (2 and 3 of 10 valid with PSO 100 x 30) with one swarm of 400 x 50.
-# Usage: studies/run_background.sh A|B|C|D [CODE_DIR]
+#   lane E: the seeding strategy of #30: each run's swarm starts from the valid best designs
+#           of the same robot found at the other tilts of the paper study (at most half the
+#           swarm), read from CODE_DIR's committed copy of the study (fixed while it grows).
+# Usage: studies/run_background.sh A|B|C|D|E [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
@@ -36,5 +39,9 @@ C)
   ;;
 D)
   $PY -m experiments.tilt_sweep --robots II --angles 75 90 --particles 400 --generations 50 --repetitions 5 --out $S/paper_tilt_sweep/larger_budget_II --no-figures
+  ;;
+E)
+  $PY -m experiments.tilt_sweep --robots I II IV III --angles 30 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_30 --no-figures
+  $PY -m experiments.tilt_sweep --robots I II IV III --angles 0 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_0 --no-figures
   ;;
 esac
