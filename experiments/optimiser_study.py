@@ -38,12 +38,18 @@ def evaluations_to_first_valid(record: dict, particles: int):
     return None if hit.size == 0 else int((hit[0] + 1) * particles)
 
 
-def summarise(studies: dict[str, Path]) -> list[dict]:
+def summarise(studies: dict[str, Path], robots=None, angles=None, repetitions=None) -> list[dict]:
+    """The table's rows, per study, robot and tilt; only the given robots, nominal tilts [deg]
+    and the first ``repetitions`` repetitions when given (e.g. to compare on the same seeds)."""
     out = []
     for name, d in studies.items():
         settings = json.loads((d / "study.json").read_text())
-        P = settings["particles"]
-        rows = read_results(d / "results.csv")
+        # the designs evaluated per generation (every swarm's)
+        P = settings["particles"] * settings.get("swarms", 1)
+        rows = [r for r in read_results(d / "results.csv")
+                if (robots is None or r["robot"] in robots)
+                and (angles is None or float(r["nominal_tilt_deg"]) in angles)
+                and (repetitions is None or int(r["repetition"]) < repetitions)]
         groups = {}
         for r in rows:
             groups.setdefault((r["robot"], float(r["nominal_tilt_deg"])), []).append(r)
@@ -98,6 +104,10 @@ def main(argv=None):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--study", action="append", required=True, metavar="NAME=DIR")
     p.add_argument("--out", required=True)
+    p.add_argument("--robots", nargs="+", default=None, help="only these robots (I II III IV)")
+    p.add_argument("--angles", nargs="+", type=float, default=None, help="only these tilts [deg]")
+    p.add_argument("--repetitions", type=int, default=None,
+                   help="only the first N repetitions of each cell (the same seeds in every study)")
     a = p.parse_args(argv)
     studies = {}
     for s in a.study:
@@ -107,7 +117,7 @@ def main(argv=None):
         if not (Path(v) / "results.csv").exists():
             raise ValueError(f"--study {s!r}: {v}/results.csv does not exist")
         studies[k] = Path(v)
-    rows = summarise(studies)
+    rows = summarise(studies, a.robots, a.angles, a.repetitions)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "summary.csv", "w", newline="") as f:

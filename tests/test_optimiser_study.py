@@ -11,9 +11,11 @@ from experiments import study_io
 from experiments.tilt_sweep import FIELDS
 
 
-def _study(path, energies, valid, refined=None, particles=10):
+def _study(path, energies, valid, refined=None, particles=10, swarms=None):
     (path / "runs").mkdir(parents=True)
-    (path / "study.json").write_text(json.dumps(dict(particles=particles)))
+    settings = dict(particles=particles) if swarms is None else dict(particles=particles,
+                                                                      swarms=swarms)
+    (path / "study.json").write_text(json.dumps(settings))
     rows = []
     for k, (e, ok) in enumerate(zip(energies, valid)):
         row = dict(robot="III", nominal_tilt_deg="30.0", repetition=str(k), valid=str(ok),
@@ -55,3 +57,19 @@ def test_bad_study_arguments(tmp_path):
         osd.main(["--study", str(tmp_path), "--out", str(tmp_path / "o")])
     with pytest.raises(ValueError, match="results.csv does not exist"):
         osd.main(["--study", f"x={tmp_path}", "--out", str(tmp_path / "o")])
+
+
+def test_filters_and_evaluations_of_several_swarms(tmp_path):
+    """--repetitions N keeps the first N seeds of each cell (to compare studies on the same
+    seeds), --robots / --angles other cells out; k swarms evaluate k P designs a generation."""
+    _study(tmp_path / "a", [90.0, 80.0, 120.0, 100.0], [True] * 4, swarms=4)
+    assert osd.main(["--study", f"a={tmp_path / 'a'}", "--out", str(tmp_path / "out"),
+                     "--repetitions", "2"]) == 0
+    with open(tmp_path / "out" / "summary.csv") as f:
+        (a,) = list(csv.DictReader(f))
+    assert (a["runs"], float(a["median_J"]), float(a["best_J"])) == ("2", 85.0, 80.0)
+    # runs 0 and 1 valid from generation 1 and 2: 2 and 3 generations of 4 x 10 designs
+    assert float(a["median_evals_to_first_valid"]) == np.median([80, 120])
+    assert osd.summarise({"a": tmp_path / "a"}, robots=["II"]) == []
+    assert osd.summarise({"a": tmp_path / "a"}, angles=[0.0]) == []
+    assert len(osd.summarise({"a": tmp_path / "a"}, robots=["III"], angles=[30.0])) == 1
