@@ -11,6 +11,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .compile import jit
 from .optimiser_config import FAILED_FITNESS, FitnessFn, OptimiserConfig, _is_int
@@ -203,7 +204,6 @@ def initial_designs(config: OptimiserConfig, n_dims: int, designs=None):
     Returns:
         ``(initial (k P, n), seeded (k P,) bool)`` numpy arrays (zeros and all False for None).
     """
-    import numpy as np
     P, k = config.population_size, config.swarms
     initial = np.zeros((k * P, n_dims), np.dtype(_dtype()))
     seeded = np.zeros(k * P, bool)
