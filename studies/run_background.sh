@@ -10,6 +10,8 @@
 #   lane E: the seeding strategy of #30: each run's swarm starts from the valid best designs
 #           of the same robot found at the other tilts of the paper study (at most half the
 #           swarm), read from CODE_DIR's committed copy of the study (fixed while it grows).
+#           No persistent cache, hence no background compiles of the other robots' programs:
+#           holding all four robots' programs took 6 GB, more than a lane can have beside others.
 # Usage: studies/run_background.sh A|B|C|D|E [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
@@ -41,7 +43,7 @@ D)
   $PY -m experiments.tilt_sweep --robots II --angles 75 90 --particles 400 --generations 50 --repetitions 5 --out $S/paper_tilt_sweep/larger_budget_II --no-figures
   ;;
 E)
-  $PY -m experiments.tilt_sweep --robots I II IV III --angles 30 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_30 --no-figures
-  $PY -m experiments.tilt_sweep --robots I II IV III --angles 0 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_0 --no-figures
+  $PY -m experiments.tilt_sweep --robots I II IV III --angles 30 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_30 --no-figures --cache-dir ''
+  $PY -m experiments.tilt_sweep --robots I II IV III --angles 0 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_0 --no-figures --cache-dir ''
   ;;
 esac
