@@ -52,7 +52,8 @@ def write_results(path: Path, rows: list[dict], fields: list[str]):
 
 def best_designs(studies, robot: str, n_dims: int, tilt=None, other_than=None, limit=None):
     """The valid best designs (d, n) in [0, 1]^n of one paper robot in tilt-sweep study
-    directories (their ``runs/<robot>_<tilt>_<rep>.json``), lowest fitness first.
+    directories (their ``runs/<robot>_<tilt>_<rep>.json``); with ``limit``, the ones of
+    lowest fitness.
 
     Args:
         studies: a study directory or a list of them.
