@@ -5,6 +5,10 @@
 #   lane B: the optimiser robustness study (#30): evosax global-best PSO and CMA-ES at 0 and 30.
 #   lane C: the restart strategy of #30 (4 swarms of 100 per run) on the cells not yet run
 #           with it: the four robots at tilt 0, robot III at tilt 30.
+#   lane R: gradient refinement (#27, 20 steps) of every valid run of the paper study, the
+#           parts as committed now (rerun after a part grows: refined runs are skipped).
+#           Reads the parts through relative paths (their names are part of the refined
+#           study's settings), so CODE_DIR must hold the current parts: this checkout.
 #   lane D: a larger budget (#27) for the cells with the fewest valid runs: robot II at 90 and
 #           75 deg (2 and 3 of 10 valid with PSO 100 x 30) with one swarm of 400 x 50.
 #   lane E: the seeding strategy of #30: each run's swarm starts from the valid best designs
@@ -12,7 +16,7 @@
 #           swarm), read from CODE_DIR's committed copy of the study (fixed while it grows).
 #           No persistent cache, hence no background compiles of the other robots' programs:
 #           holding all four robots' programs took 6 GB, more than a lane can have beside others.
-# Usage: studies/run_background.sh A|B|C|D|E [CODE_DIR]
+# Usage: studies/run_background.sh A|B|C|D|E|R [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
@@ -41,6 +45,10 @@ C)
   ;;
 D)
   $PY -m experiments.tilt_sweep --robots II --angles 75 90 --particles 400 --generations 50 --repetitions 5 --out $S/paper_tilt_sweep/larger_budget_II --no-figures
+  ;;
+R)
+  $PY -m experiments.refine_study studies/paper_tilt_sweep/parts/tilt_0_30 --steps 20 --out $S/optimiser_robustness/pso_refined
+  $PY -m experiments.refine_study studies/paper_tilt_sweep/parts/tilt_rest --steps 20 --out $S/paper_tilt_sweep/parts/tilt_rest_refined
   ;;
 E)
   $PY -m experiments.tilt_sweep --robots I II IV III --angles 30 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_30 --no-figures --cache-dir ''
