@@ -47,7 +47,7 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
     from pkmjax import fitness as F, optimise
     task = F.make_task(tilt, ts=ts)
     if sections != "fixed":
-        from experiments.tilt_sweep import design_space
+        from experiments.sweep_run import design_space
         robot = design_space(robot, dict(scenario="paper", sections=dict(
             mode=sections, classes="single", objective="energy")))
     fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk,

@@ -163,7 +163,7 @@ def main(argv=None) -> int:
                              f"its file with --space")
         robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
         scenario = st.get("scenario", "paper")
-        from experiments.tilt_sweep import design_space
+        from experiments.sweep_run import design_space
         space = design_space(robot, dict(st, scenario=scenario))
         task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
         what = f"{space.label}, tilt {tilt:g} deg"

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from experiments import study_io
-from experiments.tilt_sweep import FIELDS, refine_run, run_key
+from experiments.sweep_run import FIELDS, refine_run, run_key
 
 
 def parse_args(argv=None):

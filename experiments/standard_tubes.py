@@ -31,7 +31,7 @@ def _mm(a):
 
 def size_run(rec: dict, settings: dict, materials, log=print) -> list[dict]:
     """The rows of one run record (a valid design) for every material."""
-    from experiments.tilt_sweep import design_space
+    from experiments.sweep_run import design_space
     from pkmjax import Problem
     from pkmjax.fitness import make_task
 

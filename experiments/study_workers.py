@@ -140,23 +140,23 @@ def _init_sweep(settings: dict, refine_steps: int):
 
 
 def _run_sweep(robot: str, angle: float, rep: int):
-    """One run in a worker: (row, record) as :func:`experiments.tilt_sweep.one_run`."""
-    from experiments import tilt_sweep as ts
+    """One run in a worker: (row, record) as :func:`experiments.sweep_run.one_run`."""
+    from experiments import sweep_run
     from pkmjax import fitness as F
     st = _WORKER["settings"]
     if robot not in _WORKER["fitness"]:
-        _WORKER["fitness"][robot] = F.make_fitness(ts.design_space(robot, st), None,
+        _WORKER["fitness"][robot] = F.make_fitness(sweep_run.design_space(robot, st), None,
                                                    st["scenario"])
     if angle not in _WORKER["task"]:
         _WORKER["task"][angle] = F.make_task(angle, st["scenario"], ts=st["ts"])
     fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]
-    row, record = ts.one_run(fitness, task, robot, angle, rep, st,
+    row, record = sweep_run.one_run(fitness, task, robot, angle, rep, st,
                              log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
     if _WORKER["refine"]:
         if robot not in _WORKER["refiner"]:
             from pkmjax.refine import make_refiner
             _WORKER["refiner"][robot] = make_refiner(robot, st["scenario"])
-        row, record = ts.refine_run(_WORKER["refiner"][robot], task, row, record,
+        row, record = sweep_run.refine_run(_WORKER["refiner"][robot], task, row, record,
                                     _WORKER["refine"])
     return row, record
 

@@ -8,7 +8,7 @@ import pytest
 
 from experiments import optimiser_study as osd
 from experiments import study_io
-from experiments.tilt_sweep import FIELDS
+from experiments.sweep_run import FIELDS
 
 
 def _study(path, energies, valid, refined=None, particles=10, swarms=None):

@@ -134,7 +134,7 @@ def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys
     invalid run is copied unrefined, and a second call has nothing left to do."""
     import json
     from experiments import refine_study, study_io
-    from experiments.tilt_sweep import FIELDS
+    from experiments.sweep_run import FIELDS
     src = tmp_path / "study"
     (src / "runs").mkdir(parents=True)
     (src / "study.json").write_text(json.dumps(dict(

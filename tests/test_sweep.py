@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from experiments import sweep_run
 from experiments import tilt_sweep as ts
 
 STUDY = ["--robots", "III", "--angles", "0", "--repetitions", "3",
@@ -61,7 +62,7 @@ def _comparable(rows):
     """Rows keyed by run, without the wall-clock columns."""
     out = {}
     for r in rows:
-        key = ts.run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"])
+        key = sweep_run.run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"])
         assert key not in out, f"run {key} appears twice"
         out[key] = {k: v for k, v in r.items() if k not in ("wall_s", "cpu_s", "refine_s")}
     return out
@@ -78,7 +79,7 @@ def test_reference_study_complete(reference):
     rows = _rows(reference / "results.csv")
     assert len(rows) == 3 and len(_comparable(rows)) == 3
     for r in rows:
-        assert (reference / "runs" / f"{ts.run_key(r['robot'], r['nominal_tilt_deg'], r['repetition'])}.json").exists()
+        assert (reference / "runs" / f"{sweep_run.run_key(r['robot'], r['nominal_tilt_deg'], r['repetition'])}.json").exists()
 
 
 def test_two_shards_merged_equal_unsharded(reference, tmp_path, cache_dir):
@@ -238,8 +239,8 @@ def test_seed_from_starts_every_run_from_the_earlier_best(reference, tmp_path, c
     with pytest.raises(ValueError, match="not a tilt-sweep study"):
         ts.main(STUDY + ["--out", str(tmp_path / "x"), "--seed-from", str(tmp_path / "none")])
     # leaving out the run's own tilt leaves no design here: the runs start unseeded
-    assert ts.seed_designs(dict(seed_from=dict(studies=[str(seeds)], share=0.5, other_tilts=True),
-                                particles=100), "III", 0.0, len(best["u"])) is None
+    assert sweep_run.seed_designs(dict(seed_from=dict(studies=[str(seeds)], share=0.5, other_tilts=True),
+                                       particles=100), "III", 0.0, len(best["u"])) is None
 
 
 @pytest.mark.slow  # three more generation programs: about 12 minutes of a 2-core suite
@@ -261,7 +262,7 @@ def test_swarms_option_reaches_the_optimiser_config():
     a = T.parse_args(["--robots", "III", "--angles", "0", "--swarms", "4", "--out", "unused"])
     T.validate(a)
     s = T.study_settings(a)
-    assert s["swarms"] == 4 and T.optimiser_config(s, 7).swarms == 4
+    assert s["swarms"] == 4 and sweep_run.optimiser_config(s, 7).swarms == 4
     one = T.parse_args(["--robots", "III", "--angles", "0", "--out", "unused"])
     assert "swarms" not in T.study_settings(one)
     with pytest.raises(ValueError, match="swarms must be an int >= 1"):
@@ -270,6 +271,6 @@ def test_swarms_option_reaches_the_optimiser_config():
 
 def test_background_compiler_only_for_robots_this_process_runs():
     """With --jobs N the workers run every robot: the main process compiles nothing."""
-    assert ts.BackgroundCompiler({"I": None, "II": None}, {}, [], {}, True).pool is None
-    one = ts.BackgroundCompiler({"I": None, "II": None}, {}, [("I", 0.0, 0)], {}, True)
+    assert sweep_run.BackgroundCompiler({"I": None, "II": None}, {}, [], {}, True).pool is None
+    one = sweep_run.BackgroundCompiler({"I": None, "II": None}, {}, [("I", 0.0, 0)], {}, True)
     assert one.pool is None and one.futures == {}

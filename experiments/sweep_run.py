@@ -1,0 +1,188 @@
+"""One run of a tilt sweep: its key and seed, the design space and optimiser it uses, the
+run itself (:func:`one_run`), its gradient refinement (:func:`refine_run`) and the background
+compiles that overlap a sweep's runs.  :mod:`experiments.tilt_sweep` (the command line),
+:mod:`experiments.study_workers` (runs in worker processes) and
+:mod:`experiments.refine_study` call these, so a run is the same wherever it runs."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from experiments import study_io
+
+ROBOT_KEYS = ("I", "II", "III", "IV")
+# the columns of a study's results.csv, one row per run
+FIELDS = ["robot", "label", "nominal_tilt_deg", "max_tilt_deg", "repetition", "seed", "optimiser",
+          "best_fitness", "valid", "stage", "energy_J", "energy_drives_J", "max_cond",
+          "stress_ratio", "mass_kg", "valid_share", "evaluations", "wall_s", "cpu_s",
+          "energy_refined_J", "valid_refined", "refine_s"]
+
+def section_design(settings: dict):
+    """The study's :class:`pkmjax.cross_section.SectionDesign`, or None (fixed tubes)."""
+    sec = settings.get("sections")
+    if sec is None:
+        return None
+    from pkmjax import cross_section as CS
+    make = CS.single_class if sec["classes"] == "single" else CS.per_joint_classes
+
+    def design(n_joints):
+        return CS.SectionDesign(make(n_joints), mode=sec["mode"], objective=sec["objective"])
+    return design
+
+
+def design_space(robot: str, settings: dict):
+    """The design space of paper robot ``robot`` under the study's settings."""
+    from pkmjax import paper
+    space = paper.design_space(robot, settings["scenario"], collision=settings.get("collision"))
+    design = section_design(settings)
+    if design is None:
+        return space
+    return space.replace(sections=design(space.chain.n_joints).validate(space.chain.n_joints))
+
+
+def write_results(path: Path, rows: list[dict]):
+    study_io.write_results(path, rows, FIELDS)
+
+
+def run_key(robot, angle, rep):
+    return f"{robot}_{float(angle):g}_{int(rep)}"
+
+
+def run_seed(base, robot, angle, rep):
+    return (base * 1_000_003 + ROBOT_KEYS.index(robot) * 10_007 + int(round(angle * 10)) * 101
+            + rep) % (2**31)
+
+
+def all_runs(settings):
+    return [(r, float(a), k) for r in settings["robots"] for a in settings["angles"]
+            for k in range(settings["repetitions"])]
+
+
+def refine_run(refiner, task, row, record, steps):
+    """Polish the run's best design with gradient steps; adds the refined columns."""
+    if not row["valid"]:
+        row.update(energy_refined_J=row["energy_J"], valid_refined=False, refine_s=0.0)
+        return row, record
+    res = refiner(np.asarray(record["u"])[None], task, steps)
+    row.update(energy_refined_J=float(res.energy[0]), valid_refined=bool(res.valid[0]),
+               refine_s=round(res.wall_s, 3))
+    record.update(u_refined=res.u[0].tolist(), refine_accepted=int(res.accepted[0]),
+                  refine_history_energy=res.history_energy[:, 0].tolist())
+    print(f"  refined: E {res.energy_start[0]:.4g} -> {res.energy[0]:.4g} J "
+          f"({int(res.accepted[0])}/{steps} steps accepted, {res.wall_s:.1f} s)", flush=True)
+    return row, record
+
+
+def optimiser_config(settings, seed):
+    from pkmjax import optimise
+    return optimise.OptimiserConfig(method=settings["optimiser"],
+                                    population_size=settings["particles"],
+                                    generations=settings["generations"], seed=seed,
+                                    swarms=settings.get("swarms", 1))
+
+
+class BackgroundCompiler:
+    """Compiles the generation programs of the robots after the first in a worker thread,
+    into JAX's persistent compilation cache, while the main thread compiles and runs the first
+    robot: the compilations overlap the runs (whose generations leave cores idle between
+    their kernels and in their sequential scans).  The main thread waits for a robot's
+    compile before its first run, which then loads the program from the cache
+    (``compile_generation`` builds the run's own program, sharded like it).  Off without a
+    cache directory or with fewer than two robots to run here (none when worker processes
+    run them); a failed background compile only costs the time it took."""
+
+    def __init__(self, fitnesses, tasks, todo, settings, cache_on: bool):
+        self.futures = {}
+        # the robots this process runs (none when worker processes ran them)
+        robots = [rob for rob in fitnesses if any(r[0] == rob for r in todo)]
+        self.pool = None
+        if not cache_on or len(robots) < 2:
+            return
+        from concurrent.futures import ThreadPoolExecutor
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pkmjax-compile")
+        for rob in robots[1:]:
+            shapes = {}  # one compile per distinct trajectory length
+            for (r, angle, _) in todo:
+                if r == rob:
+                    shapes.setdefault(tasks[angle].n_samples, tasks[angle])
+            self.futures[rob] = self.pool.submit(self._compile, fitnesses[rob], list(shapes.values()),
+                                                 settings)
+        print(f"compiling the programs of robots {', '.join(robots[1:])} in the background",
+              flush=True)
+
+    @staticmethod
+    def _compile(fitness, tasks, settings):
+        from pkmjax import optimise
+        t0 = time.perf_counter()
+        for task in tasks:
+            optimise.compile_generation(fitness, optimiser_config(settings, 0), fitness.n_dims,
+                                        (task,))
+        return time.perf_counter() - t0
+
+    def wait(self, robot):
+        fut = self.futures.pop(robot, None)
+        if fut is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            took = fut.result()
+            print(f"robot {robot}: program compiled in the background ({took:.0f} s, waited "
+                  f"{time.perf_counter() - t0:.0f} s)", flush=True)
+        except Exception as e:  # the run compiles it itself
+            print(f"robot {robot}: background compile failed ({e!r}); compiling now", flush=True)
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+def seed_designs(settings, robot, angle, n_dims):
+    """The designs a run's generation 0 starts from (``--seed-from``), or None."""
+    seed = settings.get("seed_from")
+    if not seed:
+        return None
+    limit = max(1, int(seed["share"] * settings["particles"]))
+    d = study_io.best_designs(seed["studies"], robot, n_dims, limit=limit,
+                              other_than=angle if seed["other_tilts"] else None)
+    return d if len(d) else None
+
+
+def one_run(fitness, task, robot, angle, rep, settings, log=print):
+    """Optimise one (robot, tilt, repetition); returns (csv row, run record)."""
+    import jax
+    from pkmjax import optimise
+    from pkmjax.fitness import VALID_BELOW
+    from pkmjax.trajectory import max_tilt_deg
+    seed = run_seed(settings["seed"], robot, angle, rep)
+    cfg = optimiser_config(settings, seed)
+    t0, c0 = time.perf_counter(), time.process_time()
+    every = max(1, settings["generations"] // 5)
+    initial = seed_designs(settings, robot, angle, fitness.n_dims)
+    if initial is not None:
+        log(f"robot {robot} tilt {angle:g} rep {rep}: generation 0 starts from {len(initial)} "
+            "designs of earlier runs")
+    res = optimise.run(fitness, fitness.n_dims, cfg, fitness_args=(task,), initial=initial,
+                       callback=optimise.progress_printer(settings["generations"], every=every))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    d = jax.tree.map(np.asarray, res.best_aux)
+    fit_all = np.asarray(res.fitness)
+    spec = fitness.spec
+    phys = {k: float(v) for k, v in spec.physical(res.best_x).items()}
+    row = dict(robot=robot, label=spec.label, nominal_tilt_deg=float(angle),
+               max_tilt_deg=round(float(max_tilt_deg(np.asarray(task.x))), 3),
+               repetition=rep, seed=seed, optimiser=settings["optimiser"],
+               best_fitness=float(res.best_fitness), valid=bool(res.best_fitness < VALID_BELOW),
+               stage=int(d.stage), energy_J=float(d.energy), energy_drives_J=float(d.energy_drives),
+               max_cond=float(d.max_cond), stress_ratio=float(d.stress_ratio), mass_kg=float(d.mass),
+               valid_share=float(np.mean(fit_all < VALID_BELOW)), evaluations=int(res.n_evaluations),
+               wall_s=round(wall, 3), cpu_s=round(cpu, 3))
+    record = dict(row=row, variables=list(spec.variables), u=np.asarray(res.best_x).tolist(),
+                  seeded_designs=0 if initial is None else len(initial),
+                  physical=phys, q_start=np.asarray(d.q_start).tolist(),
+                  history_best=np.asarray(res.history_best).tolist(),
+                  fitness_first=fit_all[0].tolist(), fitness_last=fit_all[-1].tolist(),
+                  stages_last=np.asarray(res.aux.stage[-1]).tolist(),
+                  tubes_m=np.asarray(d.tubes).tolist())
+    return row, record
