@@ -13,6 +13,11 @@ the median, best and worst energy of the valid runs, the median / best ratio, an
 number of evaluations until the swarm held its first valid design; with ``energy_refined_J``
 in the results, the medians after gradient refinement too.  Partial studies are fine: the
 table says how many runs it is built on.
+
+``--grid`` writes ``grid.md`` too: one table with a row per robot and a column per tilt, each
+cell ``valid/runs: median / best`` [J] (README's study table); the studies given are parts of
+one study there (each cell from one of them), and with refined energies a second grid of
+the refined medians and bests follows.
 """
 from __future__ import annotations
 
@@ -99,6 +104,37 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def tilt_grid(rows: list[dict], median="median_J", best="best_J") -> str:
+    """Markdown grid of summary rows: a row per robot, a column per tilt, cells
+    ``valid/runs: median / best`` (``-`` where no run is valid, empty where none ran).  The
+    rows may come from several studies holding different cells (the parts of one study);
+    a cell in two of them is an error."""
+    cells = {}
+    for r in rows:
+        key = (r["robot"], r["tilt_deg"])
+        if key in cells:
+            raise ValueError(f"robot {key[0]} at tilt {key[1]:g} appears in two studies "
+                             f"({cells[key]['optimiser']}, {r['optimiser']}): a grid shows one")
+        cells[key] = r
+    order = ["I", "II", "III", "IV"]
+    robots = sorted({k[0] for k in cells}, key=lambda x: order.index(x) if x in order else 99)
+    tilts = sorted({k[1] for k in cells})
+    lines = ["| robot | " + " | ".join(f"{t:g}" for t in tilts) + " |",
+             "|---|" + "---|" * len(tilts)]
+    for rob in robots:
+        out = []
+        for t in tilts:
+            r = cells.get((rob, t))
+            if r is None:
+                out.append("")
+            elif r.get(median) is None:
+                out.append(f"{r['valid_runs']}/{r['runs']}: -")
+            else:
+                out.append(f"{r['valid_runs']}/{r['runs']}: {r[median]:.1f} / {r[best]:.1f}")
+        lines.append(f"| {rob} | " + " | ".join(out) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.optimiser_study", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -108,6 +144,8 @@ def main(argv=None):
     p.add_argument("--angles", nargs="+", type=float, default=None, help="only these tilts [deg]")
     p.add_argument("--repetitions", type=int, default=None,
                    help="only the first N repetitions of each cell (the same seeds in every study)")
+    p.add_argument("--grid", action="store_true",
+                   help="also write grid.md: robots x tilts, the studies taken as parts of one")
     a = p.parse_args(argv)
     studies = {}
     for s in a.study:
@@ -127,6 +165,13 @@ def main(argv=None):
             w.writerow({k: r.get(k, "") for k in COLUMNS})
     (out / "summary.md").write_text(markdown(rows))
     print(markdown(rows))
+    if a.grid:
+        grid = tilt_grid(rows)
+        if any(r.get("median_refined_J") is not None for r in rows):
+            grid += ("\nAfter gradient refinement (median / best of the refined valid runs):\n\n"
+                     + tilt_grid(rows, "median_refined_J", "best_refined_J"))
+        (out / "grid.md").write_text(grid)
+        print(grid)
     return 0
 
 

@@ -11,21 +11,22 @@ from experiments import study_io
 from experiments.sweep_run import FIELDS
 
 
-def _study(path, energies, valid, refined=None, particles=10, swarms=None):
+def _study(path, energies, valid, refined=None, particles=10, swarms=None, robot="III",
+           tilt=30.0):
     (path / "runs").mkdir(parents=True)
     settings = dict(particles=particles) if swarms is None else dict(particles=particles,
                                                                       swarms=swarms)
     (path / "study.json").write_text(json.dumps(settings))
     rows = []
     for k, (e, ok) in enumerate(zip(energies, valid)):
-        row = dict(robot="III", nominal_tilt_deg="30.0", repetition=str(k), valid=str(ok),
+        row = dict(robot=robot, nominal_tilt_deg=str(tilt), repetition=str(k), valid=str(ok),
                    energy_J=str(e))
         if refined is not None:
             row["energy_refined_J"] = str(refined[k])
         rows.append(row)
         # best-so-far fitness per generation: valid (< 1e3) from generation k + 1 on
         hist = [1e5] * (k + 1) + [500.0] * 3 if ok else [1e5] * 5
-        (path / "runs" / f"III_30_{k}.json").write_text(json.dumps(dict(history_best=hist)))
+        (path / "runs" / f"{robot}_{tilt:g}_{k}.json").write_text(json.dumps(dict(history_best=hist)))
     study_io.write_results(path / "results.csv", rows, FIELDS)
 
 
@@ -73,3 +74,25 @@ def test_filters_and_evaluations_of_several_swarms(tmp_path):
     assert osd.summarise({"a": tmp_path / "a"}, robots=["II"]) == []
     assert osd.summarise({"a": tmp_path / "a"}, angles=[0.0]) == []
     assert len(osd.summarise({"a": tmp_path / "a"}, robots=["III"], angles=[30.0])) == 1
+
+
+def test_grid_of_robots_and_tilts_from_parts_of_a_study(tmp_path):
+    """--grid: the studies are parts of one study (here robot III at 30 deg in one, robot I at
+    0 and 45 deg in two more); each cell 'valid/runs: median / best', '-' for a cell without a
+    valid run, empty where none ran; refined grid after it; a cell in two parts is an error."""
+    _study(tmp_path / "a", [90.0, 80.0, 120.0, 100.0, 1e30], [True, True, True, True, False],
+           refined=[85, 79, 110, 99, 1e30])
+    _study(tmp_path / "b", [70.0, 75.0], [True, True], robot="I", tilt=0.0)
+    _study(tmp_path / "c", [1e30], [False], robot="I", tilt=45.0)
+    args = ["--study", f"a={tmp_path / 'a'}", "--study", f"b={tmp_path / 'b'}",
+            "--study", f"c={tmp_path / 'c'}", "--out", str(tmp_path / "out"), "--grid"]
+    assert osd.main(args) == 0
+    grid = (tmp_path / "out" / "grid.md").read_text().split("\n")
+    assert grid[0] == "| robot | 0 | 30 | 45 |"
+    assert grid[2] == "| I | 2/2: 72.5 / 70.0 |  | 0/1: - |"
+    assert grid[3] == "| III |  | 4/5: 95.0 / 80.0 |  |"
+    # refined grid: robot III's refined median of 79, 85, 99, 110 and best 79
+    assert "| III |  | 4/5: 92.0 / 79.0 |  |" in grid[grid.index("| robot | 0 | 30 | 45 |", 1):]
+    _study(tmp_path / "d", [60.0], [True], robot="I", tilt=0.0)
+    with pytest.raises(ValueError, match="robot I at tilt 0 appears in two studies"):
+        osd.main(args + ["--study", f"d={tmp_path / 'd'}"])
