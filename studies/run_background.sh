@@ -9,6 +9,9 @@
 #           parts as committed now (rerun after a part grows: refined runs are skipped).
 #           Reads the parts through relative paths (their names are part of the refined
 #           study's settings), so CODE_DIR must hold the current parts: this checkout.
+#           The refined parts live beside parts/ (not in it: readers take every
+#           parts/*/results.csv as a part of the study).
+#   lane E0: lane E's second half alone (the robots at tilt 0).
 #   lane D: a larger budget (#27) for the cells with the fewest valid runs: robot II at 90 and
 #           75 deg (2 and 3 of 10 valid with PSO 100 x 30) with one swarm of 400 x 50.
 #   lane E: the seeding strategy of #30: each run's swarm starts from the valid best designs
@@ -16,11 +19,14 @@
 #           swarm), read from CODE_DIR's committed copy of the study (fixed while it grows).
 #           No persistent cache, hence no background compiles of the other robots' programs:
 #           holding all four robots' programs took 6 GB, more than a lane can have beside others.
-# Usage: studies/run_background.sh A|B|C|D|E|R [CODE_DIR]
+# Usage: studies/run_background.sh A|B|C|D|E|E0|R [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
 set -u
+# The whole script is one compound command, parsed before it runs: editing this file while a
+# lane runs does not change what that lane does next.
+{
 # A process started with setsid has a scheduler autogroup of its own, where nice does not
 # lower its share against other sessions: lower the group's weight too, so that tests and
 # benchmarks in other sessions get the cores first.
@@ -48,10 +54,14 @@ D)
   ;;
 R)
   $PY -m experiments.refine_study studies/paper_tilt_sweep/parts/tilt_0_30 --steps 20 --out $S/optimiser_robustness/pso_refined
-  $PY -m experiments.refine_study studies/paper_tilt_sweep/parts/tilt_rest --steps 20 --out $S/paper_tilt_sweep/parts/tilt_rest_refined
+  $PY -m experiments.refine_study studies/paper_tilt_sweep/parts/tilt_rest --steps 20 --out $S/paper_tilt_sweep/refined/tilt_rest
   ;;
 E)
   $PY -m experiments.tilt_sweep --robots I II IV III --angles 30 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_30 --no-figures --cache-dir ''
+  ;;&
+E|E0)
   $PY -m experiments.tilt_sweep --robots I II IV III --angles 0 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_0 --no-figures --cache-dir ''
   ;;
 esac
+exit
+}
