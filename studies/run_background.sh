@@ -5,6 +5,7 @@
 #   lane B: the optimiser robustness study (#30): evosax global-best PSO and CMA-ES at 0 and 30.
 #   lane C: the restart strategy of #30 (4 swarms of 100 per run) on the cells not yet run
 #           with it: the four robots at tilt 0, robot III at tilt 30.
+#   lane D2: the same for robot IV at 75 and 90 deg (0 of 10 valid with 100 x 30).
 #   lane R: gradient refinement (#27, 20 steps) of every valid run of the paper study, the
 #           parts as committed now (rerun after a part grows: refined runs are skipped).
 #           Reads the parts through relative paths (their names are part of the refined
@@ -19,7 +20,7 @@
 #           swarm), read from CODE_DIR's committed copy of the study (fixed while it grows).
 #           No persistent cache, hence no background compiles of the other robots' programs:
 #           holding all four robots' programs took 6 GB, more than a lane can have beside others.
-# Usage: studies/run_background.sh A|B|C|D|E|E0|R [CODE_DIR]
+# Usage: studies/run_background.sh A|B|C|D|D2|E|E0|R [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
@@ -51,6 +52,9 @@ C)
   ;;
 D)
   $PY -m experiments.tilt_sweep --robots II --angles 75 90 --particles 400 --generations 50 --repetitions 5 --out $S/paper_tilt_sweep/larger_budget_II --no-figures
+  ;;
+D2)
+  $PY -m experiments.tilt_sweep --robots IV --angles 75 90 --particles 400 --generations 50 --repetitions 5 --out $S/paper_tilt_sweep/larger_budget_IV --no-figures
   ;;
 R)
   $PY -m experiments.refine_study studies/paper_tilt_sweep/parts/tilt_0_30 --steps 20 --out $S/optimiser_robustness/pso_refined
