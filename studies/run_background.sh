@@ -13,6 +13,9 @@
 #           The refined parts live beside parts/ (not in it: readers take every
 #           parts/*/results.csv as a part of the study).
 #   lane E0: lane E's second half alone (the robots at tilt 0).
+#   lane F: lane E for robot IV (the cells seeding left above 10 %), seeded from the complete
+#           merged study instead (robot IV at its seven other tilts); CODE_DIR: a checkout
+#           holding the merged study (d23c291 or later).
 #   lane D: a larger budget (#27) for the cells with the fewest valid runs: robot II at 90 and
 #           75 deg (2 and 3 of 10 valid with PSO 100 x 30) with one swarm of 400 x 50.
 #   lane E: the seeding strategy of #30: each run's swarm starts from the valid best designs
@@ -20,7 +23,7 @@
 #           swarm), read from CODE_DIR's committed copy of the study (fixed while it grows).
 #           No persistent cache, hence no background compiles of the other robots' programs:
 #           holding all four robots' programs took 6 GB, more than a lane can have beside others.
-# Usage: studies/run_background.sh A|B|C|D|D2|E|E0|R [CODE_DIR]
+# Usage: studies/run_background.sh A|B|C|D|D2|E|E0|F|R [CODE_DIR]
 #   CODE_DIR: a checkout to run the code from (default: this one), so that a study keeps
 #   running one fixed version of the code while the working tree changes; the results go
 #   to this checkout's studies/.
@@ -65,6 +68,9 @@ E)
   ;;&
 E|E0)
   $PY -m experiments.tilt_sweep --robots I II IV III --angles 0 --seed-from studies/paper_tilt_sweep/parts/tilt_0_30 studies/paper_tilt_sweep/parts/tilt_rest --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_0 --no-figures --cache-dir ''
+  ;;
+F)
+  $PY -m experiments.tilt_sweep --robots IV --angles 30 0 --seed-from studies/paper_tilt_sweep --seed-other-tilts --out $S/optimiser_robustness/pso_seeded_full_IV --no-figures --cache-dir ''
   ;;
 esac
 exit
