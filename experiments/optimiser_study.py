@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.study_io import read_results
+from experiments.sweep_run import ROBOT_KEYS
 
 VALID_BELOW = 1e3
 COLUMNS = ["optimiser", "robot", "tilt_deg", "runs", "valid_runs", "median_J", "best_J",
@@ -59,7 +60,7 @@ def summarise(studies: dict[str, Path], robots=None, angles=None, repetitions=No
         for r in rows:
             groups.setdefault((r["robot"], float(r["nominal_tilt_deg"])), []).append(r)
         for (robot, tilt), rs in sorted(groups.items(),
-                                        key=lambda kv: (["I", "II", "III", "IV"].index(kv[0][0]),
+                                        key=lambda kv: (ROBOT_KEYS.index(kv[0][0]),
                                                         kv[0][1])):
             valid = [r for r in rs if r["valid"] in ("True", "true", "1")]
             e = np.array([float(r["energy_J"]) for r in valid])
@@ -116,8 +117,7 @@ def tilt_grid(rows: list[dict], median="median_J", best="best_J") -> str:
             raise ValueError(f"robot {key[0]} at tilt {key[1]:g} appears in two studies "
                              f"({cells[key]['optimiser']}, {r['optimiser']}): a grid shows one")
         cells[key] = r
-    order = ["I", "II", "III", "IV"]
-    robots = sorted({k[0] for k in cells}, key=lambda x: order.index(x) if x in order else 99)
+    robots = sorted({k[0] for k in cells}, key=ROBOT_KEYS.index)
     tilts = sorted({k[1] for k in cells})
     lines = ["| robot | " + " | ".join(f"{t:g}" for t in tilts) + " |",
              "|---|" + "---|" * len(tilts)]

@@ -151,13 +151,13 @@ def _run_sweep(robot: str, angle: float, rep: int):
         _WORKER["task"][angle] = F.make_task(angle, st["scenario"], ts=st["ts"])
     fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]
     row, record = sweep_run.one_run(fitness, task, robot, angle, rep, st,
-                             log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
+                                    log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
     if _WORKER["refine"]:
         if robot not in _WORKER["refiner"]:
             from pkmjax.refine import make_refiner
             _WORKER["refiner"][robot] = make_refiner(robot, st["scenario"])
         row, record = sweep_run.refine_run(_WORKER["refiner"][robot], task, row, record,
-                                    _WORKER["refine"])
+                                           _WORKER["refine"])
     return row, record
 
 
