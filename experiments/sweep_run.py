@@ -69,9 +69,11 @@ def refine_run(refiner, task, row, record, steps):
     row.update(energy_refined_J=float(res.energy[0]), valid_refined=bool(res.valid[0]),
                refine_s=round(res.wall_s, 3))
     record.update(u_refined=res.u[0].tolist(), refine_accepted=int(res.accepted[0]),
+                  refine_jacobians=int(res.jacobians),
                   refine_history_energy=res.history_energy[:, 0].tolist())
     print(f"  refined: E {res.energy_start[0]:.4g} -> {res.energy[0]:.4g} J "
-          f"({int(res.accepted[0])}/{steps} steps accepted, {res.wall_s:.1f} s)", flush=True)
+          f"({int(res.accepted[0])}/{steps} steps accepted, {int(res.jacobians)} Jacobians, "
+          f"{res.wall_s:.1f} s)", flush=True)
     return row, record
 
 

@@ -18,6 +18,11 @@ check):
    its trust factor halves (so the next try is a shorter step along the same direction).
 
 Designs that are invalid at the start are returned unchanged.
+
+A rejected step leaves a design, its branch and its optimiser state as they were, so the next
+proposal needs the same gradient with only a halved trust factor: the refiner computes the
+Jacobian (most of a step's cost) again only after a step that some design of the batch
+accepted, which gives the same iterates as recomputing it every step.
 """
 from __future__ import annotations
 
@@ -63,6 +68,7 @@ class RefineResult(NamedTuple):
     accepted: np.ndarray  # (B,) accepted steps
     history_energy: np.ndarray  # (steps + 1, B) energy of the current design after each step
     wall_s: float
+    jacobians: int  # metrics Jacobians computed (1 + steps after which a design moved, at most)
 
 
 def barrier_objective(metrics: DesignMetrics, energy_scale: float, mu: float):
@@ -138,11 +144,6 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
         u_new = jnp.clip(state.u + state.trust[:, None] * updates, 0.0, 1.0)
         return u_new, opt_new
 
-    def propose(state: RefineState, task, lim):
-        m, jac = metrics_jacobian(state.u, state.q, task, lim)
-        u_new, opt_new = _step_direction(state, m, jac)
-        return u_new, opt_new, m
-
     @jit
     def decide(state: RefineState, u_new, opt_new, diag_new: Diagnostics, q_new):
         ok = (state.diag.stage == 0) & (diag_new.stage == 0) & (diag_new.fitness < state.fitness)
@@ -156,7 +157,11 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
             accepted=state.accepted + ok.astype(jnp.int32))
 
     def refine(u0, task: Task, steps: int, limits: Limits | None = None,
-               callback: Callable[[int, RefineState], None] | None = None) -> RefineResult:
+               callback: Callable[[int, RefineState], None] | None = None,
+               reuse_jacobian: bool = True) -> RefineResult:
+        """Refine designs u0 (B, n) (or (n,)) in the normalised design space on ``task`` for
+        ``steps`` steps; ``callback(k, state)`` after each step.  ``reuse_jacobian=False``
+        recomputes the Jacobian every step (the same iterates, slower; for checking)."""
         import time
         u0 = jnp.asarray(u0, dtype=jnp.result_type(float))
         if u0.ndim == 1:
@@ -175,10 +180,16 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
         state = RefineState(u0, q0, diag0.fitness, diag0, jax.vmap(opt.init)(u0),
                             jnp.ones(u0.shape[0], u0.dtype), jnp.zeros(u0.shape[0], jnp.int32))
         hist = [np.asarray(diag0.energy)]
+        jac_at_state, n_jac = None, 0  # (metrics, Jacobian) at state.u, state.q
         for k in range(int(steps)):
-            u_new, opt_new, _ = propose(state, task, lim)
+            if jac_at_state is None:
+                jac_at_state, n_jac = metrics_jacobian(state.u, state.q, task, lim), n_jac + 1
+            u_new, opt_new = _step_direction(state, *jac_at_state)
             diag_new, q_new = evaluate(u_new, task, lim)
+            accepted_before = state.accepted
             state = decide(state, u_new, opt_new, diag_new, q_new)
+            if not reuse_jacobian or bool(jnp.any(state.accepted != accepted_before)):
+                jac_at_state = None
             hist.append(np.asarray(state.diag.energy))
             if callback is not None:
                 callback(k + 1, state)
@@ -188,7 +199,7 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
             energy=d.energy, valid_start=np.asarray(diag0.fitness) < VALID_BELOW,
             valid=d.fitness < VALID_BELOW, fitness_start=np.asarray(diag0.fitness),
             fitness=d.fitness, diag=d, accepted=np.asarray(state.accepted),
-            history_energy=np.stack(hist), wall_s=time.perf_counter() - t0)
+            history_energy=np.stack(hist), wall_s=time.perf_counter() - t0, jacobians=n_jac)
 
     refine.spec = spec
     refine.scenario = sc
