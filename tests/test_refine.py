@@ -115,9 +115,10 @@ def test_refinement_lowers_energy_of_pso_optimum_and_stays_valid(task, lim):
     np.testing.assert_allclose(float(diag.energy[0]), r.energy[0], rtol=1e-12)
     assert np.all((r.u >= 0) & (r.u <= 1))
     # the Jacobian is reused after rejected steps: the same iterates as recomputing it
-    # every step, with at most one Jacobian per accepted step (+1 at the start)
+    # every step, with at most one Jacobian per accepted step (+1 at the start); this
+    # design's first steps are rejected, so the reuse runs (fewer than 6 Jacobians)
     full = ref(u0, task, steps=6, reuse_jacobian=False)
-    assert full.jacobians == 6 and r.jacobians <= 1 + int(r.accepted[0])
+    assert full.jacobians == 6 and r.jacobians <= 1 + int(r.accepted[0]) and r.jacobians < 6
     np.testing.assert_array_equal(r.u, full.u)
     np.testing.assert_array_equal(r.history_energy, full.history_energy)
 
