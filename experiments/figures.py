@@ -21,7 +21,9 @@ def load(out: Path):
     for r in rows:
         for k in ("nominal_tilt_deg", "max_tilt_deg", "best_fitness", "energy_J", "max_cond",
                   "stress_ratio", "mass_kg", "valid_share", "wall_s"):
-            r[k] = float(r[k])
+            r[k] = float(r[k]) if r[k] != "" else float("nan")  # a column not filled
+        if r.get("energy_refined_J"):  # refined studies (refine_study, --refine)
+            r["energy_refined_J"] = float(r["energy_refined_J"])
         r["valid"] = r["valid"] in ("True", "true", "1")
     return rows
 
@@ -90,6 +92,30 @@ def plot_vs_tilt(rows, key, ylabel, ax=None, log=True):
 def _vs_tilt(rows, key, ylabel, path, log=True):
     ax = plot_vs_tilt(rows, key, ylabel, log=log)
     fig = ax.figure
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fig9_refined(rows, path):
+    """Energy of the valid runs against the tilt before and after gradient refinement: two
+    panels (:func:`plot_vs_tilt` of ``energy_J`` and ``energy_refined_J``) on one energy axis.
+
+    Args:
+      rows: results rows with ``energy_refined_J`` (:func:`load` of a refined study).
+      path: the image file to write.
+
+    Returns:
+      path.
+    """
+    if any(r["valid"] and not isinstance(r.get("energy_refined_J"), float) for r in rows):
+        raise ValueError("fig9_refined: every valid run needs energy_refined_J (a refined study)")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, key, title in zip(axes, ("energy_J", "energy_refined_J"),
+                              ("swarm optimum", "after gradient refinement")):
+        plot_vs_tilt(rows, key, "energy E_grid [J]", ax=ax)
+        ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

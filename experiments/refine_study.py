@@ -11,7 +11,9 @@ and writes a study directory of the same form to ``--out``: the source rows with
 design and its energy history.  ``experiments.optimiser_study`` reads the refined columns
 (``median_refined_J``, ``best_refined_J``).  Resumable: runs already in ``--out`` are
 skipped, so an interrupted refinement continues where it stopped.  Invalid runs are copied
-unrefined (refinement starts only from valid designs).
+unrefined (refinement starts only from valid designs).  At the end it draws the energy of
+the valid runs against the tilt before and after (``fig9_refined_energy_vs_tilt.png``,
+:func:`experiments.figures.fig9_refined`).
 """
 from __future__ import annotations
 
@@ -22,6 +24,8 @@ from pathlib import Path
 
 from experiments import study_io
 from experiments.sweep_run import FIELDS, refine_run, run_key
+
+FIGURE = "fig9_refined_energy_vs_tilt.png"  # energy vs tilt before / after, drawn at the end
 
 
 def parse_args(argv=None):
@@ -83,6 +87,9 @@ def main(argv=None) -> int:
         print(f"[{i + 1}/{len(todo)}] {key}: E {row['energy_J']:.4g} -> "
               f"{float(row['energy_refined_J']):.4g} J | elapsed {el:.0f} s, left "
               f"~{el / (i + 1) * (len(todo) - i - 1):.0f} s", flush=True)
+    if rows:
+        from experiments import figures
+        print("figure:", figures.fig9_refined(figures.load(out), out / FIGURE), flush=True)
     return 0
 
 

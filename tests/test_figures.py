@@ -55,3 +55,28 @@ def test_no_valid_run_still_draws():
     ax = figures.plot_vs_tilt(rows, "energy_J", "E [J]")
     assert ax.get_yscale() == "linear" and "no valid run yet" in [t.get_text() for t in ax.texts]
     plt.close(ax.figure)
+
+
+def test_refined_figure_draws_both_energies_of_a_one_angle_subset(tmp_path, monkeypatch):
+    """fig9_refined: the left panel holds the swarm energies, the right the refined ones, each
+    on axes that contain them; a study without refined energies is an error."""
+    rows = _rows(["III"], [30])
+    for r in rows:
+        r["energy_refined_J"] = r["energy_J"] * 0.9
+    axes_drawn = []
+    real = figures.plot_vs_tilt
+    monkeypatch.setattr(figures, "plot_vs_tilt",
+                        lambda *a, **k: axes_drawn.append(real(*a, **k)) or axes_drawn[-1])
+    monkeypatch.setattr(figures.plt, "close", lambda fig: None)
+    path = figures.fig9_refined(rows, tmp_path / "fig.png")
+    assert path.stat().st_size > 0 and len(axes_drawn) == 2
+    valid = [r for r in rows if r["valid"]]
+    for ax, key in zip(axes_drawn, ("energy_J", "energy_refined_J")):
+        pts = np.concatenate([c.get_offsets() for c in ax.collections])
+        assert sorted(pts[:, 1]) == pytest.approx(sorted(r[key] for r in valid), rel=1e-12)
+        y0, y1 = ax.get_ylim()
+        assert np.all((pts[:, 1] >= y0) & (pts[:, 1] <= y1))
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["30"]
+    plt.close(axes_drawn[0].figure)
+    with pytest.raises(ValueError, match="energy_refined_J"):
+        figures.fig9_refined(_rows(["III"], [30]), tmp_path / "none.png")

@@ -162,6 +162,7 @@ def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys
     assert float(got["0"]["energy_refined_J"]) < float(got["0"]["energy_J"])
     assert got["0"]["valid_refined"] == "True"
     assert got["1"]["valid_refined"] == "False" and got["1"]["energy_refined_J"] == "1e+30"
+    assert (out / refine_study.FIGURE).stat().st_size > 0
     run0 = json.loads((out / "runs" / "III_0_0.json").read_text())
     assert len(run0["u_refined"]) == 12 and len(run0["refine_history_energy"]) == 7
     capsys.readouterr()
