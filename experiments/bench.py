@@ -88,7 +88,7 @@ def time_stages(fit, task, U, repeats=2):
     from pkmjax.compile import jit
     from pkmjax.ik_trajectory import trajectory_scan_legs
     spec, sc, st = fit.spec, fit.scenario, fit.settings
-    lim = F.default_limits(sc, st)
+    lim = F.default_limits(st)
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys
     section = mass.tube_section(sc.mass_model)
 
@@ -118,7 +118,7 @@ def time_stages(fit, task, U, repeats=2):
     def dyn(U, sol):
         def one(r, s):
             out = legwise.trajectory_dynamics_legwise(r, task.x, task.xd, task.xdd, s, section)
-            return F.dynamic_stage(r, task, lim, *out)
+            return F.dynamic_stage(r, task, sc.mass_model.yield_strength, *out)
         return jax.vmap(one)(build(U)[0], sol)
 
     out = {}

@@ -66,7 +66,7 @@ def start_configuration(robot, task, seed=0):
     from pkmjax.stages import corner_ik
     st = FitnessSettings()
     q, _ = corner_ik(robot, task.corners, jax.random.PRNGKey(seed), st,
-                     default_limits("paper", st))
+                     default_limits(st))
     return q[0]
 
 

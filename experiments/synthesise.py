@@ -37,7 +37,8 @@ from experiments.study_io import (atomic_write, check_study, read_results, run_c
 TABLES = {"robot", "task", "objectives", "limits", "optimiser", "collision"}
 ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", "r_base",
               "r_plf", "base_parameters", "platform_parameters", "p_scale", "n_legs", "mass",
-              "prismatic_limits", "qd_max_revolute", "qd_max_prismatic", "base_below"}
+              "prismatic_limits", "qd_max_revolute", "qd_max_prismatic",
+              "range_revolute_active", "range_revolute_passive", "base_below"}
 CHAIN_KEYS = {"name", "joints", "alpha", "a", "theta", "d", "offset"}
 TASK_KEYS = {"scenario", "tilt_deg", "ts", "corners"}
 OPTIMISER_KEYS = {"method", "particles", "generations", "seed", "repetitions"}
@@ -137,6 +138,7 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     kw = {k: rob[k] for k in ("free", "actuated", "base", "platform", "r_base", "r_plf",
                                "base_parameters", "platform_parameters", "n_legs",
                                "prismatic_limits", "qd_max_revolute", "qd_max_prismatic",
+                               "range_revolute_active", "range_revolute_passive",
                                "name", "label") if k in rob}
     if "free" in kw:
         kw["free"] = [f if isinstance(f, str) else tuple(f) for f in kw["free"]]

@@ -47,12 +47,13 @@ def joint_ranges(robot, q):
     return jnp.where(pris > 0, jnp.max(q, 0) - jnp.min(q, 0), periodic_range(q, axis=0))
 
 
-def range_excess(robot, q, lim: Limits):
-    """Worst relative joint-range excess of q (N, m, n) over samples N; <= 0 when fine."""
+def range_excess(robot, q):
+    """Worst relative joint-range excess of q (N, m, n) over samples N (stage 6); <= 0 when
+    fine.  Revolute joints: periodic range over ``robot.range_max``; prismatic joints: the
+    excess over [q_min, q_max] relative to that span."""
     pris = jnp.asarray(robot.prismatic, dtype=q.dtype)
-    act = jnp.asarray(robot.actuated_mask, dtype=q.dtype)
     rng_rev = periodic_range(q, axis=0)
-    lim_rev = act * lim.range_revolute_active + (1 - act) * lim.range_revolute_passive
+    lim_rev = robot.range_max
     ex_rev = (rng_rev - lim_rev) / lim_rev
     span = jnp.maximum(robot.q_max - robot.q_min, 1e-12)
     ex_pris = jnp.maximum(jnp.max(q, 0) - robot.q_max, robot.q_min - jnp.min(q, 0)) / span
@@ -92,8 +93,8 @@ def kinematic_checks(robot, task: Task, lim: Limits, q, qd, first_failure):
     dtype = robot.dh_a.dtype
     n_t = task.x.shape[0]
     frac5 = 1.0 - first_failure.astype(dtype) / n_t
-    rho6 = range_excess(robot, q, lim)
-    rho7, active_velocity = velocity_excess(robot, qd, lim)
+    rho6 = range_excess(robot, q)
+    rho7, active_velocity = velocity_excess(robot, qd)
     # configuration flip: finite-difference qd against J~^-1 xd (interior samples)
     qd_fd = (q[2:] - q[:-2]) / (2 * task.dt)
     qd_j = qd[1:-1]
@@ -108,14 +109,14 @@ def kinematic_checks(robot, task: Task, lim: Limits, q, qd, first_failure):
                           flags)
 
 
-def velocity_excess(robot, qd, lim: Limits, smooth: float | None = None):
+def velocity_excess(robot, qd, smooth: float | None = None):
     """(rho7, largest |qd|) of the actuated joints over qd (..., m, n): rho7 = max(|qd| /
-    qd_max) - 1 (stage 7; > 0 when too fast).  ``smooth`` > 0 replaces |qd| by
-    sqrt(qd^2 + smooth), whose gradient stays finite at qd = 0 (:mod:`pkmjax.sensitivity`)."""
+    qd_max) - 1 with the robot's speed limits ``robot.qd_max`` (stage 7; > 0 when too
+    fast).  ``smooth`` > 0 replaces |qd| by sqrt(qd^2 + smooth), whose gradient stays finite
+    at qd = 0 (:mod:`pkmjax.sensitivity`)."""
     dtype = qd.dtype
     act = jnp.asarray(robot.actuated_mask, dtype=dtype)
-    pris = jnp.asarray(robot.prismatic, dtype=dtype)
-    qd_max = pris * lim.qd_max_prismatic + (1 - pris) * lim.qd_max_revolute
+    qd_max = robot.qd_max
     speed = jnp.abs(qd) if smooth is None else jnp.sqrt(qd**2 + smooth)
     return jnp.max(act * speed / qd_max) - 1.0, jnp.max(act * speed)
 
@@ -143,13 +144,15 @@ def finite_or_inf(v):
     return jnp.where(jnp.isfinite(v), v, jnp.inf)
 
 
-def dynamic_stage(robot, task: Task, lim: Limits, cond, sigma, power, drive_power, tau_max):
+def dynamic_stage(robot, task: Task, yield_strength, cond, sigma, power, drive_power,
+                  tau_max):
     """:class:`DynamicStage` from the condition numbers cond (T,), the largest link stresses
-    sigma (m, n), the DC-link power (T,), the drives' powers (T, m) and the largest
-    |actuator force| tau_max (); all finite."""
+    sigma (m, n) (Pa) against the links' ``yield_strength`` (Pa, of the design space's mass
+    model), the DC-link power (T,), the drives' powers (T, m) and the largest |actuator
+    force| tau_max (); all finite."""
     clean = lambda v: jnp.where(jnp.isfinite(v), v, 1e30)
     return DynamicStage(clean(jnp.max(cond)),
-                        clean(stress_ratio(robot, sigma, lim.yield_strength)),
+                        clean(stress_ratio(robot, sigma, yield_strength)),
                         clean(D.grid_energy(power, task.dt)),
                         clean(D.drive_energy(drive_power, task.dt)),
                         clean(tau_max), clean(jnp.max(finite_or_inf(jnp.abs(drive_power)))))

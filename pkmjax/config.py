@@ -1,7 +1,10 @@
 """Settings of the fitness, grouped by lifetime.
 
-- :class:`Limits`: the physics limits and thresholds of the ladder and the objective
-  weights and limits on physical values: traced data (changing one recompiles nothing);
+- :class:`Limits`: the thresholds of the ladder (IK tolerances, flip detection, condition
+  number) and the objective weights and limits on physical values: traced data (changing
+  one recompiles nothing).  The robot's own limits are not here: joint ranges, speed limits
+  and the material belong to the design space (:class:`pkmjax.design.DesignSpace`), which
+  writes them into the robot (``range_max``, ``qd_max``) and its mass model;
 - :class:`FitnessSettings`: solver numerics (IK iterations, restarts) and execution (chunk
   sizes of the batched trajectory stages): static, part of the compiled program.
 """
@@ -14,7 +17,6 @@ import jax.numpy as jnp
 
 from .ik import IKSettings
 from .objectives import objective_limits, objective_weights
-from .scenario import Scenario, get_scenario
 
 __all__ = ["FitnessSettings", "Limits", "default_limits"]
 
@@ -48,33 +50,35 @@ class FitnessSettings(NamedTuple):
 
 class Limits(NamedTuple):
     """Constraint thresholds of the ladder, passed as traced data (changing one does not
-    recompile).  Build with :func:`default_limits`."""
+    recompile).  Build with :func:`default_limits`.
+
+    Attributes:
+        corner_tol_trans, corner_tol_rot: largest constraint residual of a solved corner
+            pose (m, rad; stage 3).
+        traj_fail_tol: largest residual of a solved trajectory sample (stage 5).
+        flip_rel, flip_ignore: configuration-flip detection (stage 8): relative deviation
+            of finite-difference from Jacobian joint rates, ignoring rates below
+            ``flip_ignore`` times a joint's largest rate.
+        cond_limit: largest condition number of J^-1 (stage 9).
+    """
     corner_tol_trans: float
     corner_tol_rot: float
     traj_fail_tol: float
-    range_revolute_active: float
-    range_revolute_passive: float
-    qd_max_revolute: float
-    qd_max_prismatic: float
     flip_rel: float
     flip_ignore: float
     cond_limit: float
-    yield_strength: float
     objective_weights: jax.Array  # (K,) weights of the scalar objective over OBJECTIVES
     objective_limits: jax.Array  # (K,) largest physical values (inf: no limit)
 
 
-def default_limits(scenario: Scenario | str = "paper", settings: "FitnessSettings" = None,
-                   objectives="energy", limits: dict | None = None) -> Limits:
-    """The thresholds of a scenario, the weights of ``objectives`` (a name, names or a dict
+def default_limits(settings: "FitnessSettings" = None, objectives="energy",
+                   limits: dict | None = None) -> Limits:
+    """The thresholds of ``settings``, the weights of ``objectives`` (a name, names or a dict
     name -> weight) and the ``limits`` (dict name -> largest physical value) over
     :data:`pkmjax.objectives.OBJECTIVES`."""
-    sc = get_scenario(scenario)
     st = FitnessSettings() if settings is None else settings
     f = jnp.result_type(float)
     return Limits(st.corner_tol_trans, st.corner_tol_rot, st.traj_fail_tol,
-                  sc.range_revolute_active, sc.range_revolute_passive, sc.qd_max_revolute,
-                  sc.qd_max_prismatic, st.flip_rel, st.flip_ignore, st.cond_limit,
-                  sc.mass_model.yield_strength,
+                  st.flip_rel, st.flip_ignore, st.cond_limit,
                   jnp.asarray(objective_weights(objectives), f),
                   jnp.asarray(objective_limits(limits), f))

@@ -40,7 +40,7 @@ from .cross_section import SectionDesign, sections_from_unit, with_tubes
 from .collision import CollisionModel, collision_model
 from .couplings import base_coupling, platform_coupling
 
-__all__ = ["DesignSpace", "ChainEntry", "LEG_CATALOGUE", "DH_COLUMNS"]
+__all__ = ["DesignSpace", "RobotLimits", "ChainEntry", "LEG_CATALOGUE", "DH_COLUMNS"]
 
 PI = np.pi
 DH_COLUMNS = ("alpha", "a", "theta", "d")
@@ -54,6 +54,24 @@ class ChainEntry(NamedTuple):
     actuated: int
     free: tuple
     description: str
+
+
+class RobotLimits(NamedTuple):
+    """The robot's own limits, owned by its :class:`DesignSpace`: the evaluator passes them
+    as traced data, so that changing one does not recompile (:meth:`DesignSpace.limits`).
+
+    Attributes:
+        qd_max_revolute, qd_max_prismatic: speed limits of the actuated joints (rad/s, m/s;
+            stage 7).
+        range_revolute_active, range_revolute_passive: largest range of motion of the
+            actuated and of the passive revolute joints along the trajectory (rad; stage 6).
+        yield_strength: of the links' material (Pa; stage 10), the mass model's.
+    """
+    qd_max_revolute: float
+    qd_max_prismatic: float
+    range_revolute_active: float
+    range_revolute_passive: float
+    yield_strength: float
 
 
 _ANG, _LEN = (-PI, PI), (-1.0, 1.0)
@@ -124,7 +142,11 @@ class DesignSpace:
         mass_model: :class:`pkmjax.mass.MassModel` (tubes, platform disk, payload).
         world_pos: robot base frame in the world (m); gravity: (3,) m/s^2.
         prismatic_limits: (lo, hi) of prismatic joints, in units of Lref * p_scale.
-        qd_max_revolute, qd_max_prismatic: joint speed limits (rad/s, m/s).
+        qd_max_revolute, qd_max_prismatic: speed limits of the actuated joints (rad/s,
+            m/s; stage 7).
+        range_revolute_active, range_revolute_passive: largest range of motion of the
+            actuated and of the passive revolute joints along the trajectory (rad, up to
+            2 pi; stage 6).
         collision: :class:`pkmjax.collision.CollisionModel` of the collision stages
             (self-collision, installation space, obstacles), or None: the published
             ladder without them.
@@ -154,6 +176,8 @@ class DesignSpace:
     prismatic_limits: tuple
     qd_max_revolute: float
     qd_max_prismatic: float
+    range_revolute_active: float = 1.5 * PI
+    range_revolute_passive: float = 2 * PI
     collision: CollisionModel | None = None
     sections: SectionDesign | None = None
 
@@ -163,7 +187,8 @@ class DesignSpace:
                platform_parameters=None, p_scale=(1e-3, 3.0), reference_length=1.0,
                n_legs=6, mass_model=M.PUBLISHED, world_pos=(0.0, 0.0, 0.0),
                gravity=(0.0, 0.0, -9.81), prismatic_limits=(-0.5, 100.0),
-               qd_max_revolute=8.0, qd_max_prismatic=5.0, collision=CollisionModel(),
+               qd_max_revolute=8.0, qd_max_prismatic=5.0, range_revolute_active=1.5 * PI,
+               range_revolute_passive=2 * PI, collision=CollisionModel(),
                sections=None, name=None, label=None):
         """A validated design space.
 
@@ -229,6 +254,14 @@ class DesignSpace:
         if n_legs < 2 or (("pair" in bt.parameters or "pair" in pt.parameters) and n_legs % 2):
             raise ValueError(f"n_legs={n_legs}: need >= 2, and an even number for pairwise "
                              f"couplings")
+        for nm, v in (("qd_max_revolute", qd_max_revolute),
+                      ("qd_max_prismatic", qd_max_prismatic)):
+            if not (np.isfinite(float(v)) and float(v) > 0):
+                raise ValueError(f"{nm} must be a positive speed, got {v!r}")
+        for nm, v in (("range_revolute_active", range_revolute_active),
+                      ("range_revolute_passive", range_revolute_passive)):
+            if not (0 < float(v) <= 2 * PI):
+                raise ValueError(f"{nm} must be in (0, 2 pi] rad, got {v!r}")
         lab = label or f"{n_legs}-{leg.name}"
         return cls(name=name or lab, label=lab, chain=leg, actuated=int(act),
                    free=tuple(entries), base=base, platform=platform,
@@ -242,12 +275,37 @@ class DesignSpace:
                    prismatic_limits=_pair(prismatic_limits, "prismatic_limits"),
                    qd_max_revolute=float(qd_max_revolute),
                    qd_max_prismatic=float(qd_max_prismatic),
+                   range_revolute_active=float(range_revolute_active),
+                   range_revolute_passive=float(range_revolute_passive),
                    collision=(None if collision is None else collision_model(
                        **(collision if isinstance(collision, dict) else collision._asdict()))),
                    sections=None if sections is None else sections.validate(n))
 
     def replace(self, **kw) -> "DesignSpace":
         return dataclasses.replace(self, **kw)
+
+    @property
+    def limits(self) -> RobotLimits:
+        """The robot's own limits (speeds, joint ranges, the material's yield strength)."""
+        return RobotLimits(self.qd_max_revolute, self.qd_max_prismatic,
+                           self.range_revolute_active, self.range_revolute_passive,
+                           self.mass_model.yield_strength)
+
+    def with_limits(self, limits: RobotLimits) -> "DesignSpace":
+        """This space with other robot limits; their values may be traced (inside ``jit``,
+        where the space is a constant of the program and its limits are its arguments)."""
+        return dataclasses.replace(
+            self, qd_max_revolute=limits.qd_max_revolute,
+            qd_max_prismatic=limits.qd_max_prismatic,
+            range_revolute_active=limits.range_revolute_active,
+            range_revolute_passive=limits.range_revolute_passive,
+            mass_model=self.mass_model._replace(yield_strength=limits.yield_strength))
+
+    def structure(self) -> "DesignSpace":
+        """This space with its robot limits set to neutral values: the key of the compiled
+        programs that take the limits as arguments (spaces that differ only in their
+        limits share one program)."""
+        return self.with_limits(RobotLimits(1.0, 1.0, 2 * PI, 2 * PI, 1.0))
 
     # -------------------------------------------------------------------- variables
 
@@ -340,12 +398,16 @@ class DesignSpace:
         q_min = (1 - pris) * (-PI) + pris * lo_p * Lref * ps
         q_max = (1 - pris) * PI + pris * hi_p * Lref * ps
         qd_max = (1 - pris) * self.qd_max_revolute + pris * self.qd_max_prismatic
+        act = np.zeros(n)
+        act[self.actuated] = 1.0
+        range_max = act * self.range_revolute_active + (1 - act) * self.range_revolute_passive
         robot = R.make_robot(self.chain, base, plf, actuated=self.actuated,
                              world_pos=np.asarray(self.world_pos), gravity=self.gravity)
         tile = lambda v: jnp.broadcast_to(v, (m, n))
         robot = robot.replace(dh_alpha=tile(al), dh_a=tile(a), dh_d=tile(d), dh_theta=tile(th),
                               q_min=tile(q_min), q_max=tile(q_max),
-                              qd_max=tile(jnp.asarray(qd_max)))
+                              qd_max=tile(jnp.asarray(qd_max)),
+                              range_max=tile(jnp.asarray(range_max)))
         robot = M.with_mass_model(robot, phys["r_plf"], self.mass_model)
         tubes = self.tubes(phys)
         if tubes is None:

@@ -19,7 +19,7 @@ from .checks import (DynamicStage, KinematicStage, corner_failed, dynamic_stage,
                      periodic_range, range_excess, reach_violations)
 from .compile import jit
 from .config import FitnessSettings, Limits, default_limits  # noqa: F401
-from .design import DesignSpace
+from .design import DesignSpace, RobotLimits
 from .ladder import (LADDER, STAGE_NAMES, STAGE_RANGES, STAGES, VALID_BELOW,  # noqa: F401
                      Diagnostics,
                      combine_stages, f_norm)
@@ -68,15 +68,38 @@ def make_design_evaluator(robot: str | DesignSpace, scenario: Scenario | str = "
 
     ``robot``: a paper robot name (I..IV) or any :class:`~pkmjax.design.DesignSpace`.
     The core of :func:`make_fitness` (see :func:`evaluate_swarm`); the joint trajectories are
-    what gradient refinement (:mod:`pkmjax.refine`) differentiates around.  Evaluators are
-    shared per (design space, scenario, settings, with_solution): objectives, limits and
-    tasks are traced arguments, so one compiled program serves them all."""
+    what gradient refinement (:mod:`pkmjax.refine`) differentiates around.  Compiled
+    programs are shared per (design space structure, scenario, settings, with_solution):
+    objectives, limits, tasks and the space's robot limits (:attr:`DesignSpace.limits`:
+    speeds, joint ranges, yield strength) are traced arguments, so one program serves
+    them all."""
     sc = get_scenario(scenario)
-    return _design_evaluator(resolve_space(robot, sc), sc, settings, bool(with_solution))
+    space = resolve_space(robot, sc)
+    core = _design_evaluator(space.structure(), sc, settings, bool(with_solution))
+    robot_limits = space.limits
+
+    def evaluate(pop, task: Task, limits: Limits):
+        pop = jnp.asarray(pop)
+        if pop.ndim != 2 or pop.shape[-1] != len(space.variables):
+            raise ValueError(f"population must have shape (P, {len(space.variables)}) for robot "
+                             f"{space.name} ({space.label}), got {pop.shape}")
+        K = len(OBJECTIVES)
+        for name in ("objective_weights", "objective_limits"):
+            if jnp.shape(getattr(limits, name)) != (K,):
+                raise ValueError(f"limits.{name} must have shape ({K},) (one entry per "
+                                 f"objective of pkmjax.objectives.OBJECTIVES), got "
+                                 f"{jnp.shape(getattr(limits, name))}; build Limits with "
+                                 f"default_limits")
+        return core(pop, task, limits, robot_limits)
+
+    evaluate.spec = space
+    evaluate.scenario = sc
+    evaluate.settings = settings
+    return evaluate
 
 
 @functools.lru_cache(maxsize=64)
-def _design_evaluator(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
+def _design_evaluator(structure: DesignSpace, sc: Scenario, settings: FitnessSettings,
                       with_solution: bool):
     # validate early
     trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)
@@ -85,30 +108,15 @@ def _design_evaluator(spec: DesignSpace, sc: Scenario, settings: FitnessSettings
     # A jitted core, created once per evaluator: traced again with the same shapes (the
     # optimiser traces the fitness for its state template and then for the generation step)
     # it is not re-traced, and tracing is a large part of the compile time (BENCHMARKS.md,
-    # "Compile time").  Called inside another jit it is inlined into that program.
+    # "Compile time").  Called inside another jit it is inlined into that program.  The
+    # robot's limits are arguments: spaces that differ only in them share the program.
     @jit
-    def swarm(pop, task: Task, limits: Limits):
+    def swarm(pop, task: Task, limits: Limits, robot_limits: RobotLimits):
         keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
-        return evaluate_swarm(spec, sc, settings, pop, keys, task, limits, with_solution)
+        return evaluate_swarm(structure.with_limits(robot_limits), sc, settings, pop, keys,
+                              task, limits, with_solution)
 
-    def evaluate(pop, task: Task, limits: Limits):
-        pop = jnp.asarray(pop)
-        if pop.ndim != 2 or pop.shape[-1] != len(spec.variables):
-            raise ValueError(f"population must have shape (P, {len(spec.variables)}) for robot "
-                             f"{spec.name} ({spec.label}), got {pop.shape}")
-        K = len(OBJECTIVES)
-        for name in ("objective_weights", "objective_limits"):
-            if jnp.shape(getattr(limits, name)) != (K,):
-                raise ValueError(f"limits.{name} must have shape ({K},) (one entry per "
-                                 f"objective of pkmjax.objectives.OBJECTIVES), got "
-                                 f"{jnp.shape(getattr(limits, name))}; build Limits with "
-                                 f"default_limits")
-        return swarm(pop, task, limits)
-
-    evaluate.spec = spec
-    evaluate.scenario = sc
-    evaluate.settings = settings
-    return evaluate
+    return swarm
 
 
 def make_fitness(robot: str | DesignSpace, task: Task | None = None,
@@ -127,7 +135,7 @@ def make_fitness(robot: str | DesignSpace, task: Task | None = None,
     evaluate = make_design_evaluator(robot, scenario, settings, with_solution=False)
     sc = evaluate.scenario
     default_task = task
-    base_limits = default_limits(sc, settings)
+    base_limits = default_limits(settings)
 
     def fitness(pop, task=None, limits=None):
         tk = default_task if task is None else task

@@ -46,7 +46,6 @@ from . import mass
 from .checks import DynamicStage, KinematicStage, joint_ranges
 from .config import Limits
 from .objectives import OBJECTIVES, limit_stages, scalar_objective
-from .scenario import Scenario
 
 if TYPE_CHECKING:
     from .stages import CornerStage
@@ -171,19 +170,13 @@ def _band_value(lo, hi, scale, rho):
     return lo + (hi - lo) * frac
 
 
-def _tubes(sc: Scenario, tubes, dtype):
-    if tubes is None:
-        return mass.scenario_tubes(sc.mass_model, 1, dtype)
-    return jnp.asarray(tubes, dtype)
-
-
-def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: KinematicStage,
-                   ds: DynamicStage, first_failure, collision=None, tubes=None) -> Diagnostics:
+def combine_stages(robot, energy_scale, lim: Limits, cs: CornerStage, ks: KinematicStage,
+                   ds: DynamicStage, first_failure, tubes, collision=None) -> Diagnostics:
     """Masked hierarchy: the fitness of the first violated stage (the ten stages, with the
     collision stages where ``collision`` = (corner :class:`~pkmjax.collision.CollisionState`,
     trajectory CollisionState, depth scale) is given, then the limits on physical values),
-    else the scalar objective (the paper's: energy).  ``tubes`` (C, 2): the link tubes
-    (default: the scenario's tube)."""
+    else the scalar objective (the paper's: energy, normalised by ``energy_scale`` J).
+    ``tubes`` (C, 2): the link tubes (outer diameter, wall; m)."""
     rhos = list(cs.rho) + [ks.frac5, ks.rho6, ks.rho7, ks.frac8, jnp.log(ds.max_cond),
                            ds.stress_ratio - 1.0]
     flags = list(cs.flags) + list(ks.flags) + [ds.max_cond > lim.cond_limit, ds.stress_ratio > 1.0]
@@ -213,10 +206,10 @@ def combine_stages(robot, sc: Scenario, lim: Limits, cs: CornerStage, ks: Kinema
                        chain_length=jnp.max(jnp.sum(mass.tube_lengths(robot), -1)),
                        joint_range=jnp.max(revolute * ks.ranges),
                        collision_distance=distance,
-                       tubes=_tubes(sc, tubes, ds.energy.dtype))
+                       tubes=jnp.asarray(tubes, ds.energy.dtype))
     lim_flags, lim_values = limit_stages(diag, lim.objective_limits)
     ids = [s for s, *_ in rows] + [len(STAGES) + 1 + i for i in range(len(lim_flags))]
     fitness, stage = _ladder(flags + lim_flags, values + lim_values,
-                             scalar_objective(diag, lim.objective_weights, sc.energy_scale),
+                             scalar_objective(diag, lim.objective_weights, energy_scale),
                              ids)
     return diag._replace(fitness=fitness, stage=stage)

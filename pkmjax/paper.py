@@ -107,7 +107,9 @@ def design_space(name: str, scenario: Scenario | str = "paper",
         reference_length=reference_length(sc), mass_model=sc.mass_model,
         world_pos=tuple(base_position(sc)), gravity=sc.gravity,
         prismatic_limits=sc.prismatic_limits_lref, qd_max_revolute=sc.qd_max_revolute,
-        qd_max_prismatic=sc.qd_max_prismatic, collision=collision or None, sections=sections)
+        qd_max_prismatic=sc.qd_max_prismatic, range_revolute_active=sc.range_revolute_active,
+        range_revolute_passive=sc.range_revolute_passive, collision=collision or None,
+        sections=sections)
 
 
 def _space(spec, scenario) -> DesignSpace:

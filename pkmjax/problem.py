@@ -102,7 +102,7 @@ class Problem:
         self.scenario = get_scenario(scenario)
         self.space = resolve_space(space, self.scenario)
         # validates the names, weights and values (ValueError naming the known objectives)
-        self.limits = default_limits(self.scenario, settings, objectives, limits)
+        self.limits = default_limits(settings, objectives, limits)
         self.objective_names = tuple(n for n, w in zip(OBJECTIVES, self.limits.objective_weights)
                                      if w > 0)
         self.limit_names = tuple(n for n, v in zip(OBJECTIVES, self.limits.objective_limits)
@@ -283,7 +283,7 @@ class Problem:
             section_space = (self.space.sections.space if self.space.sections is not None
                              else CS.single_class(n))
         return TC.choose_tubes(robot, motion, kin, section_space.validate(n), task.dt,
-                               materials, objective, sizes, self.scenario.mass_model)
+                               materials, objective, sizes, self.space.mass_model)
 
     def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}

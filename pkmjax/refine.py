@@ -111,14 +111,14 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
     @jit
     def _motion_jvp(u, q, task):
         def one(ub, qb):
-            f = lambda uu: design_motion(spec, uu, task, qb, sc, newton_steps)
+            f = lambda uu: design_motion(spec, uu, task, qb, newton_steps)
             return jax.vmap(lambda v: jax.jvp(f, (ub,), (v,)), out_axes=(None, 0))(basis(ub))
         return jax.vmap(one)(u, q)
 
     @jit
     def _metrics_jvp(motion, dmotion, task, lim):
         def one(mo, dmo):
-            f = lambda m_: motion_metrics(m_, task, lim, sc)
+            f = lambda m_: motion_metrics(m_, task, lim, spec.mass_model)
             return jax.vmap(lambda t: jax.jvp(f, (mo,), (t,)), out_axes=(None, 0))(dmo)
         return jax.vmap(one)(motion, dmotion)
 
@@ -173,7 +173,7 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
             raise ValueError("designs contain non-finite values")
         if int(steps) < 0:
             raise ValueError(f"steps must be >= 0, got {steps}")
-        lim = default_limits(sc, settings) if limits is None else limits
+        lim = default_limits(settings) if limits is None else limits
         t0 = time.perf_counter()
         u0 = jnp.clip(u0, 0.0, 1.0)
         diag0, q0 = evaluate(u0, task, lim)

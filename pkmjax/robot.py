@@ -86,7 +86,9 @@ class ParallelRobot:
     plf_pos (m, 3), plf_rot (m, 3, 3): platform coupling frames B_i in the platform frame P
     ee_pos (3,), ee_rot (3, 3): end-effector frame E in P
     world_pos (3,), world_rot (3, 3): robot base frame 0 in the world
-    q_min, q_max, qd_max: (m, n) joint limits
+    q_min, q_max, qd_max: (m, n) joint limits (rad or m, rad/s or m/s)
+    range_max: (m, n) largest range of motion of each revolute joint along a trajectory
+        (rad, up to 2 pi: a full turn; stage 6), e.g. what its cables or its encoder allow
     link_mass (m, n), link_com (m, n, 3), link_inertia (m, n, 3, 3): body j of leg i is
         attached to joint frame j (centre of mass and inertia about it, in that frame)
     plf_mass (), plf_com (3,), plf_inertia (3, 3): platform + payload, in P
@@ -111,6 +113,7 @@ class ParallelRobot:
     q_min: jax.Array = None
     q_max: jax.Array = None
     qd_max: jax.Array = None
+    range_max: jax.Array = None
     link_mass: jax.Array = None
     link_com: jax.Array = None
     link_inertia: jax.Array = None
@@ -228,10 +231,10 @@ def suggest(name: str, choices) -> str:
 
 # ----------------------------------------------------------------------------- assembly
 
-def _check_limits(qmin, qmax, qdm, m, n):
-    """Joint limits: broadcastable to (m, n), finite, q_min < q_max, qd_max > 0 (skipped for
-    traced values, e.g. inside a vmapped design mapping)."""
-    vals = {"q_min": qmin, "q_max": qmax, "qd_max": qdm}
+def _check_limits(qmin, qmax, qdm, rng, m, n):
+    """Joint limits: broadcastable to (m, n), finite, q_min < q_max, qd_max > 0, range_max in
+    (0, 2 pi] (skipped for traced values, e.g. inside a vmapped design mapping)."""
+    vals = {"q_min": qmin, "q_max": qmax, "qd_max": qdm, "range_max": rng}
     if any(isinstance(v, jax.core.Tracer) for v in vals.values()):
         return
     arr = {}
@@ -254,6 +257,11 @@ def _check_limits(qmin, qmax, qdm, m, n):
     if (arr["qd_max"] <= 0).any():
         i, j = np.argwhere(arr["qd_max"] <= 0)[0]
         raise ValueError(f"qd_max must be positive, got {arr['qd_max'][i, j]} at leg {i}, joint {j}")
+    bad = (arr["range_max"] <= 0) | (arr["range_max"] > 2 * np.pi * (1 + 1e-12))
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(f"range_max must be in (0, 2 pi] rad, got {arr['range_max'][i, j]} at "
+                         f"leg {i}, joint {j}")
 
 
 def make_robot(
@@ -269,6 +277,7 @@ def make_robot(
     q_min=None,
     q_max=None,
     qd_max=None,
+    range_max=None,
     gravity=(0.0, 0.0, -9.81),
     dtype=None,
 ):
@@ -281,6 +290,8 @@ def make_robot(
       platform: (pos (m, 3), rot (m, 3, 3)) platform coupling frames in P.
       actuated: joint index actuated in every leg, or one index per leg.
       q_min, q_max, qd_max: (m, n) limits; defaults: revolute +-pi, prismatic [-1, 10] m, 10.
+      range_max: (m, n) largest range of motion of the revolute joints along a trajectory
+        (rad, in (0, 2 pi]); default 2 pi (no limit).
     Inertial parameters are zero; set them with :func:`pkmjax.mass.with_mass_model` or
     :func:`with_inertia`.
     """
@@ -310,7 +321,8 @@ def make_robot(
     qmin = jnp.asarray(q_min) if q_min is not None else jnp.asarray(np.where(pris > 0, -1.0, -np.pi))
     qmax = jnp.asarray(q_max) if q_max is not None else jnp.asarray(np.where(pris > 0, 10.0, np.pi))
     qdm = jnp.asarray(qd_max) if qd_max is not None else jnp.full((m, n), 10.0)
-    _check_limits(qmin, qmax, qdm, m, n)
+    rng = jnp.asarray(range_max) if range_max is not None else jnp.full((m, n), 2 * np.pi)
+    _check_limits(qmin, qmax, qdm, rng, m, n)
     robot = ParallelRobot(
         joint_types=types, actuated=act,
         dh_alpha=f("alpha"), dh_a=f("a"), dh_theta=f("theta"), dh_d=f("d"), dh_offset=f("offset"),
@@ -320,7 +332,7 @@ def make_robot(
         world_pos=jnp.asarray(world_pos, dtype=float),
         world_rot=jnp.eye(3) if world_rot is None else jnp.asarray(world_rot, dtype=float),
         q_min=jnp.broadcast_to(qmin, (m, n)), q_max=jnp.broadcast_to(qmax, (m, n)),
-        qd_max=jnp.broadcast_to(qdm, (m, n)),
+        qd_max=jnp.broadcast_to(qdm, (m, n)), range_max=jnp.broadcast_to(rng, (m, n)),
         link_mass=jnp.zeros((m, n)), link_com=jnp.zeros((m, n, 3)),
         link_inertia=jnp.zeros((m, n, 3, 3)),
         plf_mass=jnp.zeros(()), plf_com=jnp.zeros(3), plf_inertia=jnp.zeros((3, 3)),

@@ -33,11 +33,10 @@ import jax.numpy as jnp
 
 from . import dynamics as D
 from . import kinematics as K
-from . import linalg, mass, paper, singular
+from . import linalg, mass, singular
 from . import soa as S
 from .checks import range_excess, stress_ratio, velocity_excess
 from .design import DesignSpace
-from .scenario import Scenario, get_scenario
 
 __all__ = ["solved_joints", "newton_polish", "condition_number_smooth", "DesignMetrics",
            "DesignMotion", "design_motion", "motion_metrics", "design_metrics", "margins"]
@@ -112,21 +111,12 @@ class DesignMotion(NamedTuple):
     residual: jax.Array  # max |Phi| after polishing (not differentiated)
 
 
-def _space(spec, sc):
-    """A DesignSpace: ``spec`` itself, or the paper robot of a RobotSpec / name."""
-    if isinstance(spec, DesignSpace):
-        return spec
-    return paper.design_space(spec if isinstance(spec, str) else spec.key, sc)
-
-
-def design_motion(spec, u, task, q_guess, scenario: Scenario | str = "paper",
+def design_motion(space: DesignSpace, u, task, q_guess,
                   newton_steps: int = 3) -> DesignMotion:
-    """Robot of design u of ``spec`` (a :class:`~pkmjax.design.DesignSpace`, a paper
-    robot's :class:`~pkmjax.paper.RobotSpec` or name) and its joint motion: q by polishing
+    """Robot of design u (n,) of ``space`` and its joint motion: q by polishing
     ``q_guess`` (T, m, n) and the implicit function theorem (:func:`solved_joints`), qd
     (eq. 5), qdd (eq. 7, exact)."""
-    sc = get_scenario(scenario)
-    robot = _space(spec, sc).to_robot(u)
+    robot = space.to_robot(u)
     lp, pp = K.leg_params(robot), K.platform_params(robot)
     xs, xds, xdds = (S.from_last(v) for v in (task.x, task.xd, task.xdd))
     stop = jax.lax.stop_gradient
@@ -141,35 +131,34 @@ def design_motion(spec, u, task, q_guess, scenario: Scenario | str = "paper",
     return DesignMotion(robot, q, qd, qdd, jnp.max(residual))
 
 
-def motion_metrics(motion: DesignMotion, task, limits, scenario: Scenario | str = "paper"):
+def motion_metrics(motion: DesignMotion, task, limits, mm: mass.MassModel):
     """:class:`DesignMetrics` of a design's motion: unified inverse dynamics (eq. 9-18),
-    E_grid (eq. 19-21), stress (eq. 29-30), condition number, joint ranges and velocities."""
-    sc = get_scenario(scenario)
+    E_grid (eq. 19-21), stress (eq. 29-30) in the tubes of the mass model ``mm`` against its
+    yield strength, condition number, joint ranges and velocities (the robot's limits)."""
     robot, q, qd, qdd = motion.robot, motion.q, motion.qd, motion.qdd
     dyn, Jinv = D.inverse_dynamics_soa(D.dynamics_model(robot),
                                        D.MotionSoA.on_path(q, qd, qdd, task))
     energy = D.grid_energy(dyn.power, task.dt)
     q_l, qd_l = S.to_last(q), S.to_last(qd)
-    rho6 = range_excess(robot, q_l, limits)
+    rho6 = range_excess(robot, q_l)
     # |qd| smoothed at 0 so that passive joints at rest do not produce a 0/0 subgradient
-    rho7, _ = velocity_excess(robot, qd_l, limits, smooth=1e-30)
+    rho7, _ = velocity_excess(robot, qd_l, smooth=1e-30)
     max_cond = jnp.max(condition_number_smooth(S.mat_to_last(Jinv)))
-    A0, W = mass.tube_section(sc.mass_model)
+    A0, W = mass.tube_section(mm)
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
     sigma = jnp.max(D.link_stress(jf, jm, A0, W), axis=0)
-    ratio = stress_ratio(robot, sigma, limits.yield_strength)
+    ratio = stress_ratio(robot, sigma, mm.yield_strength)
     return DesignMetrics(energy, rho6, rho7, jnp.log(max_cond) - jnp.log(limits.cond_limit),
                          ratio - 1.0, max_cond, ratio, motion.residual)
 
 
-def design_metrics(spec, u, task, q_guess, limits,
-                   scenario: Scenario | str = "paper", newton_steps: int = 3):
-    """Energy and constraint margins of design u (n,) of ``spec`` (as :func:`design_motion`).
+def design_metrics(space: DesignSpace, u, task, q_guess, limits, newton_steps: int = 3):
+    """Energy and constraint margins of design u (n,) of ``space`` (as :func:`design_motion`).
 
     task: :class:`pkmjax.fitness.Task` (x, xd, xdd (T, 6), dt); q_guess (T, m, n): a joint
     trajectory on the design's branch; limits: :class:`pkmjax.fitness.Limits`.
     Returns (:class:`DesignMetrics`, q (T, m, n) polished).  Differentiable in u (and in the
     task's poses) with gradients through the IK by implicit differentiation."""
-    motion = design_motion(spec, u, task, q_guess, scenario, newton_steps)
-    return motion_metrics(motion, task, limits, scenario), S.to_last(motion.q)
+    motion = design_motion(space, u, task, q_guess, newton_steps)
+    return motion_metrics(motion, task, limits, space.mass_model), S.to_last(motion.q)

@@ -18,7 +18,6 @@ from .cross_section import SectionDesign, joint_tubes, nested_sections, with_tub
 from .ik import pose_ik
 from .ik_trajectory import trajectory_ik_soa
 from .ladder import combine_stages
-from .scenario import Scenario
 from .task import Task
 
 __all__ = ["corner_ik", "CornerStage", "corner_stage", "stage_corners", "stage_trajectory",
@@ -74,7 +73,7 @@ def corner_stage(robot, lim: Limits, rho1, rho2, qc, phic) -> CornerStage:
     """:class:`CornerStage` from the reach violations and the corner IK's q, phi."""
     v3 = corner_failed(phic, lim)
     rho3 = jnp.mean(jnp.abs(phic))
-    rho4 = range_excess(robot, qc, lim)
+    rho4 = range_excess(robot, qc)
     return CornerStage((rho1, rho2, rho3, rho4), (rho1 > 0, rho2 > 0, v3, rho4 > 0), qc)
 
 
@@ -107,20 +106,21 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
                             sol.first_failure)
 
 
-def stage_dynamics(robot, task: Task, sc: Scenario, lim: Limits, sol, section=None):
+def stage_dynamics(robot, task: Task, mm: mass.MassModel, sol, section=None):
     """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
-    from the cut wrenches, grid energy (eq. 19-21).  ``section``: (A0, W) of the tubes,
-    scalars or (n,) per joint (default: the scenario's tube)."""
+    from the cut wrenches against the yield strength of the mass model ``mm``, grid energy
+    (eq. 19-21).  ``section``: (A0, W) of the tubes, scalars or (n,) per joint (default:
+    the mass model's tube)."""
     dyn, _ = D.inverse_dynamics_soa(D.dynamics_model(robot),
                                     D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
                                     D.ConstraintFactors(sol.ev, sol.factors), with_cond=True)
-    A0, W = mass.tube_section(sc.mass_model) if section is None else section
+    A0, W = mass.tube_section(mm) if section is None else section
     jf = jnp.stack([S.to_last(f) for f in dyn.joint_force], -2)  # (T, m, n, 3)
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
     sigma = jnp.max(finite_or_inf(D.link_stress(jf, jm, A0, W)), axis=0)  # (m, n)
     tau_max = jnp.max(finite_or_inf(jnp.abs(jnp.stack(dyn.tau_a, -1))))
-    return dynamic_stage(robot, task, lim, dyn.cond_J, sigma, dyn.power, dyn.drive_power,
-                         tau_max)
+    return dynamic_stage(robot, task, mm.yield_strength, dyn.cond_J, sigma, dyn.power,
+                         dyn.drive_power, tau_max)
 
 
 def reaches_stress_stage(flags, max_cond, lim: Limits):
@@ -130,16 +130,15 @@ def reaches_stress_stage(flags, max_cond, lim: Limits):
 
 
 def stage_sections(robot, motion: D.MotionSoA, kin: D.ConstraintFactors, task: Task,
-                   sc: Scenario, lim: Limits, design: SectionDesign, reached):
+                   mm: mass.MassModel, design: SectionDesign, reached):
     """Nested cross-section design (:mod:`pkmjax.cross_section`): the tubes (C, 2) of the
-    inner optimisation for a design that ``reached`` stage 10, else the scenario's tube in
-    every class (the optimisation is skipped where the program branches, i.e. outside
+    inner optimisation for a design that ``reached`` stage 10 (links of the mass model ``mm``,
+    its material), else the mass model's tube in every class (the optimisation is skipped where the program branches, i.e. outside
     ``vmap``).  Returns (tubes, the robot with these tubes, their (A0, W) per joint)."""
-    mm = sc.mass_model
     default = mass.scenario_tubes(mm, design.space.n_classes, kin.ev.phi[0].dtype)
     tubes = jax.lax.cond(
         reached,
-        lambda: nested_sections(robot, motion, kin, design, task.dt, lim.yield_strength,
+        lambda: nested_sections(robot, motion, kin, design, task.dt, mm.yield_strength,
                                 mm).sections,
         lambda: default)
     return tubes, with_tubes(robot, design.space, tubes, mm), mass.tube_section(
@@ -160,11 +159,12 @@ def stage_collision_trajectory(geom: CollisionGeometry, robot, q, first_failure)
     return collision_state(geom, robot, q[::k], t < first_failure)
 
 
-def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Limits, key,
-                   r_base, r_plf, with_solution: bool = False,
+def evaluate_robot(robot, task: Task, mm: mass.MassModel, energy_scale, st: FitnessSettings,
+                   lim: Limits, key, r_base, r_plf, with_solution: bool = False,
                    collision: CollisionGeometry | None = None,
                    sections: SectionDesign | None = None, tubes=None):
-    """All stages for one design (vmap for a swarm), with the collision stages of
+    """All stages for one design (vmap for a swarm) whose links are those of the mass model
+    ``mm`` (tube, material), its energy normalised by ``energy_scale`` (J), with the collision stages of
     ``collision`` (:func:`pkmjax.collision.collision_geometry`) if given and the
     cross-section design ``sections`` if given: nested (:func:`stage_sections`), or joint
     with the design's ``tubes`` (C, 2) (``robot`` must carry their inertia:
@@ -179,18 +179,20 @@ def evaluate_robot(robot, task: Task, sc: Scenario, st: FitnessSettings, lim: Li
         if tubes is None:
             raise ValueError("evaluate_robot: a joint cross-section design needs the "
                              "design's tubes (DesignSpace.tubes of its variables)")
-        section = mass.tube_section(sc.mass_model, *joint_tubes(sections.space, tubes))
-    ds = stage_dynamics(robot, task, sc, lim, sol, section)
+        section = mass.tube_section(mm, *joint_tubes(sections.space, tubes))
+    ds = stage_dynamics(robot, task, mm, sol, section)
     if sections is not None and sections.mode == "nested":
         reached = reaches_stress_stage(tuple(cs.flags) + tuple(ks.flags), ds.max_cond, lim)
         tubes, robot, section = stage_sections(
             robot, D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
-            D.ConstraintFactors(sol.ev, sol.factors), task, sc, lim, sections, reached)
-        ds = stage_dynamics(robot, task, sc, lim, sol, section)
+            D.ConstraintFactors(sol.ev, sol.factors), task, mm, sections, reached)
+        ds = stage_dynamics(robot, task, mm, sol, section)
     coll = None
     if collision is not None:
         coll = (stage_collision_corners(collision, robot, cs.q),
                 stage_collision_trajectory(collision, robot, S.to_last(sol.q), sol.first_failure),
                 collision.model.depth_scale)
-    diag = combine_stages(robot, sc, lim, cs, ks, ds, sol.first_failure, coll, tubes)
+    if tubes is None:
+        tubes = mass.scenario_tubes(mm, 1, ds.energy.dtype)
+    diag = combine_stages(robot, energy_scale, lim, cs, ks, ds, sol.first_failure, tubes, coll)
     return (diag, S.to_last(sol.q)) if with_solution else diag

@@ -233,12 +233,12 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         q_all = _packed_loop(scan_chunk, n_wide, 0, n_alive, order, P, Kw, q_all)
     q_all = _packed_loop(scan_chunk, n_narrow, n_wide * Kw, n_alive, order, P, Ks, q_all)
 
-    section = mass.tube_section(sc.mass_model)
+    mm = space.mass_model  # the links' tube and material
+    section = mass.tube_section(mm)
 
     # the cross-section design (pkmjax.cross_section): None (the scenario's tube), nested
     # (tubes chosen per design for its motion) or joint (tubes among the design variables)
     design = space.sections
-    mm = sc.mass_model
     C = 1 if design is None else design.space.n_classes
     default_tubes = mass.scenario_tubes(mm, C, pop.dtype)
     joint = design is not None and design.mode == "joint"
@@ -255,8 +255,8 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
                                lim.traj_fail_tol, sec)
             q, qd, ff = r.q, r.qd, r.first_failure
             ks = kinematic_checks(robot, task, lim, q, qd, ff)
-            ds = dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power,
-                               r.actuator_force)
+            ds = dynamic_stage(robot, task, mm.yield_strength, r.cond, r.sigma, r.power,
+                               r.drive_power, r.actuator_force)
         else:
             ks, ds, q, ff, tubes = nested_stages(robot, q_t)
         if geom is None:
@@ -272,13 +272,14 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
             robot, x, xd, xdd, sol, section)
         q, qd = joint_trajectory(sol.q), joint_trajectory(sol.qd)
         ks = kinematic_checks(robot, task, lim, q, qd, sol.first_failure)
-        ds0 = dynamic_stage(robot, task, lim, cond, sigma, power, drive_power, tau_max)
+        ds0 = dynamic_stage(robot, task, mm.yield_strength, cond, sigma, power, drive_power,
+                            tau_max)
         reached = reaches_stress_stage(ks.flags, ds0.max_cond, lim)
         motion = sample_major_motion(sol, x, xd, xdd)
 
         def with_sections():
             kin = D.constraint_factors(D.dynamics_model(robot), motion)
-            tubes, robot2, section2 = stage_sections(robot, motion, kin, task, sc, lim, design,
+            tubes, robot2, section2 = stage_sections(robot, motion, kin, task, mm, design,
                                                      True)
             _, *rest = trajectory_dynamics_legwise(robot2, x, xd, xdd, sol, section2,
                                                    with_cond=False)
@@ -287,7 +288,8 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         tubes, sigma, power, drive_power, tau_max = jax.lax.cond(
             reached, with_sections,
             lambda: (default_tubes, sigma, power, drive_power, tau_max))
-        ds = dynamic_stage(robot, task, lim, cond, sigma, power, drive_power, tau_max)
+        ds = dynamic_stage(robot, task, mm.yield_strength, cond, sigma, power, drive_power,
+                           tau_max)
         return ks, ds, q, sol.first_failure, tubes
 
     @jax.jit  # one trace for the template and the loop body, as scan_chunk
@@ -313,13 +315,13 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         robots = jax.vmap(lambda r, t: with_tubes(r, design.space, t, mm))(robots, tubes)
     if geom is None:
         diag = jax.vmap(lambda r, c, k, d, ff, t: combine_stages(
-            r, sc, lim, c, k, d, ff, None, t))(robots, cs, ks, ds, first_failure, tubes)
+            r, sc.energy_scale, lim, c, k, d, ff, t))(robots, cs, ks, ds, first_failure, tubes)
     else:
         ct = out[4]
         scale = geom.model.depth_scale
         diag = jax.vmap(lambda r, c, k, d, ff, t, c1, c2: combine_stages(
-            r, sc, lim, c, k, d, ff, (c1, c2, scale), t))(robots, cs, ks, ds, first_failure,
-                                                          tubes, cc, ct)
+            r, sc.energy_scale, lim, c, k, d, ff, t, (c1, c2, scale)))(
+                robots, cs, ks, ds, first_failure, tubes, cc, ct)
     if not with_solution:
         return diag
     return diag, jnp.where(jnp.isfinite(q_all), q_all, 0.0)

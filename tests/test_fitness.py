@@ -25,7 +25,7 @@ SHORT_CORNERS = cube_corners(0.0)[:3]
 @pytest.fixture(scope="module")
 def fit3(task):
     f = F.make_fitness("III", task)
-    return f, pk.jit(f)
+    return f, f
 
 
 def test_f_norm_saturates_below_one():
@@ -55,12 +55,15 @@ def test_stage_ranges_never_overlap():
         assert stage.lo < top < stage.hi or (stage.scale is None and top <= stage.hi)
 
 
-def _stage(fit, u, task, **limit_changes):
+def _stage(fit, u, task, space_changes=None, **limit_changes):
     """Fitness of design u (evaluated in a swarm of 16 copies, the shape the other tests use,
-    so the compiled fitness is shared)."""
+    so the compiled fitness is shared); ``space_changes``: fields of robot III's design
+    space to change (its robot limits: the same compiled program)."""
     f, fj = fit
     lim = F.default_limits()._replace(**limit_changes)
-    val, d = fj(jnp.tile(jnp.asarray(u)[None], (16, 1)), task, lim)
+    if space_changes:
+        f = F.make_fitness(paper.design_space("III").replace(**space_changes), task)
+    val, d = f(jnp.tile(jnp.asarray(u)[None], (16, 1)), task, lim)
     return float(val[0]), int(d.stage[0]), jax.tree.map(lambda a: a[0], d)
 
 
@@ -95,17 +98,47 @@ def test_geometric_stages_by_construction(fit3, task):
     assert stage == 3 and _in_range(val, 3)
 
 
-@pytest.mark.parametrize("stage,changes", [
-    (4, dict(range_revolute_active=1e-6)),     # any motion of the active joint exceeds it
-    (5, dict(traj_fail_tol=1e-300)),           # no residual is that small
-    (7, dict(qd_max_revolute=1e-6)),
-    (8, dict(flip_rel=1e-300)),                # any FD mismatch counts as a flip
-    (9, dict(cond_limit=1.0)),
-    (10, dict(yield_strength=1.0)),
+_ALU = paper.design_space("III").mass_model
+
+
+@pytest.mark.parametrize("stage,space_changes,changes", [
+    (4, dict(range_revolute_active=1e-6), {}),     # any motion of the active joint exceeds it
+    (5, {}, dict(traj_fail_tol=1e-300)),           # no residual is that small
+    (7, dict(qd_max_revolute=1e-6), {}),
+    (8, {}, dict(flip_rel=1e-300)),                # any FD mismatch counts as a flip
+    (9, {}, dict(cond_limit=1.0)),
+    (10, dict(mass_model=_ALU._replace(yield_strength=1.0)), {}),
 ])
-def test_each_later_stage_by_construction(fit3, task, stage, changes):
-    val, got, _ = _stage(fit3, paper.EXAMPLE_DESIGNS["III"], task, **changes)
+def test_each_later_stage_by_construction(fit3, task, stage, space_changes, changes):
+    val, got, _ = _stage(fit3, paper.EXAMPLE_DESIGNS["III"], task, space_changes, **changes)
     assert got == stage and _in_range(val, stage)
+
+
+def test_the_design_spaces_speed_limit_and_material_decide_stages_7_and_10(fit3, task):
+    """The robot's limits belong to its design space: a design valid at the default speed
+    limit fails stage 7 at a tenth of it, and the stress margin of stage 10 follows the
+    yield strength of the space's material (same stresses, ratio scaled by 300 / 355 MPa
+    for steel S355's yield; a twentieth of aluminium's yield fails stage 10).  These spaces
+    differ from robot III's only in their robot limits, so they share its program."""
+    u = paper.EXAMPLE_DESIGNS["III"]
+    space = paper.design_space("III")
+    _, stage, d = _stage(fit3, u, task)
+    assert stage == 0
+    speed = float(d.active_velocity)
+    assert speed > 0.1 * space.qd_max_revolute, "the example must move fast enough to fail"
+    _, stage, _ = _stage(fit3, u, task, dict(qd_max_revolute=space.qd_max_revolute / 10))
+    assert stage == 7
+    steel = pk.tube_catalogue.MATERIALS["steel-S355"].yield_strength
+    mm = space.mass_model
+    _, stage, ds = _stage(fit3, u, task, dict(mass_model=mm._replace(yield_strength=steel)))
+    assert stage == 0
+    np.testing.assert_allclose(float(ds.stress_ratio),
+                               float(d.stress_ratio) * mm.yield_strength / steel, rtol=1e-12)
+    np.testing.assert_allclose(float(ds.energy), float(d.energy), rtol=1e-14)
+    assert float(d.stress_ratio) * 20 > 1
+    _, stage, _ = _stage(fit3, u, task,
+                         dict(mass_model=mm._replace(yield_strength=mm.yield_strength / 20)))
+    assert stage == 10
 
 
 def test_trajectory_range_stage(fit3, task):
@@ -123,7 +156,7 @@ def test_trajectory_range_stage(fit3, task):
     r_corner = float(np.max(np.asarray(d.range_corners)[passive]))
     r_traj = float(np.max(np.asarray(d.range_trajectory)[passive]))
     assert r_traj > r_corner + 1e-3
-    val, got, _ = _stage(fit3, u, sub, range_revolute_passive=(r_corner + r_traj) / 2)
+    val, got, _ = _stage(fit3, u, sub, dict(range_revolute_passive=(r_corner + r_traj) / 2))
     assert got == 6 and _in_range(val, 6)
 
 
@@ -162,7 +195,7 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
     f, fj = fit3
     spec, sc, st = f.spec, f.scenario, f.settings
     assert F.scan_chunk_size(16, st) == 3 and F.trajectory_chunk_size(16, st) == 1
-    lim = F.default_limits(sc, st)
+    lim = F.default_limits(st)
     rng = np.random.default_rng(0)
     u0 = np.asarray(paper.EXAMPLE_DESIGNS["III"])
     pop = np.clip(u0 + rng.normal(0, 0.05, (16, u0.size)), 0, 1)
@@ -173,7 +206,8 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
         def one(u, k):
             phys = paper.physical_parameters(spec, F._sanitise_design(u), sc)
             robot = paper.build_robot(spec, phys, sc)
-            return F.evaluate_robot(robot, task, sc, st, lim, k, phys["r_base"], phys["r_plf"])
+            return F.evaluate_robot(robot, task, spec.mass_model, sc.energy_scale, st, lim, k,
+                                    phys["r_base"], phys["r_plf"])
         return jax.vmap(one)(pop, keys)
 
     dense = pk.jit(every_stage)(pop, keys, task, lim)

@@ -14,7 +14,7 @@ from pkmjax.scenario import get_scenario
 def test_legwise_stages_equal_the_reference_composition(name):
     sc = get_scenario("paper")
     st = F.FitnessSettings()
-    lim = F.default_limits(sc, st)
+    lim = F.default_limits(st)
     task = F.make_task(15.0, ts=0.04)
     spec = paper.robot_spec(name)
     u = jnp.asarray(paper.EXAMPLE_DESIGNS[name])
@@ -38,7 +38,7 @@ def test_legwise_stages_equal_the_reference_composition(name):
                                                     lim.traj_fail_tol, its)
         return (S.to_last(sol.q), S.to_last(sol.qd), sol.first_failure,
                 F.stage_kinematic_checks(robot, task, lim, sol),
-                F.stage_dynamics(robot, task, sc, lim, sol))
+                F.stage_dynamics(robot, task, sc.mass_model, sol))
 
     @pk.jit
     def leg_major(q_t):
@@ -46,8 +46,8 @@ def test_legwise_stages_equal_the_reference_composition(name):
                                               lim.traj_fail_tol, section)
         return (r.q, r.qd, r.first_failure,
                 F.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
-                F.dynamic_stage(robot, task, lim, r.cond, r.sigma, r.power, r.drive_power,
-                                r.actuator_force))
+                F.dynamic_stage(robot, task, sc.mass_model.yield_strength, r.cond, r.sigma,
+                                r.power, r.drive_power, r.actuator_force))
 
     for q, expect_fail in ((q_t, None), (broken, 7)):
         ref, new = reference(q, its), leg_major(q)

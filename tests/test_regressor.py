@@ -10,6 +10,9 @@ from pkmjax import dynamics as D, fitness as F
 from pkmjax import regressor as RG
 from conftest import UPS_HOME, random_inertia, ups_robot
 
+# the paper's aluminium (its tube's material)
+YIELD = pk.mass.PUBLISHED.yield_strength
+
 
 @pytest.fixture(scope="module")
 def ups_motion():
@@ -72,7 +75,7 @@ def section_case(section_motion):
     """The example's diagnostics, limits, and section models for one tube class and one per
     joint."""
     problem, u, (robot, ms, kin) = section_motion
-    lim = F.default_limits("paper", F.FitnessSettings())
+    lim = F.default_limits(F.FitnessSettings())
     _, diag = F.make_fitness("III")(u[None], problem.task)
     classes = (CS.single_class(robot.n_joints), CS.per_joint_classes(robot.n_joints))
     models = pk.jit(lambda robot, ms, kin, dt: tuple(
@@ -88,7 +91,7 @@ def test_sections_of_the_paper_tube_reproduce_the_fitness(section_case):
     mm = M.PUBLISHED
     for space, model in zip(classes, models):
         tube = jnp.tile(jnp.asarray([mm.tube_diameter, mm.tube_wall]), (space.n_classes, 1))
-        v = CS.section_values(model, space, tube, lim.yield_strength)
+        v = CS.section_values(model, space, tube, YIELD)
         for got, want in ((v.energy, diag.energy[0]), (v.stress_ratio, diag.stress_ratio[0]),
                           (v.mass, diag.mass[0])):
             np.testing.assert_allclose(float(got), float(want), rtol=1e-10)
@@ -100,7 +103,7 @@ def _grid_best(model, space, lim, objective, n=121):
     # a row of the grid at a time: all n^2 tubes at once would hold n^2 copies of the cut
     # wrenches of every sample (gigabytes)
     vals = jax.jit(lambda g: jax.lax.map(lambda uu: CS.section_values(
-        model, space, CS.sections_from_unit(space, uu), lim.yield_strength), g,
+        model, space, CS.sections_from_unit(space, uu), YIELD), g,
         batch_size=n))(g)
     o = vals.energy if objective == "energy" else vals.mass
     return float(jnp.min(jnp.where(vals.stress_ratio <= 1.0, o, jnp.inf)))
@@ -110,7 +113,7 @@ def _grid_best(model, space, lim, objective, n=121):
 def test_inner_optimum_is_feasible_local_and_beats_a_grid(section_case, objective):
     diag, lim, classes, models = section_case
     space, model = classes[0], models[0]
-    r = jax.jit(lambda m: CS.optimise_sections(m, space, lim.yield_strength, objective))(model)
+    r = jax.jit(lambda m: CS.optimise_sections(m, space, YIELD, objective))(model)
     val = lambda v: float(v.energy if objective == "energy" else v.mass)
     assert bool(r.feasible) and float(r.values.stress_ratio) <= 1.0
     best = val(r.values)
@@ -120,7 +123,7 @@ def test_inner_optimum_is_feasible_local_and_beats_a_grid(section_case, objectiv
         for s in (-1, 1):
             uu = jnp.clip(r.unit.at[0, i].add(s * 1e-3), 0.0, 1.0)
             v = CS.section_values(model, space, CS.sections_from_unit(space, uu),
-                                  lim.yield_strength)
+                                  YIELD)
             if float(v.stress_ratio) <= 1.0:
                 assert val(v) >= best * (1 - 1e-9), (i, s)
     # the paper's tube is heavier than needed here: the optimum saves energy and mass
@@ -132,7 +135,7 @@ def test_inner_optimisation_repairs_an_overstressed_design(section_case):
     """With half the yield strength the paper's tube fails stage 10 (ratio ~1.3); the inner
     optimisation finds admissible tubes, for one class and for one class per joint."""
     diag, lim, classes, models = section_case
-    weak = lim.yield_strength / 2
+    weak = YIELD / 2
     assert float(diag.stress_ratio[0]) * 2 > 1.0
     for space, model in zip(classes, models):
         r = jax.jit(lambda m: CS.optimise_sections(m, space, weak, "mass"))(model)
@@ -158,8 +161,8 @@ def test_peak_samples_hold_every_links_peak(section_case):
     idx = CS.peak_samples(model, space, tubes, 2)
     T, m, n = model.offset.joint_force.shape[:3]
     assert idx.shape == (6, m, n) and int(idx.min()) >= 0 and int(idx.max()) < T
-    full = CS.section_values(model, space, tubes, lim.yield_strength)
-    few = CS.section_values(CS.at_samples(model, idx), space, tubes, lim.yield_strength)
+    full = CS.section_values(model, space, tubes, YIELD)
+    few = CS.section_values(CS.at_samples(model, idx), space, tubes, YIELD)
     np.testing.assert_allclose(np.asarray(few.stress), np.asarray(full.stress), rtol=1e-14)
     assert float(few.energy) == float(full.energy)
 
@@ -211,7 +214,7 @@ def test_standard_tubes_are_the_best_catalogue_tubes(section_case, objective):
     admissible, costs at most a little more than the continuous optimum and is no worse than
     rounding the continuous optimum's diameter and wall up."""
     diag, lim, classes, models = section_case
-    space, model, ys = classes[0], models[0], lim.yield_strength
+    space, model, ys = classes[0], models[0], YIELD
     r = jax.jit(lambda m: CS.optimise_sections(m, space, ys, objective))(model)
     std = jax.jit(lambda m, s: TC.round_sections(m, space, ys, s, objective=objective))(
         model, r.sections)
@@ -240,7 +243,7 @@ def test_coordinate_descent_finds_the_best_pair_of_catalogue_tubes(section_case)
     merge = lambda a: jnp.stack([sum(a[2 * j + k] for j in range(n) if space.link_class[j] == c)
                                  for c in range(2) for k in range(2)])
     model = model6._replace(columns=jax.tree.map(merge, model6.columns))
-    ys = lim.yield_strength / 2
+    ys = YIELD / 2
     sizes = TC.TubeSizes(diameters=(10e-3, 16e-3, 20e-3, 25e-3, 32e-3, 40e-3, 50e-3),
                          walls=(0.5e-3, 1e-3, 1.5e-3, 2e-3, 3e-3))
     r = jax.jit(lambda m: CS.optimise_sections(m, space, ys, "mass"))(model)
@@ -260,7 +263,7 @@ def test_tubes_per_material_of_a_problems_design(section_motion, section_case):
     problem, u, _ = section_motion
     diag, lim, classes, models = section_case
     ch = problem.choose_tubes(u, materials=("aluminium", "steel-S355"))
-    ref = jax.jit(lambda m: CS.optimise_sections(m, classes[0], lim.yield_strength))(models[0])
+    ref = jax.jit(lambda m: CS.optimise_sections(m, classes[0], YIELD))(models[0])
     np.testing.assert_allclose(np.asarray(ch.continuous["aluminium"].sections),
                                np.asarray(ref.sections), rtol=1e-9)
     steel = TC.MATERIALS["steel-S355"]
@@ -321,7 +324,7 @@ def test_derivative_of_the_inner_optimum_equals_central_differences(section_case
     derivative is the active-set one (a plain derivative at fixed tubes would differ)."""
     diag, lim, classes, models = section_case
     space, model = classes[0], models[0]
-    ys0 = float(lim.yield_strength)
+    ys0 = float(YIELD)
 
     def values(s, ys):
         m = model._replace(offset=jax.tree.map(lambda a: a * (1 + s), model.offset))

@@ -21,17 +21,22 @@ def case():
     rng = np.random.default_rng(3)
     pop = jnp.concatenate([u, jnp.asarray(rng.uniform(0, 1, (1, u.shape[1])))])
     task = F.make_task(0.0, ts=0.04)
-    lim = F.default_limits("paper")
-    weak = lim._replace(yield_strength=lim.yield_strength / 2)
-    fixed = F.make_fitness(NAME)(pop, task, weak)[1]
-    return pop, task, weak, fixed
+    lim = F.default_limits()
+    fixed = F.make_fitness(_weak(paper.design_space(NAME)))(pop, task, lim)[1]
+    return pop, task, lim, fixed
+
+
+def _weak(space):
+    """The space with half the yield strength of its links' material."""
+    mm = space.mass_model
+    return space.replace(mass_model=mm._replace(yield_strength=mm.yield_strength / 2))
 
 
 @pytest.fixture(scope="module")
 def nested(case):
     pop, task, weak, _ = case
-    space = paper.design_space(NAME, sections=CS.SectionDesign(CS.single_class(6),
-                                                                 objective="mass"))
+    space = _weak(paper.design_space(NAME, sections=CS.SectionDesign(CS.single_class(6),
+                                                                       objective="mass")))
     return space, F.make_fitness(space)(pop, task, weak)[1]
 
 
@@ -60,7 +65,8 @@ def _reference(space, pop, task, lim, tubes=None):
     u = pop[0]
     phys = space.physical(u)
     run = jax.jit(lambda r, t: stages.evaluate_robot(
-        r, task, F.get_scenario("paper"), F.FitnessSettings(), lim, F.design_key(u),
+        r, task, space.mass_model, F.get_scenario("paper").energy_scale, F.FitnessSettings(),
+        lim, F.design_key(u),
         phys["r_base"], phys["r_plf"], sections=space.sections, tubes=t))
     return run(space.robot(phys), None if tubes is None else space.tubes(phys))
 
@@ -87,7 +93,7 @@ def test_nested_swarm_path_equals_the_reference_path(case, nested):
 def joint(case):
     pop, task, weak, _ = case
     design = CS.SectionDesign(CS.per_joint_classes(6), mode="joint")
-    space = paper.design_space(NAME, sections=design)
+    space = _weak(paper.design_space(NAME, sections=design))
     (d0, d1), (t0, t1) = design.space.diameter, design.space.wall
     D, t = PAPER_TUBE
     unit = jnp.asarray([(D - d0) / (d1 - d0), (t - t0) / (min(t1, D / 4) - t0)])

@@ -1,0 +1,201 @@
+"""One owner per setting: every argument of ``DesignSpace.create`` and every key of the
+synthesis file changes what it should (the robot, the variables, the robot limits, the task,
+the objective, the optimiser), and nothing reads a second copy.  The evaluation-level
+consequences of the robot limits (stages 6, 7 and 10 follow the design space) are tested in
+test_fitness.py, where they share the fitness's compiled program; these tests compile
+nothing."""
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+from pkmjax import cross_section as CS
+from pkmjax.design import DesignSpace
+from pkmjax import mass
+
+from experiments import synthesise
+
+BASE = dict(chain="PUS", base="G4", platform="P3", reference_length=0.52,
+            world_pos=(0.65, 0.35, -0.514))
+
+
+def _summary(space: DesignSpace):
+    """Everything a space decides, as comparable numpy values: its variables and bounds,
+    the robot at u = 0.4 (every array of the pytree and its static structure), the robot
+    limits, the collision model and the names."""
+    robot = space.to_robot(np.full(space.n_dims, 0.4))
+    arrays = {k: np.asarray(v) for k, v in vars(robot).items()
+              if k not in ("joint_types", "actuated")}
+    return dict(variables=space.variables, bounds=np.concatenate(space.bounds),
+                joint_types=robot.joint_types, actuated=robot.actuated, limits=space.limits,
+                collision=space.collision, name=(space.name, space.label), **arrays)
+
+
+def _differs(a, b):
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) != np.shape(b) or not np.array_equal(a, b)
+    return a != b
+
+
+# argument -> (changed value, the parts of the summary it must change)
+SPACE_ARGS = {
+    "chain": ("UPS", ["joint_types"]),
+    "free": (("alpha2", "a2"), ["variables"]),
+    "actuated": (1, ["actuated"]),
+    "base": ("G1", ["base_rot"]),
+    "platform": ("P1", ["plf_pos"]),
+    "r_base": ((1.2, 1.8), ["bounds", "base_pos"]),
+    "r_plf": ((0.4, 0.9), ["bounds", "plf_pos"]),
+    "base_parameters": (((np.pi / 3, np.pi / 2),), ["bounds", "base_rot"]),
+    "platform_parameters": (((0.3, 0.5),), ["bounds", "plf_pos"]),
+    "p_scale": ((0.5, 2.0), ["bounds", "dh_a"]),
+    "reference_length": (1.0, ["bounds", "dh_a"]),
+    "n_legs": (4, ["base_pos"]),
+    "mass_model": (mass.MassModel(density=7850.0), ["link_mass"]),
+    "world_pos": ((0.0, 0.0, -1.0), ["world_pos"]),
+    "gravity": ((0.0, 0.0, -1.62), ["gravity"]),
+    "prismatic_limits": ((-0.2, 50.0), ["q_min", "q_max"]),
+    "qd_max_revolute": (0.8, ["qd_max", "limits"]),
+    "qd_max_prismatic": (0.5, ["qd_max", "limits"]),
+    "range_revolute_active": (np.pi, ["limits"]),  # the actuated joint is prismatic here
+    "range_revolute_passive": (np.pi, ["range_max", "limits"]),
+    "collision": (None, ["collision"]),
+    "sections": (CS.SectionDesign(CS.single_class(6), mode="joint"), ["variables"]),
+    "name": ("mine", ["name"]),
+    "label": ("my 6-PUS", ["name"]),
+}
+
+
+def test_every_argument_of_design_space_create_is_covered():
+    import inspect
+    args = [p for p in inspect.signature(DesignSpace.create).parameters if p != "cls"]
+    assert sorted(args) == sorted(SPACE_ARGS)
+
+
+@pytest.mark.parametrize("arg", sorted(SPACE_ARGS))
+def test_each_design_space_argument_changes_what_it_owns(arg):
+    value, owned = SPACE_ARGS[arg]
+    before = _summary(DesignSpace.create(**BASE))
+    after = _summary(DesignSpace.create(**(BASE | {arg: value})))
+    for part in owned:
+        assert _differs(before[part], after[part]), (arg, part)
+
+
+def test_the_robot_limits_reach_the_robot():
+    space = DesignSpace.create(**BASE, qd_max_revolute=0.8, qd_max_prismatic=0.5,
+                               range_revolute_passive=np.pi)
+    robot = space.to_robot(np.full(space.n_dims, 0.4))
+    pris = robot.prismatic > 0
+    np.testing.assert_array_equal(np.asarray(robot.qd_max), np.where(pris, 0.5, 0.8))
+    np.testing.assert_array_equal(np.asarray(robot.range_max)[~pris], np.pi)
+    # the limits round-trip, also as traced values (the evaluator passes them so)
+    lim = space.limits
+    assert space.structure().with_limits(lim) == space
+    traced = jax.jit(lambda l: space.structure().with_limits(l).to_robot(
+        np.full(space.n_dims, 0.4)).qd_max)(lim)
+    np.testing.assert_array_equal(np.asarray(traced), np.asarray(robot.qd_max))
+
+
+@pytest.mark.parametrize("arg,value", [("qd_max_revolute", 0.0), ("qd_max_prismatic", -1.0),
+                                       ("range_revolute_active", 7.0),
+                                       ("range_revolute_passive", 0.0)])
+def test_bad_robot_limits_are_errors(arg, value):
+    with pytest.raises(ValueError, match=arg):
+        DesignSpace.create(**BASE, **{arg: value})
+
+
+# --------------------------------------------------------------------- the synthesis file
+
+FILE = """\
+[robot]
+chain = "PUS"
+{robot}
+[task]
+{task}
+[objectives]
+energy = 1.0
+{objectives}
+[limits]
+{limits}
+[optimiser]
+{optimiser}
+[collision]
+{collision}
+"""
+# keys that need another key beside them (in the file with and without the key)
+CONTEXT = {("robot", "base_parameters"): 'base = "G4"',
+           ("robot", "platform_parameters"): 'platform = "P3"'}
+
+# section -> key -> (value as TOML, how to read it from (problem, settings, optimiser))
+FILE_KEYS = {
+    "robot": {
+        "name": ('"mine"', lambda p, s, o: p.space.name),
+        "label": ('"x"', lambda p, s, o: p.space.label),
+        "actuated": ("1", lambda p, s, o: p.space.actuated),
+        "base": ('"G2"', lambda p, s, o: p.space.base),
+        "platform": ('"P3"', lambda p, s, o: p.space.platform),
+        "free": ('["alpha2", "a2"]', lambda p, s, o: p.space.variables),
+        "r_base": ("[1.2, 1.8]", lambda p, s, o: p.space.r_base),
+        "r_plf": ("[0.4, 0.9]", lambda p, s, o: p.space.r_plf),
+        "base_parameters": ("[[1.0, 1.5]]", lambda p, s, o: p.space.base_parameters),
+        "platform_parameters": ("[[0.3, 0.5]]", lambda p, s, o: p.space.platform_parameters),
+        "p_scale": ("[0.5, 2.0]", lambda p, s, o: p.space.p_scale),
+        "n_legs": ("4", lambda p, s, o: p.space.n_legs),
+        "prismatic_limits": ("[-0.2, 50.0]", lambda p, s, o: p.space.prismatic_limits),
+        "qd_max_revolute": ("0.8", lambda p, s, o: p.space.limits.qd_max_revolute),
+        "qd_max_prismatic": ("0.5", lambda p, s, o: p.space.limits.qd_max_prismatic),
+        "range_revolute_active": ("3.0", lambda p, s, o: p.space.limits.range_revolute_active),
+        "range_revolute_passive": ("3.0",
+                                   lambda p, s, o: p.space.limits.range_revolute_passive),
+        "base_below": ("1.0", lambda p, s, o: p.space.world_pos),
+    },
+    "robot.mass": {k: (repr(float(v) * 1.5), (lambda k: lambda p, s, o: getattr(
+        p.space.mass_model, k))(k)) for k, v in mass.PUBLISHED._asdict().items()},
+    "task": {
+        "tilt_deg": ("20", lambda p, s, o: np.asarray(p.task.corners).tolist()),
+        "ts": ("0.05", lambda p, s, o: p.task.dt),
+        "scenario": ('"paper-text"', lambda p, s, o: np.asarray(p.task.corners).tolist()),
+        "corners": ("[[0.5, 0.5, 0.0, 0, 0, 0], [0.6, 0.5, 0.0, 0, 0, 0]]",
+                    lambda p, s, o: np.asarray(p.task.corners).tolist()),
+    },
+    "objectives": {"mass": ("0.5", lambda p, s, o: np.asarray(p.limits.objective_weights))},
+    "limits": {"mass": ("15.0", lambda p, s, o: np.asarray(p.limits.objective_limits))},
+    "optimiser": {k: (v, (lambda k: lambda p, s, o: o[k])(k)) for k, v in
+                  (("method", '"cmaes"'), ("particles", "20"), ("generations", "3"),
+                   ("seed", "4"), ("repetitions", "2"))},
+    "collision": {"enabled": ("false", lambda p, s, o: p.space.collision),
+                  "clearance": ("0.01", lambda p, s, o: p.space.collision.clearance)},
+}
+
+
+def _load(tmp_path, section="", line="", context=""):
+    parts = dict(robot="", task="", objectives="", limits="", optimiser="", collision="")
+    if section == "robot.mass":
+        text = FILE.format(**parts) + f"\n[robot.mass]\n{line}\n"
+    else:
+        if section:
+            parts[section] = "\n".join(v for v in (context, line) if v)
+        text = FILE.format(**parts)
+    path = tmp_path / "space.toml"
+    path.write_text(textwrap.dedent(text))
+    cfg = synthesise.load_config(path)
+    problem, settings = synthesise.build_problem(path, cfg)
+    opt = synthesise.optimiser_settings(path, cfg, synthesise.parse_args([str(path)]))
+    return problem, settings, opt
+
+
+@pytest.mark.parametrize("section,key", [(s, k) for s, keys in FILE_KEYS.items()
+                                         for k in keys])
+def test_each_synthesis_file_key_changes_what_it_owns(tmp_path, section, key):
+    value, read = FILE_KEYS[section][key]
+    context = CONTEXT.get((section, key), "")
+    base = _load(tmp_path, section, "", context)
+    changed = _load(tmp_path, section, f"{key} = {value}", context)
+    assert repr(read(*base)) != repr(read(*changed)), (section, key)
+
+
+def test_every_robot_key_of_the_synthesis_file_is_covered():
+    assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass"}) == sorted(FILE_KEYS["robot"])
+    assert sorted(synthesise.TASK_KEYS) == sorted(FILE_KEYS["task"])
+    assert sorted(synthesise.OPTIMISER_KEYS) == sorted(FILE_KEYS["optimiser"])
