@@ -26,6 +26,12 @@ import time
 
 import numpy as np
 
+from pkmjax.optim.config import OptimiserConfig
+from pkmjax.synthesis.checks import dynamic_stage, kinematic_checks
+from pkmjax.synthesis.settings import default_limits
+from pkmjax.synthesis.swarm import swarm_corners, swarm_legs
+from pkmjax.synthesis.types import FitnessSettings
+from pkmjax.task.tasks import make_task
 
 # a paper run: 30 generations of 100 particles (the main row's case)
 RUN_GENERATIONS = 30
@@ -44,16 +50,18 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
     ``trajectory_chunk``, ``scan_chunk``, ``scan_chunk_wide``: see FitnessSettings;
     ``sections``: the cross-section design mode of experiments.tilt_sweep, one tube class)."""
     import jax
-    from pkmjax import fitness as F, optimise
-    task = F.make_task(tilt, ts=ts)
+
+    from pkmjax.optim import optimise
+    from pkmjax.synthesis import fitness as F
+    task = make_task(tilt, ts=ts)
     if sections != "fixed":
         from experiments.sweep_run import design_space
         robot = design_space(robot, dict(scenario="paper", sections=dict(
             mode=sections, classes="single", objective="energy")))
-    fit = F.make_fitness(robot, settings=F.FitnessSettings(trajectory_chunk=trajectory_chunk,
+    fit = F.make_fitness(robot, settings=FitnessSettings(trajectory_chunk=trajectory_chunk,
                                                            scan_chunk=scan_chunk,
                                                            scan_chunk_wide=scan_chunk_wide))
-    cfg = optimise.OptimiserConfig(method=method, population_size=particles, generations=n_gen,
+    cfg = OptimiserConfig(method=method, population_size=particles, generations=n_gen,
                                    seed=seed, devices=devices, xla_fusion=xla_fusion)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
     step = optimise.make_generation_step(fit, cfg, fit.n_dims, (task,))
@@ -76,19 +84,23 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
 
 def time_stages(fit, task, U, repeats=2):
     """Wall time of each fitness stage on the swarm U (P, n), compiled separately, by the code
-    paths the fitness runs: the corner IK (stages 1-4, :func:`pkmjax.fitness.swarm_corners`)
+    paths the fitness runs: the corner IK (stages 1-4, :func:`pkmjax.synthesis.fitness.swarm_corners`)
     on every design; the trajectory stages on the designs that pass stages 1-4 (on all
     designs if none does), as one batch: trajectory IK = the scan on their legs as one axis
     plus the leg-major solution pass, then the kinematic checks, then dynamics + cut wrenches
-    + stress (:mod:`pkmjax.legwise`).  The fitness runs the trajectory stages in chunks
+    + stress (:mod:`pkmjax.dynamics.legwise`).  The fitness runs the trajectory stages in chunks
     (``scan_chunk_size``, ``trajectory_chunk_size``)."""
     import jax
     import jax.numpy as jnp
-    from pkmjax import fitness as F, legwise, mass, soa as S
-    from pkmjax.compile import jit
-    from pkmjax.ik_trajectory import trajectory_scan_legs
+
+    from pkmjax.backend.compile import jit
+    from pkmjax.dynamics import legwise
+    from pkmjax.kinematics.ik_trajectory import trajectory_scan_legs
+    from pkmjax.math import soa as S
+    from pkmjax.model import mass
+    from pkmjax.synthesis import fitness as F
     spec, sc, st = fit.spec, fit.scenario, fit.settings
-    lim = F.default_limits(st)
+    lim = default_limits(st)
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys
     section = mass.tube_section(sc.mass_model)
 
@@ -98,12 +110,12 @@ def time_stages(fit, task, U, repeats=2):
 
     def corners(U):
         robots, ph = build(U)
-        return F.swarm_corners(robots, task, lim, st, keys, ph["r_base"], ph["r_plf"])
+        return swarm_corners(robots, task, lim, st, keys, ph["r_base"], ph["r_plf"])
 
     def traj(U, q0):
         robots = build(U)[0]
         m, n = robots.n_legs, robots.n_joints
-        q_t, _ = trajectory_scan_legs(F.swarm_legs(robots, st.traj_ik), task,
+        q_t, _ = trajectory_scan_legs(swarm_legs(robots, st.traj_ik), task,
                                       S.from_last(q0.reshape(-1, n)), st.traj_ik,
                                       lim.traj_fail_tol, group=m)
         q_t = jnp.moveaxis(S.to_last(q_t).reshape(-1, U.shape[0], m, n), 1, 0)
@@ -111,14 +123,14 @@ def time_stages(fit, task, U, repeats=2):
             r, task.x, task.xd, task.xdd, S.from_last(q), lim.traj_fail_tol))(robots, q_t)
 
     def kin(U, sol):
-        return jax.vmap(lambda r, s: F.kinematic_checks(
+        return jax.vmap(lambda r, s: kinematic_checks(
             r, task, lim, legwise.joint_trajectory(s.q), legwise.joint_trajectory(s.qd),
             s.first_failure))(build(U)[0], sol)
 
     def dyn(U, sol):
         def one(r, s):
             out = legwise.trajectory_dynamics_legwise(r, task.x, task.xd, task.xdd, s, section)
-            return F.dynamic_stage(r, task, sc.mass_model.yield_strength, *out)
+            return dynamic_stage(r, task, sc.mass_model.yield_strength, *out)
         return jax.vmap(one)(build(U)[0], sol)
 
     out = {}
@@ -156,7 +168,8 @@ def time_stages(fit, task, U, repeats=2):
 def baseline_one_at_a_time(fit, task, U):
     """The same designs evaluated one at a time (batch of one in a Python loop)."""
     import jax
-    from pkmjax.compile import jit
+
+    from pkmjax.backend.compile import jit
     f = jit(fit)
     jax.block_until_ready(f(U[:1], task))
     t0 = time.perf_counter()
@@ -184,7 +197,7 @@ def main(argv=None):
     p.add_argument("--devices", type=int, default=None,
                    help="shard the swarm over this many devices (main row only; 1: no "
                         "sharding); default: one CPU device per core, as the other "
-                        "command-line tools (pkmjax.compile.use_cpu_cores)")
+                        "command-line tools (pkmjax.backend.compile.use_cpu_cores)")
     p.add_argument("--xla-fusion", choices=("on", "off"), default="off",
                    help="compile the generation step with XLA's fusion pass (default off, as "
                         "OptimiserConfig.xla_fusion)")
@@ -199,7 +212,7 @@ def main(argv=None):
                         "FitnessSettings' choice, 2 scan chunks up to 68 designs on the CPU; "
                         "1 turns wide calls off)")
     p.add_argument("--sections", choices=("fixed", "nested", "joint"), default="fixed",
-                   help="cross-section design of the main row (pkmjax.cross_section, one tube "
+                   help="cross-section design of the main row (pkmjax.sections.tubes, one tube "
                         "class); the other rows, which time the fixed tubes, are skipped")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: run stages robots scaling_particles scaling_samples "
@@ -211,8 +224,8 @@ def main(argv=None):
     import os
 
     import pkmjax
-    from pkmjax.compile import use_cpu_cores
-    pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
+    from pkmjax.backend.compile import use_cpu_cores
+    pkmjax.backend.compile.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
     if a.devices is None:  # the default path: one CPU device per core, sharded ("auto")
         use_cpu_cores()
     elif a.devices > 1 and "device_count" not in os.environ.get("XLA_FLAGS", ""):
@@ -221,7 +234,8 @@ def main(argv=None):
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
-    from pkmjax.compile import compiler_options
+
+    from pkmjax.backend.compile import compiler_options
 
     quick = a.quick
     P = a.particles or (8 if quick else 100)
@@ -250,8 +264,8 @@ def main(argv=None):
         run = dict(run_s=sum(times[:n_run]), mean_generation_s=statistics.mean(times[:n_run]),
                    last_generation_s=times[n_run - 1], generations=n_run)
         say(f"  run: {run}")
-    from pkmjax.fitness import scan_chunk_size, scan_chunk_wide_size, trajectory_chunk_size
-    from pkmjax.sharding import resolve_devices
+    from pkmjax.backend.sharding import resolve_devices
+    from pkmjax.synthesis.swarm import scan_chunk_size, scan_chunk_wide_size, trajectory_chunk_size
     fusion_on = fusion or not compiler_options()
     chunk = trajectory_chunk_size(P, fit.settings)
     scan_chunk = scan_chunk_size(P, fit.settings)
@@ -340,6 +354,7 @@ def markdown(res: dict, a) -> str:
     """The figures as a markdown table with host, commit and date."""
     import datetime
     import subprocess
+
     import jax
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,

@@ -1,5 +1,5 @@
 """Which designs of a finished tilt sweep self-collide: every run's best design evaluated
-again with the collision stages on (:mod:`pkmjax.collision`, default model: capsules of the
+again with the collision stages on (:mod:`pkmjax.collision.capsules`, default model: capsules of the
 tubes' radius along the links, base and platform rings).
 
     python -m experiments.collision_audit studies/paper_tilt_sweep/parts/tilt_0_30 \
@@ -18,9 +18,9 @@ import json
 import os
 from pathlib import Path
 
-from experiments.study_io import init_jax, run_command
-
 import numpy as np
+
+from experiments.study_io import init_jax, run_command
 
 
 def main(argv=None) -> int:
@@ -40,9 +40,10 @@ def main(argv=None) -> int:
 
     init_jax(a.cache_dir)
     from pkmjax import paper
-    from pkmjax.collision import CollisionModel
-    from pkmjax.fitness import make_fitness, make_task
-    from pkmjax.ladder import STAGE_NAMES
+    from pkmjax.collision.capsules import CollisionModel
+    from pkmjax.synthesis.fitness import make_fitness
+    from pkmjax.synthesis.ladder import STAGE_NAMES
+    from pkmjax.task.tasks import make_task
 
     settings = json.loads((study / "study.json").read_text()) \
         if (study / "study.json").exists() else {}

@@ -17,9 +17,9 @@ import json
 import os
 from pathlib import Path
 
-from experiments.study_io import init_jax, run_command
-
 import numpy as np
+
+from experiments.study_io import init_jax, run_command
 
 
 def collision_figures(space, task, u, out: Path, stem: str, title: str = ""):
@@ -30,9 +30,9 @@ def collision_figures(space, task, u, out: Path, stem: str, title: str = ""):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pkmjax import collision as C
-    from pkmjax.plot import draw_capsules, draw_robot
-    from pkmjax.problem import Problem
+    from pkmjax.collision import capsules as C
+    from pkmjax.synthesis.problem import Problem
+    from pkmjax.viz.robot import draw_capsules, draw_robot
 
     # the joint trajectory from the ladder without the collision stages: a colliding design
     # stops at them, and its whole trajectory is what the figures show
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     init_jax(a.cache_dir)
     from pkmjax import paper
-    from pkmjax.fitness import make_task
+    from pkmjax.task.tasks import make_task
 
     for run in map(Path, a.runs):
         if not run.exists():

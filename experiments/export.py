@@ -11,7 +11,7 @@ the TOML/JSON file it was made from)::
     python -m experiments.export studies/synthesis/6-RUS/runs/rep_0.json \
         --space examples/6-RUS.toml --out results/export/6-RUS.xml
   Writes the MJCF
-(:func:`pkmjax.export.to_mjcf`, keyframe ``start`` at the trajectory's first sample) and,
+(:func:`pkmjax.io.mjcf.to_mjcf`, keyframe ``start`` at the trajectory's first sample) and,
 beside it, ``<name>_trajectory.csv``: time (s), platform pose x (m, rad), every joint's value
 in MuJoCo's qpos order (``leg<i>_q<j>``) and the actuator forces (``act<i>``, N or N m) of
 pkmjax's inverse dynamics (the feed-forward a controller in MuJoCo would use); with
@@ -26,9 +26,9 @@ import os
 import sys
 from pathlib import Path
 
-from experiments.study_io import init_jax, run_command
-
 import numpy as np
+
+from experiments.study_io import init_jax, run_command
 
 
 def export_run(space, task, u, out: Path, name: str, tubes=None):
@@ -37,12 +37,12 @@ def export_run(space, task, u, out: Path, name: str, tubes=None):
     design chose for it (the run's ``tubes_m``)."""
     import jax.numpy as jnp
 
-    from pkmjax import dynamics as Dy
-    from pkmjax import export
-    from pkmjax import kinematics as K
-    from pkmjax.cross_section import with_tubes
-    from pkmjax.ladder import STAGE_NAMES
-    from pkmjax.problem import Problem
+    from pkmjax.dynamics import unified as Dy
+    from pkmjax.io import mjcf as export
+    from pkmjax.kinematics import closure as K
+    from pkmjax.sections.tubes import with_tubes
+    from pkmjax.synthesis.ladder import STAGE_NAMES
+    from pkmjax.synthesis.problem import Problem
 
     nested = space.sections is not None and space.sections.mode == "nested"
     if nested and tubes is None:
@@ -141,8 +141,7 @@ def main(argv=None) -> int:
     if not run.exists():
         raise ValueError(f"{run}: no such run file")
     init_jax(a.cache_dir)
-    from pkmjax import paper
-    from pkmjax.fitness import make_task
+    from pkmjax.task.tasks import make_task
 
     rec = json.loads(run.read_text())
     study = run.parent.parent / "study.json"

@@ -11,6 +11,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pkmjax.task.tasks import make_task
+
 MARKERS = {"I": "o", "II": "s", "III": "^", "IV": "D"}
 COLORS = {"I": "C0", "II": "C1", "III": "C2", "IV": "C3"}
 
@@ -164,8 +166,8 @@ def fig6(out: Path, rows, path):
 
 def fig5(out: Path, rows, settings, path):
     """Each robot's best design (lowest fitness over the study) drawn at the trajectory start."""
-    from pkmjax import fitness as F, paper
-    from pkmjax.plot import draw_robot
+    from pkmjax import paper
+    from pkmjax.viz.robot import draw_robot
     robots = _robots(rows)
     fig = plt.figure(figsize=(5 * min(len(robots), 2), 4.5 * ((len(robots) + 1) // 2)))
     for i, rob in enumerate(robots):
@@ -173,7 +175,7 @@ def fig5(out: Path, rows, settings, path):
         key = f"{rob}_{float(r['nominal_tilt_deg']):g}_{int(r['repetition'])}"
         rec = json.loads((out / "runs" / f"{key}.json").read_text())
         robot = paper.robot_from_vector(rob, np.asarray(rec["u"]), settings["scenario"])
-        task = F.make_task(float(r["nominal_tilt_deg"]), settings["scenario"], ts=settings["ts"])
+        task = make_task(float(r["nominal_tilt_deg"]), settings["scenario"], ts=settings["ts"])
         ax = fig.add_subplot((len(robots) + 1) // 2, min(len(robots), 2), i + 1, projection="3d")
         state = "valid" if r["valid"] else f"stage {r['stage']}"
         draw_robot(ax, robot, np.asarray(rec["q_start"]), np.asarray(task.x[0]), task.x,

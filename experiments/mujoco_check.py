@@ -28,9 +28,10 @@ def example_robot(name: str):
     """A paper robot's example design, or a 6-UPS hexapod (base joints in pairs)."""
     import jax.numpy as jnp
 
-    from pkmjax import design, paper
-    from pkmjax.fitness import placement
-    from pkmjax.trajectory import cube_corners
+    from pkmjax import paper
+    from pkmjax.synthesis import design
+    from pkmjax.task.tasks import placement
+    from pkmjax.task.trajectory import cube_corners
     if name != "6-UPS":
         return paper.robot_from_vector(name, paper.EXAMPLE_DESIGNS[name])
     Lref, wp = placement(cube_corners(0.0, (0.5, 0.5, 0.0), 0.3))
@@ -47,7 +48,7 @@ def corner_solutions(robot, corners, tol=1e-10, seed=0):
     import jax
     import jax.numpy as jnp
 
-    from pkmjax.ik import IKSettings, pose_ik
+    from pkmjax.kinematics.ik import IKSettings, pose_ik
     res = pose_ik(robot, jnp.asarray(corners), key=jax.random.PRNGKey(seed), n_restarts=12,
                   settings=IKSettings(max_iter=60, tol_trans=1e-12, tol_rot=1e-12))
     ok = np.all(np.abs(np.asarray(res.phi)) < tol, axis=(-2, -1))
@@ -62,8 +63,9 @@ def start_configuration(robot, task, seed=0):
     which the path runs into a singularity (robot II's example design)."""
     import jax
 
-    from pkmjax.config import FitnessSettings, default_limits
-    from pkmjax.stages import corner_ik
+    from pkmjax.synthesis.settings import default_limits
+    from pkmjax.synthesis.stages import corner_ik
+    from pkmjax.synthesis.types import FitnessSettings
     st = FitnessSettings()
     q, _ = corner_ik(robot, task.corners, jax.random.PRNGKey(seed), st,
                      default_limits(st))
@@ -122,8 +124,8 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
     import jax.numpy as jnp
     import mujoco
 
-    from pkmjax import dynamics as Dy
-    from pkmjax import kinematics as K
+    from pkmjax.dynamics import unified as Dy
+    from pkmjax.kinematics import closure as K
     D = mujoco.MjData(M)
     m, nv = robot_e.n_legs, M.nv
     qj = jnp.asarray(q)
@@ -174,10 +176,10 @@ def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=0.1, min_ine
     PD loop alone).  Bodies pkmjax models massless carry ``min_mass`` in both models."""
     import mujoco
 
-    from pkmjax import dynamics as Dy
-    from pkmjax import export
-    from pkmjax.fitness import make_task
-    from pkmjax.ik_trajectory import trajectory_ik
+    from pkmjax.dynamics import unified as Dy
+    from pkmjax.io import mjcf as export
+    from pkmjax.kinematics.ik_trajectory import trajectory_ik
+    from pkmjax.task.tasks import make_task
     robot_e = export.exported_robot(robot, min_mass, min_inertia)
     task = make_task(0.0, ts=ts)
     x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
@@ -227,8 +229,8 @@ def check(name: str, tracking: bool = True) -> dict:
     """Every check of one robot (:data:`ROBOTS`) as a dict of the largest errors."""
     import mujoco
 
-    from pkmjax import export
-    from pkmjax.fitness import make_task
+    from pkmjax.io import mjcf as export
+    from pkmjax.task.tasks import make_task
     robot = example_robot(name)
     x, q = corner_solutions(robot, make_task(0.0).corners)
     M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))

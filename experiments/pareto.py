@@ -4,7 +4,7 @@
     python -m experiments.pareto --space examples/6-UPS.toml --objectives energy actuator_force
     python -m experiments.pareto --robots III --particles 40 --generations 5 --ts 0.04 --out /tmp/p
 
-Each (robot, tilt) is one run of :meth:`pkmjax.problem.Problem.run_pareto`: the selected
+Each (robot, tilt) is one run of :meth:`pkmjax.synthesis.problem.Problem.run_pareto`: the selected
 objectives' normalised values f_norm(value / scale) are minimised jointly (designs order as by
 their physical values), invalid designs are ranked by their hierarchical stage (constrained
 domination), and the hypervolume of the valid archive (reference point 1 per objective) is
@@ -40,7 +40,7 @@ def parse_args(argv=None):
     p.add_argument("--space", nargs="+", default=None, metavar="FILE",
                    help="design-space files (TOML/JSON as experiments.synthesise)")
     p.add_argument("--objectives", nargs="+", default=["energy", "mass"],
-                   help="two or three objective names (pkmjax.objectives.OBJECTIVES)")
+                   help="two or three objective names (pkmjax.synthesis.objectives.OBJECTIVES)")
     p.add_argument("--tilts", nargs="+", type=float, default=[0.0, 30.0],
                    help="nominal tilts in deg (paper robots; a file's own task otherwise)")
     p.add_argument("--optimiser", default="nsga2", help="nsga2 (default) or mopso")
@@ -72,8 +72,8 @@ def parse_args(argv=None):
     if bad:
         p.error(f"unknown paper robot(s) {bad}: choose from {' '.join(PAPER_ROBOTS)} or pass "
                 f"--space FILE")
-    from pkmjax.multiobjective import MO_METHODS
-    from pkmjax.objectives import OBJECTIVES
+    from pkmjax.optim.multiobjective import MO_METHODS
+    from pkmjax.synthesis.objectives import OBJECTIVES
     if a.optimiser not in MO_METHODS:
         p.error(f"--optimiser must be one of {', '.join(MO_METHODS)}, got {a.optimiser!r}")
     unknown = [o for o in a.objectives if o not in OBJECTIVES]
@@ -85,13 +85,14 @@ def parse_args(argv=None):
 
 def problems(a):
     """[(key, tilt, Problem)] of the study (a file's own task: tilt None)."""
-    from pkmjax import make_task
-    from pkmjax.problem import Problem
+    from pkmjax.synthesis.problem import Problem
+    from pkmjax import paper
+    from pkmjax.task.tasks import make_task
     out = []
     for rob in a.robots or []:
         for t in a.tilts:
             task = make_task(t, ts=a.ts) if a.ts else make_task(t)
-            out.append((rob, t, Problem(rob, task, objectives=tuple(a.objectives))))
+            out.append((rob, t, Problem(paper.design_space(rob), task, objectives=tuple(a.objectives))))
     from experiments.synthesise import build_problem, load_config
     for f in a.space or []:
         path = Path(f)
@@ -110,7 +111,8 @@ def front_rows(robot, tilt, prob, res, optimiser):
     """pareto.csv rows of a run's valid front, sorted by the first objective."""
     import jax
     import numpy as np
-    from pkmjax.objectives import OBJECTIVES
+
+    from pkmjax.synthesis.objectives import OBJECTIVES
     arch = jax.tree.map(np.asarray, res.archive)
     idx = np.flatnonzero(arch.mask & (arch.v <= 0))
     rows = []
@@ -139,13 +141,13 @@ def knee_index(values):
 def main(argv=None):
     a = parse_args(argv)
     import pkmjax
-    pkmjax.cap_cpu_isa()
+    pkmjax.backend.compile.cap_cpu_isa()
     import jax
     import numpy as np
     if a.cache_dir:
         jax.config.update("jax_compilation_cache_dir", os.path.expanduser(a.cache_dir))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
-    from pkmjax.multiobjective import MOConfig
+    from pkmjax.optim.multiobjective import MOConfig
 
     out = Path(a.out)
     (out / "runs").mkdir(parents=True, exist_ok=True)

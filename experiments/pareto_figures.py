@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pkmjax.objectives import OBJECTIVES  # noqa: E402
+from pkmjax.synthesis.objectives import OBJECTIVES  # noqa: E402
 
 
 def _runs(out: Path):
@@ -51,7 +51,7 @@ def front_figure(runs, tilt, path: Path) -> Path:
 def designs_figure(rec, prob, path: Path) -> Path | None:
     """A run's extreme designs (best in each objective) and its knee point, drawn."""
     from experiments.pareto import knee_index
-    from pkmjax.plot import draw_robot
+    from pkmjax.viz.robot import draw_robot
     front, names = rec["front"], rec["objectives"]
     if not front:
         return None

@@ -5,7 +5,7 @@
 
 Reads the study directory (``study.json``, ``results.csv``, ``runs/``), polishes the best
 design of every valid run with ``--steps`` projected-gradient steps of
-:func:`pkmjax.refine.make_refiner` on the run's own task (tilt and sample time of the study)
+:func:`pkmjax.synthesis.refine.make_refiner` on the run's own task (tilt and sample time of the study)
 and writes a study directory of the same form to ``--out``: the source rows with
 ``energy_refined_J``, ``valid_refined`` and ``refine_s`` filled, and per run the refined
 design and its energy history.  ``experiments.optimiser_study`` reads the refined columns
@@ -24,6 +24,7 @@ from pathlib import Path
 
 from experiments import study_io
 from experiments.sweep_run import FIELDS, refine_run, run_key
+from pkmjax.task.tasks import make_task
 
 FIGURE = "fig9_refined_energy_vs_tilt.png"  # energy vs tilt before / after, drawn at the end
 
@@ -50,11 +51,11 @@ def main(argv=None) -> int:
         raise FileNotFoundError(f"{src} is not a tilt-sweep study (no study.json / results.csv)")
     settings = json.loads((src / "study.json").read_text())
     import pkmjax
-    pkmjax.cap_cpu_isa()
+    pkmjax.backend.compile.cap_cpu_isa()
     import jax
     jax.config.update("jax_enable_x64", True)
-    from pkmjax import fitness as F
-    from pkmjax.refine import make_refiner
+    from pkmjax.synthesis.refine import make_refiner
+    from pkmjax import paper
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "runs").mkdir(exist_ok=True)
@@ -75,9 +76,10 @@ def main(argv=None) -> int:
         key = run_key(robot, r["nominal_tilt_deg"], r["repetition"])
         record = json.loads((src / "runs" / f"{key}.json").read_text())
         if robot not in refiners:
-            refiners[robot] = make_refiner(robot, settings["scenario"])
+            refiners[robot] = make_refiner(paper.design_space(robot, settings["scenario"]),
+                                             settings["scenario"])
         if angle not in tasks:
-            tasks[angle] = F.make_task(angle, settings["scenario"], ts=settings["ts"])
+            tasks[angle] = make_task(angle, settings["scenario"], ts=settings["ts"])
         row = dict(r, valid=r["valid"] == "True", energy_J=float(r["energy_J"]))
         row, record = refine_run(refiners[robot], tasks[angle], row, record, a.steps)
         study_io.atomic_write(out / "runs" / f"{key}.json", json.dumps(record))

@@ -5,8 +5,8 @@
 
 For every valid run of the study (``runs/*.json`` beside ``study.json``) and every material:
 the continuous optimum of the link tubes for the run's design along its motion
-(:func:`pkmjax.cross_section.optimise_sections`, the study's tube classes and objective)
-and the best tubes of the catalogue (:func:`pkmjax.tube_catalogue.round_sections`), with
+(:func:`pkmjax.sections.tubes.optimise_sections`, the study's tube classes and objective)
+and the best tubes of the catalogue (:func:`pkmjax.sections.catalogue.round_sections`), with
 energy [J], stress ratio and moving mass [kg] of each.  A study with fixed tubes is sized
 with one tube class for all links.  One CSV row per run and material.
 """
@@ -32,8 +32,8 @@ def _mm(a):
 def size_run(rec: dict, settings: dict, materials, log=print) -> list[dict]:
     """The rows of one run record (a valid design) for every material."""
     from experiments.sweep_run import design_space
-    from pkmjax import Problem
-    from pkmjax.fitness import make_task
+    from pkmjax.synthesis.problem import Problem
+    from pkmjax.task.tasks import make_task
 
     row = rec["row"]
     space = design_space(row["robot"], settings)
@@ -64,11 +64,11 @@ def size_run(rec: dict, settings: dict, materials, log=print) -> list[dict]:
 
 
 def main(argv=None):
-    from pkmjax import tube_catalogue as TC
+    from pkmjax.sections import catalogue as TC
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("study", help="a tilt sweep's output directory (study.json, runs/)")
     p.add_argument("--materials", nargs="+", default=["aluminium"], choices=list(TC.MATERIALS),
-                   help="tube materials to compare (pkmjax.tube_catalogue.MATERIALS)")
+                   help="tube materials to compare (pkmjax.sections.catalogue.MATERIALS)")
     p.add_argument("--out", help="CSV to write (default: <study>/standard_tubes.csv)")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"))
     a = p.parse_args(argv)
@@ -76,7 +76,7 @@ def main(argv=None):
     if not (study / "study.json").exists():
         raise ValueError(f"{study}: no study.json (not a tilt sweep's output directory)")
     init_jax(a.cache_dir)
-    from pkmjax.fitness import VALID_BELOW
+    from pkmjax.synthesis.types import VALID_BELOW
     settings = json.loads((study / "study.json").read_text())
     runs = sorted((study / "runs").glob("*.json"))
     rows = []

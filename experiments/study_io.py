@@ -86,14 +86,14 @@ def best_designs(studies, robot: str, n_dims: int, tilt=None, other_than=None, l
 def init_jax(cache_dir: str | None, jobs: int = 1):
     """The command-line tools' JAX setup, before the first computation: the CPU instruction
     set cap (:func:`pkmjax.cap_cpu_isa`), one CPU device per core for each of ``jobs``
-    processes (:func:`pkmjax.compile.use_cpu_cores`; the optimiser shards its generations
+    processes (:func:`pkmjax.backend.compile.use_cpu_cores`; the optimiser shards its generations
     over them), float64 and the persistent compilation cache in ``cache_dir`` (None or ''
     for none)."""
     import os
 
     import pkmjax
-    from pkmjax.compile import use_cpu_cores
-    pkmjax.cap_cpu_isa()
+    from pkmjax.backend.compile import use_cpu_cores
+    pkmjax.backend.compile.cap_cpu_isa()
     use_cpu_cores(jobs)
     import jax
     jax.config.update("jax_enable_x64", True)

@@ -25,6 +25,8 @@ import multiprocessing as mp
 import os
 import signal
 
+from pkmjax.task.tasks import make_task
+
 __all__ = ["interleave_by_robot", "run_pool", "run_in_workers", "auto_jobs", "parse_jobs", "WORKER_MEMORY_GB"]
 
 _WORKER: dict = {}
@@ -53,7 +55,7 @@ def auto_jobs(n_runs: int, cores: int | None = None, memory_gb: float | None = N
     a study of 8 paper runs 1.53x faster with 2 jobs on 2 cores, the quick study 1.85x).
     ``cores`` and ``memory_gb`` default to this host's (affinity mask, MemAvailable of
     ``meminfo``; where that cannot be read, the cores alone decide)."""
-    from pkmjax.compile import cpu_cores
+    from pkmjax.backend.compile import cpu_cores
     cores = cpu_cores() if cores is None else cores
     memory_gb = _available_memory_gb(meminfo) if memory_gb is None else memory_gb
     by_memory = cores if memory_gb is None else int(memory_gb // WORKER_MEMORY_GB)
@@ -142,20 +144,22 @@ def _init_sweep(settings: dict, refine_steps: int):
 def _run_sweep(robot: str, angle: float, rep: int):
     """One run in a worker: (row, record) as :func:`experiments.sweep_run.one_run`."""
     from experiments import sweep_run
-    from pkmjax import fitness as F
+    from pkmjax.synthesis import fitness as F
     st = _WORKER["settings"]
     if robot not in _WORKER["fitness"]:
         _WORKER["fitness"][robot] = F.make_fitness(sweep_run.design_space(robot, st), None,
                                                    st["scenario"])
     if angle not in _WORKER["task"]:
-        _WORKER["task"][angle] = F.make_task(angle, st["scenario"], ts=st["ts"])
+        _WORKER["task"][angle] = make_task(angle, st["scenario"], ts=st["ts"])
     fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]
     row, record = sweep_run.one_run(fitness, task, robot, angle, rep, st,
                                     log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
     if _WORKER["refine"]:
         if robot not in _WORKER["refiner"]:
-            from pkmjax.refine import make_refiner
-            _WORKER["refiner"][robot] = make_refiner(robot, st["scenario"])
+            from pkmjax.synthesis.refine import make_refiner
+            from pkmjax import paper
+            _WORKER["refiner"][robot] = make_refiner(paper.design_space(robot, st["scenario"]),
+                                                          st["scenario"])
         row, record = sweep_run.refine_run(_WORKER["refiner"][robot], task, row, record,
                                            _WORKER["refine"])
     return row, record

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import study_io
+from pkmjax.optim.config import OptimiserConfig
 
 ROBOT_KEYS = ("I", "II", "III", "IV")
 # the columns of a study's results.csv, one row per run
@@ -20,11 +21,11 @@ FIELDS = ["robot", "label", "nominal_tilt_deg", "max_tilt_deg", "repetition", "s
           "energy_refined_J", "valid_refined", "refine_s"]
 
 def section_design(settings: dict):
-    """The study's :class:`pkmjax.cross_section.SectionDesign`, or None (fixed tubes)."""
+    """The study's :class:`pkmjax.sections.tubes.SectionDesign`, or None (fixed tubes)."""
     sec = settings.get("sections")
     if sec is None:
         return None
-    from pkmjax import cross_section as CS
+    from pkmjax.sections import tubes as CS
     make = CS.single_class if sec["classes"] == "single" else CS.per_joint_classes
 
     def design(n_joints):
@@ -78,8 +79,7 @@ def refine_run(refiner, task, row, record, steps):
 
 
 def optimiser_config(settings, seed):
-    from pkmjax import optimise
-    return optimise.OptimiserConfig(method=settings["optimiser"],
+    return OptimiserConfig(method=settings["optimiser"],
                                     population_size=settings["particles"],
                                     generations=settings["generations"], seed=seed,
                                     swarms=settings.get("swarms", 1))
@@ -116,7 +116,7 @@ class BackgroundCompiler:
 
     @staticmethod
     def _compile(fitness, tasks, settings):
-        from pkmjax import optimise
+        from pkmjax.optim import optimise
         t0 = time.perf_counter()
         for task in tasks:
             optimise.compile_generation(fitness, optimiser_config(settings, 0), fitness.n_dims,
@@ -154,9 +154,10 @@ def seed_designs(settings, robot, angle, n_dims):
 def one_run(fitness, task, robot, angle, rep, settings, log=print):
     """Optimise one (robot, tilt, repetition); returns (csv row, run record)."""
     import jax
-    from pkmjax import optimise
-    from pkmjax.fitness import VALID_BELOW
-    from pkmjax.trajectory import max_tilt_deg
+
+    from pkmjax.optim import optimise
+    from pkmjax.synthesis.types import VALID_BELOW
+    from pkmjax.task.trajectory import max_tilt_deg
     seed = run_seed(settings["seed"], robot, angle, rep)
     cfg = optimiser_config(settings, seed)
     t0, c0 = time.perf_counter(), time.process_time()

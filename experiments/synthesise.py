@@ -9,7 +9,7 @@ The file (see ``examples/``) has the tables ``[robot]`` (leg chain from the cata
 ``[robot.chain]`` with an MDH table, couplings, free entries and bounds, mass model),
 ``[task]`` (tilt angle or corner poses, sample time), ``[objectives]`` (name = weight),
 ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
-fields of :class:`pkmjax.collision.CollisionModel`, e.g. ``clearance``,
+fields of :class:`pkmjax.collision.capsules.CollisionModel`, e.g. ``clearance``,
 ``installation_box``, ``obstacle_capsules``; ``enabled = false`` turns the collision
 stages off; without the table: self-collision checks with the tubes' radius).  Every
 malformed entry
@@ -31,8 +31,8 @@ import os
 import time
 from pathlib import Path
 
-from experiments.study_io import (atomic_write, check_study, read_results, run_command,
-                                  write_results)
+from experiments.study_io import atomic_write, check_study, read_results, run_command, write_results
+from pkmjax.optim.config import OptimiserConfig
 
 TABLES = {"robot", "task", "objectives", "limits", "optimiser", "collision"}
 ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", "r_base",
@@ -82,11 +82,14 @@ def _check_keys(path, table, d, allowed):
 def build_problem(path: Path, cfg: dict, ts_override=None):
     """(Problem, settings dict) from a parsed file; ConfigError for malformed entries."""
     import numpy as np
-    from pkmjax import design, mass, robot as R
-    from pkmjax.fitness import make_task, placement
-    from pkmjax.problem import Problem
-    from pkmjax.scenario import get_scenario
-    from pkmjax.trajectory import cube_corners
+
+    from pkmjax.model import mass
+    from pkmjax.model import robot as R
+    from pkmjax.synthesis import design
+    from pkmjax.synthesis.problem import Problem
+    from pkmjax.task.scenario import get_scenario
+    from pkmjax.task.tasks import make_task, placement
+    from pkmjax.task.trajectory import cube_corners
 
     rob = cfg["robot"]
     _check_keys(path, "robot", rob, ROBOT_KEYS)
@@ -150,7 +153,7 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     enabled = coll.pop("enabled", True)
     if not isinstance(enabled, bool):
         raise ConfigError(f"{path}: [collision] enabled must be true or false")
-    from pkmjax.collision import collision_model
+    from pkmjax.collision.capsules import collision_model
     coll = wrap("[collision]", lambda: collision_model(**coll)) if enabled else None
     space = wrap("[robot]", lambda: design.DesignSpace.create(
         chain, reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
@@ -168,7 +171,6 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
 
 
 def optimiser_settings(path, cfg, a):
-    from pkmjax import optimise
     o = dict(method="pso", particles=100, generations=30, seed=0, repetitions=1)
     oc = cfg.get("optimiser", {})
     _check_keys(path, "optimiser", oc, OPTIMISER_KEYS)
@@ -181,7 +183,7 @@ def optimiser_settings(path, cfg, a):
     if not (isinstance(o["repetitions"], int) and o["repetitions"] >= 1):
         raise ConfigError(f"{path}: [optimiser] repetitions must be an int >= 1")
     try:
-        optimise.OptimiserConfig(method=o["method"], population_size=o["particles"],
+        OptimiserConfig(method=o["method"], population_size=o["particles"],
                                  generations=o["generations"], seed=o["seed"])
     except (ValueError, TypeError) as e:
         raise ConfigError(f"{path}: [optimiser]: {e}") from None
@@ -220,9 +222,10 @@ def one_repetition(problem, opt: dict, rep: int):
     """Optimise repetition ``rep`` of ``problem`` with the optimiser settings ``opt`` (as
     :func:`optimiser_settings`); returns (csv row, run record)."""
     import numpy as np
-    from pkmjax import optimise
+
+    from pkmjax.optim import optimise
     seed = repetition_seed(opt, rep)
-    cfg_o = optimise.OptimiserConfig(method=opt["method"], population_size=opt["particles"],
+    cfg_o = OptimiserConfig(method=opt["method"], population_size=opt["particles"],
                                      generations=opt["generations"], seed=seed)
     t0 = time.perf_counter()
     every = max(1, opt["generations"] // 5)
@@ -272,7 +275,7 @@ def main(argv=None):
         jobs = auto_jobs(len(todo))
     # one CPU device per core (the generation is sharded over them), cores / jobs per process
     init_jax(a.cache_dir, jobs=jobs)
-    from pkmjax.objectives import OBJECTIVES
+    from pkmjax.synthesis.objectives import OBJECTIVES
 
     problem, settings = build_problem(path, cfg, a.ts)
     settings["optimiser"] = opt

@@ -43,8 +43,18 @@ import time
 from pathlib import Path
 
 from experiments.study_io import atomic_write, check_study, read_results
-from experiments.sweep_run import (ROBOT_KEYS, BackgroundCompiler, all_runs, design_space,
-                                   one_run, refine_run, run_key, write_results)
+from experiments.sweep_run import (
+    ROBOT_KEYS,
+    BackgroundCompiler,
+    all_runs,
+    design_space,
+    one_run,
+    refine_run,
+    run_key,
+    write_results,
+)
+from pkmjax.optim.config import OptimiserConfig
+from pkmjax.task.tasks import make_task
 
 DEFAULT_ANGLES = (0, 10, 20, 30, 45, 60, 75, 90)
 # The quick study (make run): every robot at tilt 0 with nearly the paper's swarm budget on a
@@ -73,11 +83,11 @@ def parse_args(argv=None):
     p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
     p.add_argument("--collision", action="store_true",
                    help="add the collision stages (self-collision of capsules along the links, "
-                        "pkmjax.collision) to the published ladder")
+                        "pkmjax.collision.capsules) to the published ladder")
     p.add_argument("--sections", choices=("fixed", "nested", "joint"), default="fixed",
                    help="link tubes: fixed (the scenario's tube, as published), nested (every "
                         "design reaching the stress stage gets its best tubes, "
-                        "pkmjax.cross_section) or joint (the tubes are design variables)")
+                        "pkmjax.sections.tubes) or joint (the tubes are design variables)")
     p.add_argument("--section-classes", choices=("single", "per-joint"), default="single",
                    help="nested or joint sections: one tube for all links, or one per joint")
     p.add_argument("--section-objective", choices=("energy", "mass"), default="energy",
@@ -97,7 +107,7 @@ def parse_args(argv=None):
     p.add_argument("--quick", action="store_true",
                    help="small study for a smoke run: " + ", ".join(f"{k}={v}" for k, v in QUICK.items()))
     p.add_argument("--refine", type=int, default=0, metavar="STEPS",
-                   help="refine each run's best design with STEPS gradient steps (pkmjax.refine)")
+                   help="refine each run's best design with STEPS gradient steps (pkmjax.synthesis.refine)")
     p.add_argument("--shard", default=None, metavar="I/N",
                    help="run only part I of N (0 <= I < N) into OUT/shard_I_of_N")
     p.add_argument("--merge-from", nargs="+", default=None, metavar="DIR",
@@ -124,8 +134,8 @@ def parse_args(argv=None):
 
 
 def validate(a):
-    from pkmjax import paper, optimise
-    from pkmjax.scenario import get_scenario
+    from pkmjax import paper
+    from pkmjax.task.scenario import get_scenario
     a.robots = [paper.robot_spec(r).key for r in a.robots]  # raises with close matches
     get_scenario(a.scenario)
     for ang in a.angles:
@@ -159,7 +169,7 @@ def validate(a):
             raise ValueError("--shard and --merge exclude each other: run the parts with "
                              "--shard I/N, then merge them once with --merge")
     # raises for unknown optimisers and too small swarms, with the method's minimum
-    optimise.OptimiserConfig(method=a.optimiser, population_size=a.particles,
+    OptimiserConfig(method=a.optimiser, population_size=a.particles,
                              generations=a.generations, seed=0, swarms=a.swarms)
 
 
@@ -264,7 +274,7 @@ def main(argv=None):
     from experiments.study_io import init_jax
     # one CPU device per core (the generation is sharded over them), cores / jobs per process
     init_jax(a.cache_dir, jobs=a.jobs)
-    from pkmjax import fitness as F
+    from pkmjax.synthesis import fitness as F
 
     settings = study_settings(a)
     study_out = Path(a.out)
@@ -299,7 +309,7 @@ def main(argv=None):
     tasks = {}
     for (rob, angle, _) in todo:
         if angle not in tasks:
-            tasks[angle] = F.make_task(angle, settings["scenario"], ts=settings["ts"])
+            tasks[angle] = make_task(angle, settings["scenario"], ts=settings["ts"])
     position = {run_key(*r): i for i, r in enumerate(runs)}
 
     def store(robot, angle, rep, row, record):
@@ -339,8 +349,10 @@ def main(argv=None):
             fitness = fitnesses[robot]
             refiner = None
             if a.refine:
-                from pkmjax.refine import make_refiner
-                refiner = make_refiner(robot, settings["scenario"])
+                from pkmjax.synthesis.refine import make_refiner
+                from pkmjax import paper
+                refiner = make_refiner(paper.design_space(robot, settings["scenario"]),
+                                       settings["scenario"])
             for (_, angle, rep) in mine:
                 row, record = one_run(fitness, tasks[angle], robot, angle, rep, settings)
                 if refiner is not None:

@@ -1,59 +1,71 @@
 """pkmjax: dimensional synthesis of parallel robots in JAX.
 
 Importing pkmjax enables float64 (``jax_enable_x64``), the default of every entry point; the
-kernels are dtype-generic, so a robot cast with :func:`pkmjax.robot.astype` to float32 runs in
-float32 (e.g. on accelerators).  It changes no environment variable.  On AVX-512 hosts, call
-:func:`pkmjax.cap_cpu_isa` before the first JAX computation (the command-line tools do): it
-caps XLA's CPU instruction set at AVX2, where XLA's AVX-512 elementwise loops run about 2x
-slower.
-"""
-from .compile import cap_cpu_isa, jit
+kernels are dtype-generic, so a robot cast with :func:`pkmjax.model.robot.astype` to float32
+runs in float32 (e.g. on accelerators).  It changes no environment variable.  On AVX-512
+hosts, call :func:`pkmjax.cap_cpu_isa` before the first JAX computation (the command-line
+tools do): it caps XLA's CPU instruction set at AVX2, where XLA's AVX-512 elementwise loops
+run about 2x slower.
 
+The subpackages follow the layers, each importing only those below it (``tests/test_layers.py``):
+
+- :mod:`pkmjax.backend` (compilation, devices, messages) and :mod:`pkmjax.math`
+  (structure-of-arrays algebra, unrolled LU, rotations, singular values);
+- :mod:`pkmjax.model`: the robot (leg chains, couplings, mass model);
+- :mod:`pkmjax.kinematics`: leg kinematics, the full kinematic constraints, pose and
+  trajectory IK;
+- :mod:`pkmjax.dynamics` (RNEA, unified inverse dynamics, regressor) and
+  :mod:`pkmjax.collision` (capsules, distances);
+- :mod:`pkmjax.sections`: link tubes (cross-section design, catalogue, materials);
+- :mod:`pkmjax.task`: trajectories, tasks, scenarios;
+- :mod:`pkmjax.synthesis`: design spaces, the fitness ladder, objectives, problems,
+  gradient refinement;
+- :mod:`pkmjax.optim`: PSO, CMA-ES, NSGA-II, MOPSO and their driver (needs only backend);
+- :mod:`pkmjax.io` (MJCF export, synthesis files, study files), :mod:`pkmjax.paper` (the
+  paper's four robots, the tilt sweep) and :mod:`pkmjax.viz` (figures) on top.
+
+The top level holds the names of the workflow; everything else has one path, in its module.
+"""
 import jax  # noqa: E402
+
+from pkmjax.backend.compile import cap_cpu_isa, jit
 
 jax.config.update("jax_enable_x64", True)
 
-from . import (  # noqa: E402
-    soa, linalg, singular, leg_kinematics, kinematics, ik, ik_trajectory, mass, leg_dynamics, dynamics,
-    regressor, cross_section, section_sensitivity, tube_catalogue,
+from pkmjax import (  # noqa: E402
+    backend,
+    collision,
+    dynamics,
+    io,
+    kinematics,
+    math,
+    model,
+    optim,
+    paper,
+    sections,
+    synthesis,
+    task,
 )
-from .robot import (  # noqa: E402
-    LegChain, ParallelRobot, make_robot, with_inertia, stack_robots, index_robot, astype,
-    base_circular, base_pairwise_pyramid, platform_circular, platform_pairwise, frames_from_list,
-    euler_xyz, LEG_CHAINS,
-)
-from .kinematics import (  # noqa: E402
-    leg_forward_kinematics, leg_geometric_jacobian, constraints, constraint_jacobians,
-    full_inverse_jacobian, inverse_jacobian, joint_velocities, joint_accelerations,
-    inverse_jacobian_dot_xd,
-)
-from .ik import IKSettings, pose_ik  # noqa: E402
-from .ik_trajectory import trajectory_ik  # noqa: E402
+from pkmjax.collision.capsules import CollisionModel  # noqa: E402
+from pkmjax.io.mjcf import to_mjcf, write_mjcf  # noqa: E402
+from pkmjax.model.robot import LegChain, ParallelRobot, make_robot  # noqa: E402
+from pkmjax.optim.config import OptimiserConfig  # noqa: E402
+from pkmjax.optim.multiobjective import MOConfig  # noqa: E402
+from pkmjax.synthesis.design import DesignSpace  # noqa: E402
+from pkmjax.synthesis.problem import Problem, Report  # noqa: E402
+from pkmjax.synthesis.types import FitnessSettings  # noqa: E402
+from pkmjax.task.tasks import Task, make_task  # noqa: E402
 
 __version__ = "0.1.0"
 
-from .design import DesignSpace, LEG_CATALOGUE  # noqa: E402
-from .objectives import OBJECTIVES  # noqa: E402
-from .fitness import Task, make_task, FitnessSettings, default_limits  # noqa: E402
-from .problem import Problem, Report  # noqa: E402
-from . import couplings, distance, collision, export, multiobjective, optimise, pareto  # noqa: E402
-from .collision import CollisionModel  # noqa: E402
-
 __all__ = [
-    # configuration
+    # compilation
     "cap_cpu_isa", "jit",
-    # modules, in pipeline order
-    "soa", "linalg", "singular", "leg_kinematics", "kinematics", "ik", "ik_trajectory", "mass", "leg_dynamics",
-    "dynamics", "regressor", "cross_section", "section_sensitivity", "tube_catalogue", "couplings", "distance", "collision", "export", "optimise", "pareto", "multiobjective",
-    # the robot model
-    "LegChain", "ParallelRobot", "make_robot", "with_inertia", "stack_robots", "index_robot",
-    "astype", "base_circular", "base_pairwise_pyramid", "platform_circular",
-    "platform_pairwise", "frames_from_list", "euler_xyz", "LEG_CHAINS",
-    # kinematics and inverse kinematics
-    "leg_forward_kinematics", "leg_geometric_jacobian", "constraints", "constraint_jacobians",
-    "full_inverse_jacobian", "inverse_jacobian", "joint_velocities", "joint_accelerations",
-    "inverse_jacobian_dot_xd", "IKSettings", "pose_ik", "trajectory_ik",
-    # synthesis
-    "DesignSpace", "LEG_CATALOGUE", "OBJECTIVES", "Task", "make_task", "FitnessSettings",
-    "default_limits", "Problem", "Report", "CollisionModel",
+    # the subpackages, in layer order (pkmjax.viz, which imports matplotlib, on request)
+    "backend", "math", "model", "kinematics", "dynamics", "collision", "sections", "task",
+    "synthesis", "optim", "io", "paper",
+    # the workflow
+    "LegChain", "ParallelRobot", "make_robot", "CollisionModel", "Task", "make_task",
+    "FitnessSettings", "DesignSpace", "Problem", "Report", "OptimiserConfig", "MOConfig",
+    "to_mjcf", "write_mjcf",
 ]

@@ -3,7 +3,7 @@ import os
 
 import pkmjax
 
-pkmjax.cap_cpu_isa()  # before any computation: XLA reads XLA_FLAGS then (pkmjax.compile)
+pkmjax.cap_cpu_isa()  # before any computation: XLA reads XLA_FLAGS then (pkmjax.backend.compile)
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
@@ -52,7 +52,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import pkmjax as pk  # noqa: E402
-from pkmjax import robot as R  # noqa: E402
+from pkmjax.model import robot as R  # noqa: E402
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -85,7 +85,7 @@ def random_chain(rng, types="RRRRRR", name="rand"):
 
 
 # joint types that differ between legs at joints 0, 1 and 3: the kernels then take the
-# masked (mixed) path of pkmjax.kinematics.joint_kind_mix for those joints
+# masked (mixed) path of pkmjax.kinematics.closure.joint_kind_mix for those joints
 MIXED_LEGS = ("RRRRRR", "PRRPRR", "RRRRRR", "PRRPRR", "RPRRRR", "RRRRRR")
 
 
@@ -108,17 +108,17 @@ def ups_robot(r_base=1.0, r_plf=0.5, inertia=True, seed=0):
     The platform pairs sit 60 deg from the base pairs and each leg goes to the nearest point of
     the neighbouring pair (base and platform hexagons similar and equally oriented would make
     the platform architecturally singular)."""
-    base = R.base_pairwise_pyramid(r_base, 0.3 * r_base, 0.0)
-    ppos, prot = R.platform_pairwise(r_plf, 0.3 * r_plf)
-    ppos = np.roll(np.asarray(ppos) @ np.asarray(R.rotz(np.pi / 3)).T, 1, axis=0)
+    base = pk.model.couplings.base_pairwise_pyramid(r_base, 0.3 * r_base, 0.0)
+    ppos, prot = pk.model.couplings.platform_pairwise(r_plf, 0.3 * r_plf)
+    ppos = np.roll(np.asarray(ppos) @ np.asarray(pk.math.rotations.rotz(np.pi / 3)).T, 1, axis=0)
     plf = (ppos, prot)
     qmin = np.tile([-np.pi, -np.pi, 0.3, -np.pi, -np.pi, -np.pi], (6, 1))
     qmax = np.tile([np.pi, np.pi, 3.0, np.pi, np.pi, np.pi], (6, 1))
-    rob = pk.make_robot(R.leg_UPS(), base, plf, actuated=2, q_min=qmin, q_max=qmax)
+    rob = R.make_robot(R.leg_UPS(), base, plf, actuated=2, q_min=qmin, q_max=qmax)
     if inertia:
         rng = np.random.default_rng(seed)
         lm, lc, li = random_inertia(rng, 6, 6)
-        rob = pk.with_inertia(rob, lm, lc, li, 4.0, np.array([0.01, -0.02, 0.05]),
+        rob = R.with_inertia(rob, lm, lc, li, 4.0, np.array([0.01, -0.02, 0.05]),
                               np.diag([0.1, 0.12, 0.2]))
     return rob
 
@@ -166,7 +166,7 @@ def energy_oracle(robot):
 
     def energy(q, qd, x, xd):
         def pos(q):
-            Rl, pl = pk.leg_forward_kinematics(robot, q)
+            Rl, pl = pk.kinematics.legs.leg_forward_kinematics(robot, q)
             Rw = robot.world_rot @ Rl
             c = pl + jnp.einsum("mnij,mnj->mni", Rl, robot.link_com)
             return Rw, c @ robot.world_rot.T + robot.world_pos
@@ -178,7 +178,7 @@ def energy_oracle(robot):
         pe = -jnp.sum(robot.link_mass * jnp.einsum("i,mni->mn", robot.gravity, c))
 
         def ppos(x):
-            RP = pk.euler_xyz(x[3:]) @ robot.ee_rot.T
+            RP = pk.math.rotations.euler_xyz(x[3:]) @ robot.ee_rot.T
             return RP, x[:3] - RP @ robot.ee_pos + RP @ robot.plf_com
         (RP, cP), (dRP, dcP) = jax.jvp(ppos, (x,), (xd,))
         wp = vee(dRP @ RP.T)

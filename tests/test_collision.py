@@ -5,14 +5,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax import collision as C
-from pkmjax import design, paper
-from pkmjax import distance as D
-from pkmjax.fitness import make_design_evaluator, make_task, placement
-from pkmjax.ladder import COLLISION_STAGES, STAGE_NAMES, ladder_rows, stage_range
-from pkmjax.problem import Problem
-from pkmjax.robot import euler_xyz
-from pkmjax.trajectory import cube_corners
+from pkmjax import paper
+from pkmjax.collision import capsules as C
+from pkmjax.collision import distance as D
+from pkmjax.math.rotations import euler_xyz
+from pkmjax.synthesis import design
+from pkmjax.synthesis.fitness import make_design_evaluator
+from pkmjax.synthesis.ladder import COLLISION_STAGES, STAGE_NAMES, ladder_rows, stage_range
+from pkmjax.synthesis.problem import Problem
+from pkmjax.task.tasks import make_task, placement
+from pkmjax.task.trajectory import cube_corners
 
 V = lambda a: tuple(jnp.asarray(a, jnp.float64)[..., k] for k in range(3))
 
@@ -343,4 +345,4 @@ def test_collision_distance_vs_dense_sampling(ups):
 
 def test_collision_distance_objective_needs_a_model():
     with pytest.raises(ValueError, match="collision model"):
-        Problem("III", objectives="collision_distance")
+        Problem(paper.design_space("III"), objectives="collision_distance")

@@ -1,21 +1,23 @@
 """pkmjax.jit: XLA fusion off on the CPU (see pkmjax/compile.py), same numbers as jax.jit."""
 import gc
 import os
+import re
 import subprocess
 import sys
-import re
 from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import map_count, random_chain
 
 import pkmjax as pk
-from pkmjax import compile as C, kinematics as K, soa as S
-from pkmjax.compile import _cpu_flags, cap_cpu_isa
-from pkmjax.sensitivity import newton_polish
-from conftest import map_count, random_chain
+from pkmjax.backend import compile as C
+from pkmjax.backend.compile import _cpu_flags, cap_cpu_isa
+from pkmjax.kinematics import closure as K
+from pkmjax.math import soa as S
+from pkmjax.synthesis.sensitivity import newton_polish
 
 
 @pytest.fixture(scope="module")
@@ -24,11 +26,11 @@ def problem():
     # order in which the test files run (and the round-off bound below holds for this one)
     rng = np.random.default_rng(2020)
     chain = random_chain(rng)
-    robot = pk.make_robot(chain, pk.base_circular(0.5), pk.platform_circular(0.2))
+    robot = pk.make_robot(chain, pk.model.couplings.base_circular(0.5), pk.model.couplings.platform_circular(0.2))
     q = jnp.asarray(rng.uniform(-1, 1, (40, 6, 6)))
     x = jnp.asarray(np.c_[rng.normal(0, 0.1, (40, 3)) + [0, 0, 0.6], rng.normal(0, 0.2, (40, 3))])
     # two Newton steps on the constraints: a long unrolled elementwise DAG like the kernels
-    f = lambda q, x: S.to_last(newton_polish(K.leg_params(robot), K.platform_params(robot),
+    f = lambda q, x: S.to_last(newton_polish(pk.kinematics.legs.leg_params(robot), K.platform_params(robot),
                                              S.from_last(q), S.from_last(x), steps=2)[0])
     f.robot = robot
     return f, q, x
@@ -44,15 +46,15 @@ def test_cpu_programs_compile_without_fusion(problem, monkeypatch):
     n_fusions = lambda j: len(re.findall(r"^%fused_computation", j.lower(q, x).compile().as_text(),
                                          re.M))
     assert n_fusions(jax.jit(f)) > 0  # the check below can fail: XLA fuses this program by default
-    assert n_fusions(pk.jit(f)) == 0
+    assert n_fusions(C.jit(f)) == 0
     monkeypatch.setenv("PKMJAX_XLA_FUSION", "1")
     assert C.compiler_options() == {}
-    assert n_fusions(pk.jit(f)) > 0
+    assert n_fusions(C.jit(f)) > 0
 
 
 def test_same_numbers_as_jax_jit(problem):
     f, q, x = problem
-    a, b = pk.jit(f)(q, x), jax.jit(f)(q, x)
+    a, b = C.jit(f)(q, x), jax.jit(f)(q, x)
     ok = np.isfinite(np.asarray(b))
     assert ok.mean() > 0.5
     # the programs differ only in how XLA groups and orders the floating-point operations;
@@ -70,17 +72,17 @@ def test_same_numbers_as_jax_jit(problem):
     assert well.mean() > 0.5
     np.testing.assert_allclose(a[well], b[well], rtol=1e-10, atol=1e-10)
     # the constraint residual itself (no solve) agrees to round-off
-    lp, pp = K.leg_params(f.robot), K.platform_params(f.robot)
+    lp, pp = pk.kinematics.legs.leg_params(f.robot), K.platform_params(f.robot)
     res = lambda q, x: jnp.stack(K.constraint_residual_soa(lp, pp, S.from_last(q), S.from_last(x)), -1)
-    np.testing.assert_allclose(pk.jit(res)(q, x), jax.jit(res)(q, x), rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(C.jit(res)(q, x), jax.jit(res)(q, x), rtol=1e-12, atol=1e-13)
 
 
 def test_decorator_forms_and_static_arguments():
-    @pk.jit
+    @C.jit
     def square(v):
         return v * v
 
-    @partial(pk.jit, static_argnames=("power",))
+    @partial(C.jit, static_argnames=("power",))
     def pw(v, power):
         return v ** power
 
@@ -89,33 +91,33 @@ def test_decorator_forms_and_static_arguments():
     np.testing.assert_array_equal(pw(v, power=3), v ** 3)
     assert square.__name__ == "square"
     with pytest.raises(TypeError, match="compiler_options"):
-        pk.jit(square, compiler_options={})
+        C.jit(square, compiler_options={})
 
 
 def test_optimiser_step_with_and_without_fusion_agree():
     """OptimiserConfig.xla_fusion picks the compiled program, not the numbers."""
-    from pkmjax import optimise
+    from pkmjax.optim import optimise
 
     def sphere(pop):
         return jnp.sum((pop - 0.3) ** 2, axis=-1), {}
 
-    runs = {f: optimise.run_scan(sphere, 3, optimise.OptimiserConfig(
+    runs = {f: optimise.run_scan(sphere, 3, pk.OptimiserConfig(
         population_size=8, generations=3, seed=1, xla_fusion=f)) for f in (False, True)}
     np.testing.assert_allclose(np.asarray(runs[False].best_x), np.asarray(runs[True].best_x),
                                rtol=1e-12)
     with pytest.raises(ValueError, match="xla_fusion"):
-        optimise.OptimiserConfig(xla_fusion="yes")
+        pk.OptimiserConfig(xla_fusion="yes")
 
 
 def test_usable_under_other_transformations():
     """A pk.jit function called under grad, vmap or an outer jit is a nested jit (JAX refuses
     compiler options there): it must still work and give jax.jit's numbers."""
-    f = pk.jit(lambda v: jnp.sum(jnp.sin(v) * v))
+    f = C.jit(lambda v: jnp.sum(jnp.sin(v) * v))
     v = jnp.linspace(0.0, 1.0, 5)
     expect = jnp.sin(v) + v * jnp.cos(v)
     np.testing.assert_allclose(jax.grad(f)(v), expect, rtol=1e-12)
     np.testing.assert_allclose(jax.jit(jax.grad(f))(v), expect, rtol=1e-12)
-    np.testing.assert_allclose(pk.jit(lambda w: jax.grad(f)(w))(v), expect, rtol=1e-12)
+    np.testing.assert_allclose(C.jit(lambda w: jax.grad(f)(w))(v), expect, rtol=1e-12)
     np.testing.assert_allclose(jax.vmap(f)(jnp.stack([v, 2 * v])),
                                [f(v), f(2 * v)], rtol=1e-12)
 
@@ -192,7 +194,7 @@ def test_ynn_option_opt_in_where_xla_accepts_it(monkeypatch):
 def test_use_cpu_cores_forces_one_device_per_core(monkeypatch):
     """cores // jobs devices through XLA_FLAGS; an existing device count and
     PKMJAX_CPU_DEVICES win; one device adds nothing; bad values raise."""
-    from pkmjax import compile as C
+    from pkmjax.backend import compile as C
     monkeypatch.setattr(C, "cpu_cores", lambda: 4)
     env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
     assert C.use_cpu_cores(1, env) == 4
@@ -215,7 +217,7 @@ def test_use_cpu_cores_forces_one_device_per_core(monkeypatch):
 def test_auto_devices_shard_only_over_several_cpu_devices():
     """devices='auto' (the optimiser's default) is unsharded on this one-device test process;
     None and ints pass through."""
-    from pkmjax.sharding import resolve_devices
+    from pkmjax.backend.sharding import resolve_devices
     expected = jax.local_device_count() if jax.local_device_count() > 1 else None
     assert resolve_devices("auto") == expected
     assert resolve_devices(None) is None and resolve_devices(3) == 3
@@ -224,8 +226,8 @@ def test_auto_devices_shard_only_over_several_cpu_devices():
 def test_import_starts_no_backend():
     """`import pkmjax` (and its modules' imports: evosax, optax) computes nothing, so that
     cap_cpu_isa and use_cpu_cores called after it still reach XLA."""
-    code = ("import pkmjax, pkmjax.optimise, pkmjax.fitness\n"
-            "from pkmjax.compile import _backends_initialised, use_cpu_cores\n"
+    code = ("import pkmjax, pkmjax.optim.optimise, pkmjax.synthesis.fitness\n"
+            "from pkmjax.backend.compile import _backends_initialised, use_cpu_cores\n"
             "assert not _backends_initialised()\n"
             "import os; os.environ['PKMJAX_CPU_DEVICES'] = '2'; use_cpu_cores()\n"
             "import jax; assert len(jax.devices()) == 2, jax.devices()\n")

@@ -5,11 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax import couplings as C
 from pkmjax import paper
-from pkmjax.design import LEG_CATALOGUE, DesignSpace
-from pkmjax.objectives import objective_weights
-from pkmjax.problem import Problem
+from pkmjax.model import couplings as C
+from pkmjax.synthesis.design import LEG_CATALOGUE, DesignSpace
+from pkmjax.synthesis.objectives import objective_weights
+from pkmjax.synthesis.problem import Problem
 
 R0, D, ALPHA = 1.3, 0.4, 0.7
 
@@ -141,10 +141,10 @@ def test_bad_objective_input():
     with pytest.raises(ValueError, match=r"weight must be a number > 0"):
         objective_weights({"energy": -1.0})
     with pytest.raises(ValueError, match=r"objective: unknown name 'enrgy'"):
-        Problem("III", objectives={"enrgy": 1.0})
+        Problem(paper.design_space("III"), objectives={"enrgy": 1.0})
     with pytest.raises(ValueError, match=r"objective: unknown name 'masss'"):
-        Problem("III", limits={"masss": 10.0})
+        Problem(paper.design_space("III"), limits={"masss": 10.0})
     with pytest.raises(ValueError, match=r"limit 'mass': give a finite number > 0"):
-        Problem("III", limits={"mass": float("nan")})
+        Problem(paper.design_space("III"), limits={"mass": float("nan")})
     with pytest.raises(ValueError, match=r"design must have shape \(12,\)"):
-        Problem("III").evaluate(np.zeros(5))
+        Problem(paper.design_space("III")).evaluate(np.zeros(5))

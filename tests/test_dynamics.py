@@ -4,12 +4,23 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import (
+    MIXED_LEGS,
+    UPS_HOME,
+    energy_rate,
+    leg_types,
+    pin_leg_model,
+    random_chain,
+    random_inertia,
+    ups_robot,
+)
 
 import pkmjax as pk
-from pkmjax import dynamics as D, fitness as F, mass, paper
-from pkmjax import robot as R
-from conftest import (MIXED_LEGS, UPS_HOME, energy_rate, leg_types,
-                      pin_leg_model, random_chain, random_inertia, ups_robot)
+from pkmjax import paper
+from pkmjax.dynamics import unified as D
+from pkmjax.model import mass
+from pkmjax.model import robot as R
+from pkmjax.synthesis import fitness as F
 
 
 @pytest.mark.parametrize("types", ["RRRRRR", "PRRRRR", "RRPRRR", MIXED_LEGS])
@@ -17,11 +28,11 @@ def test_leg_rnea_matches_pinocchio(rng, types):
     import pinocchio as pin
     legs = [random_chain(rng, t, f"l{i}") for i, t in enumerate(leg_types(types))]
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    robot = pk.make_robot(legs, base, base)
-    robot = pk.with_inertia(robot, *random_inertia(rng, 6, 6), 1.0, np.zeros(3), np.eye(3))
+    robot = R.make_robot(legs, base, base)
+    robot = R.with_inertia(robot, *random_inertia(rng, 6, 6), 1.0, np.zeros(3), np.eye(3))
     q, qd, qdd = (rng.uniform(-2, 2, (6, 6)) for _ in range(3))
-    tau, f, mo = D.leg_rnea(robot, q, qd, qdd)
-    rot, _ = pk.leg_forward_kinematics(robot, q)
+    tau, f, mo = pk.dynamics.rnea.leg_rnea(robot, q, qd, qdd)
+    rot, _ = pk.kinematics.legs.leg_forward_kinematics(robot, q)
     for leg in range(6):
         model = pin_leg_model(robot, leg)
         data = model.createData()
@@ -36,7 +47,7 @@ def test_leg_rnea_matches_pinocchio(rng, types):
 def test_tube_inertia_matches_numerical_integration():
     mm = mass.PUBLISHED
     leg = R.leg_S6RRRRRR10(alpha=(0.3, -1.0, 0.5), a=(0.2, 0.4, 0.1, 0.05, 0.02), d=(0.1, -0.3, 0.2, 0.07))
-    robot = pk.make_robot(leg, R.base_circular(1.0), R.platform_circular(0.3))
+    robot = R.make_robot(leg, pk.model.couplings.base_circular(1.0), pk.model.couplings.platform_circular(0.3))
     m, com, inertia = mass.tube_inertia(robot, mm)
     Ro, Ri = mm.tube_diameter / 2, mm.tube_diameter / 2 - mm.tube_wall
     off = np.asarray(mass.link_offsets(robot))[0, 1]  # link 2
@@ -72,9 +83,9 @@ def test_platform_disk_and_payload():
 
 def _ups_on_reference(max_angle=10.0, ts=0.01):
     robot = ups_robot().replace(world_pos=jnp.array([0.65, 0.35, -1.2]))
-    task = F.make_task(max_angle, ts=ts)
-    q0 = pk.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
-    tr = pk.jit(pk.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0, task.dt)
+    task = pk.make_task(max_angle, ts=ts)
+    q0 = pk.kinematics.ik.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
+    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0, task.dt)
     assert int(tr.first_failure) == task.n_samples
     return robot, task, tr
 
@@ -109,7 +120,7 @@ def test_every_body_satisfies_newton_euler(ups_case):
     g = robot.gravity
 
     def com_and_rot(qq):
-        Rl, pl = pk.leg_forward_kinematics(robot, qq)
+        Rl, pl = pk.kinematics.legs.leg_forward_kinematics(robot, qq)
         return pl + jnp.einsum("...mnij,...mnj->...mni", Rl, robot.link_com), Rl, pl
 
     def vel(qq, qqd):
@@ -137,7 +148,7 @@ def test_every_body_satisfies_newton_euler(ups_case):
     mom = jm + m_child + jnp.cross(p_child - pl, f_child) - jnp.cross(c - pl, F_in)
     np.testing.assert_allclose(mom, N_in, atol=1e-8)
     # the platform: legs push with -w_B; Newton's law for platform + payload
-    cP = lambda xx: xx[:3] + pk.euler_xyz(xx[3:]) @ robot.plf_com
+    cP = lambda xx: xx[:3] + pk.math.rotations.euler_xyz(xx[3:]) @ robot.plf_com
     aP = jax.vmap(lambda a, b, cc: jax.jvp(lambda u, v: jax.jvp(cP, (u,), (v,))[1], (a, b), (b, cc))[1])(x, xd, xdd)
     np.testing.assert_allclose(-fB.sum(-2), robot.plf_mass * (aP - g), atol=1e-8)
 
@@ -149,13 +160,13 @@ def test_statics_coupling_wrenches_carry_the_platform():
     robot = robot.replace(link_mass=robot.link_mass.at[:, 3:].set(0.0),
                           link_inertia=robot.link_inertia.at[:, 3:].set(0.0))
     x = jnp.array([0.02, -0.03, 1.0, 0.1, -0.05, 0.2])
-    q = pk.pose_ik(robot, x, UPS_HOME).q
+    q = pk.kinematics.ik.pose_ik(robot, x, UPS_HOME).q
     z = jnp.zeros_like(q)
     dyn = D.inverse_dynamics(robot, q, z, z, x, jnp.zeros(6), jnp.zeros(6))
     fB, mB = dyn.w_B[:, :3], dyn.w_B[:, 3:]
     # platform equilibrium: sum of leg forces on it (-fB) plus weight = 0; moments about the com
     np.testing.assert_allclose(fB.sum(0), robot.plf_mass * robot.gravity, atol=1e-9)
-    RP = pk.euler_xyz(x[3:])
+    RP = pk.math.rotations.euler_xyz(x[3:])
     com = x[:3] + RP @ robot.plf_com
     rB = x[:3] + robot.plf_pos @ RP.T
     np.testing.assert_allclose((mB + jnp.cross(rB - com, fB)).sum(0), jnp.zeros(3), atol=1e-9)
@@ -182,15 +193,15 @@ def test_energy_integration_against_numpy():
                                np.trapezoid(np.maximum(p, 0), dx=dt) + np.trapezoid(np.maximum(-p, 0), dx=dt))
 
 
-_corner_ik = pk.jit(lambda r, c, k: F.corner_ik(r, c, k, F.FitnessSettings(), F.default_limits()))
-_traj_ik = pk.jit(pk.trajectory_ik, static_argnums=(5,))
+_corner_ik = pk.jit(lambda r, c, k: pk.synthesis.stages.corner_ik(r, c, k, pk.FitnessSettings(), pk.synthesis.settings.default_limits()))
+_traj_ik = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
 
 
 @pytest.mark.parametrize("name", ["I", "II", "III", "IV"])
 def test_power_balance_paper_robots_on_reference_trajectory(name):
     """sum tau_a qd_a = d/dt (kinetic + potential energy) along the reference trajectory."""
     robot = paper.robot_from_vector(name, np.asarray(paper.EXAMPLE_DESIGNS[name]))
-    task = F.make_task(0.0, ts=0.01)
+    task = pk.make_task(0.0, ts=0.01)
     # the corner solutions the fitness finds for this design (same restart key)
     qc, _ = _corner_ik(robot, task.corners, F.design_key(jnp.asarray(paper.EXAMPLE_DESIGNS[name])))
     tr = _traj_ik(robot, task.x, task.xd, task.xdd, qc[0], task.dt)

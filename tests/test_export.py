@@ -5,8 +5,9 @@ side of each check is in experiments/mujoco_check.py (which reports the same num
 import numpy as np
 import pytest
 
-from pkmjax import export, paper
-from pkmjax.fitness import make_task
+from pkmjax import paper
+from pkmjax.io import mjcf as export
+from pkmjax.task.tasks import make_task
 
 mujoco = pytest.importorskip("mujoco")
 from experiments import mujoco_check as mc  # noqa: E402
@@ -111,7 +112,7 @@ def test_export_cli_writes_mjcf_trajectory_and_rendering(tmp_path):
 
 def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
     """A run of a nested cross-section study: the MJCF's link bodies carry the mass of the
-    run's tubes (pkmjax.mass's tube model, independent of the exporter) and its capsules
+    run's tubes (pkmjax.model.mass's tube model, independent of the exporter) and its capsules
     their radius; the actuator forces in the CSV are those of the robot with these tubes."""
     import csv
     import json
@@ -119,7 +120,9 @@ def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
     import jax.numpy as jnp
 
     from experiments import export as ex
-    from pkmjax import dynamics as Dy, kinematics as K, mass as Ms
+    from pkmjax.dynamics import unified as Dy
+    from pkmjax.kinematics import closure as K
+    from pkmjax.model import mass as Ms
     study = tmp_path / "study"
     (study / "runs").mkdir(parents=True)
     (study / "study.json").write_text(json.dumps(dict(
@@ -148,7 +151,7 @@ def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
     k, nq = 3, M.nq
     q = np.asarray(rows[1 + k][7:7 + nq], float).reshape(robot.n_legs, robot.n_joints)
     task = make_task(0.0, ts=0.04)
-    from pkmjax.cross_section import single_class, with_tubes
+    from pkmjax.sections.tubes import single_class, with_tubes
     tubed = with_tubes(robot, single_class(robot.n_joints), jnp.asarray([[D, t]]))
     x, xd, xdd = task.x[k], task.xd[k], task.xdd[k]
     qd = K.joint_velocities(tubed, q, x, xd)

@@ -5,17 +5,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import pkmjax as pk
+from pkmjax import paper
+from pkmjax.optim import optimise
+from pkmjax.synthesis import fitness as F
+from pkmjax.task.trajectory import cube_corners
 
-from pkmjax import fitness as F, optimise, paper
-from pkmjax.trajectory import cube_corners
 
 # the reference cube at tilt 0, sampled at Ts = 0.04 (keeps run times small)
 @pytest.fixture(scope="module")
 def task():
-    return F.make_task(0.0, ts=0.04)
+    return pk.make_task(0.0, ts=0.04)
 
 
 # a shortened trajectory for the tiny PSO: the first two cube edges
@@ -24,13 +27,13 @@ SHORT_CORNERS = cube_corners(0.0)[:3]
 
 @pytest.fixture(scope="module")
 def fit3(task):
-    f = F.make_fitness("III", task)
+    f = F.make_fitness(paper.design_space("III"), task)
     return f, f
 
 
 def test_f_norm_saturates_below_one():
     rho = jnp.array([0.0, 1e-6, 1.0, 1e6, 1e300, jnp.inf, jnp.nan])
-    v = F.f_norm(rho)
+    v = pk.synthesis.objectives.f_norm(rho)
     assert bool(jnp.all((v >= 0) & (v < 1)))
     assert float(v[0]) == 0.0 and np.all(np.diff(np.asarray(v[:6])) >= 0)
 
@@ -38,19 +41,19 @@ def test_f_norm_saturates_below_one():
 @given(st.floats(min_value=0, max_value=1e308, allow_nan=False), st.floats(min_value=1e-6, max_value=1e6))
 @settings(max_examples=200, deadline=None)
 def test_f_norm_property(rho, scale):
-    v = float(F.f_norm(jnp.asarray(rho), scale))
+    v = float(pk.synthesis.objectives.f_norm(jnp.asarray(rho), scale))
     assert 0.0 <= v < 1.0
 
 
 def test_stage_ranges_never_overlap():
-    ranges = list(F.STAGE_RANGES) + [(0.0, F.VALID_BELOW)]
+    ranges = list(pk.synthesis.ladder.STAGE_RANGES) + [(0.0, pk.synthesis.types.VALID_BELOW)]
     for (lo1, hi1), (lo2, hi2) in zip(ranges[:-1], ranges[1:]):
         assert lo1 < hi1 and lo2 < hi2
         assert hi2 <= lo1  # the later stage lies entirely below the earlier one
     # a stage value with f_norm < 1 never reaches the stage's upper end (except the linear
     # stages 5 and 8, whose top is reached only for a failure at sample 0)
-    for stage in F.LADDER:
-        frac = float(F.f_norm(jnp.asarray(1e300))) if stage.scale else 1.0
+    for stage in pk.synthesis.ladder.LADDER:
+        frac = float(pk.synthesis.objectives.f_norm(jnp.asarray(1e300))) if stage.scale else 1.0
         top = stage.lo + (stage.hi - stage.lo) * frac
         assert stage.lo < top < stage.hi or (stage.scale is None and top <= stage.hi)
 
@@ -60,7 +63,7 @@ def _stage(fit, u, task, space_changes=None, **limit_changes):
     so the compiled fitness is shared); ``space_changes``: fields of robot III's design
     space to change (its robot limits: the same compiled program)."""
     f, fj = fit
-    lim = F.default_limits()._replace(**limit_changes)
+    lim = pk.synthesis.settings.default_limits()._replace(**limit_changes)
     if space_changes:
         f = F.make_fitness(paper.design_space("III").replace(**space_changes), task)
     val, d = f(jnp.tile(jnp.asarray(u)[None], (16, 1)), task, lim)
@@ -68,20 +71,20 @@ def _stage(fit, u, task, space_changes=None, **limit_changes):
 
 
 def _in_range(value, stage):
-    lo, hi = F.STAGE_RANGES[stage - 1]
+    lo, hi = pk.synthesis.ladder.STAGE_RANGES[stage - 1]
     return lo <= value <= hi
 
 
 def test_valid_design_and_its_objective(fit3, task):
     u = paper.EXAMPLE_DESIGNS["III"]
     val, stage, d = _stage(fit3, u, task)
-    assert stage == 0 and val < F.VALID_BELOW
+    assert stage == 0 and val < pk.synthesis.types.VALID_BELOW
     np.testing.assert_allclose(val, 1e3 * 2 / np.pi * np.arctan(float(d.energy) / 100.0), rtol=1e-12)
 
 
 def test_geometric_stages_by_construction(fit3, task):
     spec = paper.robot_spec("III")
-    lo, hi = paper.bounds(spec, paper.get_scenario("paper"))
+    lo, hi = paper.bounds(spec, pk.task.scenario.get_scenario("paper"))
     norm = lambda phys: (np.asarray(phys) - lo) / (hi - lo)
     # 1: tiny robot, legs cannot bridge |r_base - r_plf| = 1.7 m
     u1 = norm([1e-3 * 0.52, 2.0, 0.3, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0])
@@ -128,7 +131,7 @@ def test_the_design_spaces_speed_limit_and_material_decide_stages_7_and_10(fit3,
     assert speed > 0.1 * space.qd_max_revolute, "the example must move fast enough to fail"
     _, stage, _ = _stage(fit3, u, task, dict(qd_max_revolute=space.qd_max_revolute / 10))
     assert stage == 7
-    steel = pk.tube_catalogue.MATERIALS["steel-S355"].yield_strength
+    steel = pk.sections.catalogue.MATERIALS["steel-S355"].yield_strength
     mm = space.mass_model
     _, stage, ds = _stage(fit3, u, task, dict(mass_model=mm._replace(yield_strength=steel)))
     assert stage == 0
@@ -168,7 +171,7 @@ def test_fitness_finite_for_random_vectors_and_box_corners(fit3, task):
     U = np.concatenate([corners, rng.uniform(size=(8, n))])
     assert U.shape == (16, n)
     _, fj = fit3
-    val, d = fj(jnp.asarray(U), task, F.default_limits())
+    val, d = fj(jnp.asarray(U), task, pk.synthesis.settings.default_limits())
     for leaf in jax.tree.leaves(d):
         assert bool(jnp.all(jnp.isfinite(leaf)))
     assert bool(jnp.all(val > 0))
@@ -177,11 +180,11 @@ def test_fitness_finite_for_random_vectors_and_box_corners(fit3, task):
 @pytest.mark.slow  # the same properties run in CI through test_synthesis (a valid design by PSO)
 def test_tiny_pso_finds_a_valid_design_deterministically(fit3):  # and test_sweep (same seed, same numbers)
     f, _ = fit3
-    short = F.make_task(corners=SHORT_CORNERS, ts=0.04)
-    cfg = optimise.OptimiserConfig(population_size=32, generations=12, seed=3)
+    short = pk.make_task(corners=SHORT_CORNERS, ts=0.04)
+    cfg = pk.OptimiserConfig(population_size=32, generations=12, seed=3)
     r1 = optimise.run(f, f.n_dims, cfg, fitness_args=(short,))
     r2 = optimise.run(f, f.n_dims, cfg, fitness_args=(short,))
-    assert float(r1.best_fitness) < F.VALID_BELOW
+    assert float(r1.best_fitness) < pk.synthesis.types.VALID_BELOW
     np.testing.assert_array_equal(np.asarray(r1.best_x), np.asarray(r2.best_x))
     assert float(r1.best_fitness) == float(r2.best_fitness)
 
@@ -194,8 +197,8 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
     swarm."""
     f, fj = fit3
     spec, sc, st = f.spec, f.scenario, f.settings
-    assert F.scan_chunk_size(16, st) == 3 and F.trajectory_chunk_size(16, st) == 1
-    lim = F.default_limits(st)
+    assert pk.synthesis.swarm.scan_chunk_size(16, st) == 3 and pk.synthesis.swarm.trajectory_chunk_size(16, st) == 1
+    lim = pk.synthesis.settings.default_limits(st)
     rng = np.random.default_rng(0)
     u0 = np.asarray(paper.EXAMPLE_DESIGNS["III"])
     pop = np.clip(u0 + rng.normal(0, 0.05, (16, u0.size)), 0, 1)
@@ -204,9 +207,9 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
 
     def every_stage(pop, keys, task, lim):
         def one(u, k):
-            phys = paper.physical_parameters(spec, F._sanitise_design(u), sc)
+            phys = paper.physical_parameters(spec, pk.synthesis.swarm._sanitise_design(u), sc)
             robot = paper.build_robot(spec, phys, sc)
-            return F.evaluate_robot(robot, task, spec.mass_model, sc.energy_scale, st, lim, k,
+            return pk.synthesis.stages.evaluate_robot(robot, task, spec.mass_model, sc.energy_scale, st, lim, k,
                                     phys["r_base"], phys["r_plf"])
         return jax.vmap(one)(pop, keys)
 
@@ -223,12 +226,12 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
         assert np.all(np.asarray(getattr(packed, name))[~ran] == 0), name
     assert ran.sum() % 3 != 0, "the last scan chunk should be padded"
     # the scan took both wide (6 designs) and narrow (3) calls
-    assert F.scan_chunk_wide_size(16, st) == 6
-    assert all(int(c) > 0 for c in F.scan_chunk_plan(int(ran.sum()), 3, 6)), ran.sum()
+    assert pk.synthesis.swarm.scan_chunk_wide_size(16, st) == 6
+    assert all(int(c) > 0 for c in pk.synthesis.swarm.scan_chunk_plan(int(ran.sum()), 3, 6)), ran.sum()
     with pytest.raises(ValueError, match="trajectory_chunk"):
-        F.make_fitness("III", settings=F.FitnessSettings(trajectory_chunk=0))
+        F.make_fitness(paper.design_space("III"), settings=pk.FitnessSettings(trajectory_chunk=0))
     with pytest.raises(ValueError, match="scan_chunk"):
-        F.make_fitness("III", settings=F.FitnessSettings(scan_chunk=2.5))
+        F.make_fitness(paper.design_space("III"), settings=pk.FitnessSettings(scan_chunk=2.5))
 
 
 def test_scan_chunk_plan_covers_the_designs_at_least_cost():
@@ -239,23 +242,23 @@ def test_scan_chunk_plan_covers_the_designs_at_least_cost():
         for n in range(0, 8 * K + 1):
             for F_over_v in (0.1, K, 10.0 * K):
                 cost = lambda a, b: a * (F_over_v + 2 * K) + b * (F_over_v + K)
-                a, b = (int(c) for c in F.scan_chunk_plan(n, K, 2 * K))
+                a, b = (int(c) for c in pk.synthesis.swarm.scan_chunk_plan(n, K, 2 * K))
                 assert a * 2 * K + b * K >= n
                 best = min(cost(i, j) for i in range(n + 1) for j in range(n + 1)
                            if i * 2 * K + j * K >= n)
                 assert cost(a, b) <= best + 1e-9, (K, n, F_over_v, a, b)
         for Kw in (K, K + 1, 3 * K):  # other widths: every design still gets a slot
             for n in range(0, 8 * K + 1):
-                a, b = (int(c) for c in F.scan_chunk_plan(n, K, Kw))
+                a, b = (int(c) for c in pk.synthesis.swarm.scan_chunk_plan(n, K, Kw))
                 assert (a * Kw if Kw > K else 0) + b * K >= n and (Kw > K or a == 0)
-    st16 = F.FitnessSettings()
-    assert F.scan_chunk_wide_size(100, st16) == 34 and F.scan_chunk_size(100, st16) == 17
-    assert F.scan_chunk_wide_size(3, st16) == 2  # capped at P
-    assert F.scan_chunk_wide_size(204, st16) == 68 and F.scan_chunk_wide_size(400, st16) == 67
-    assert F.scan_chunk_wide_size(400, F.FitnessSettings(scan_chunk_wide=100)) == 100
-    assert F.scan_chunk_wide_size(100, F.FitnessSettings(scan_chunk_wide=5)) == 17  # off
+    st16 = pk.FitnessSettings()
+    assert pk.synthesis.swarm.scan_chunk_wide_size(100, st16) == 34 and pk.synthesis.swarm.scan_chunk_size(100, st16) == 17
+    assert pk.synthesis.swarm.scan_chunk_wide_size(3, st16) == 2  # capped at P
+    assert pk.synthesis.swarm.scan_chunk_wide_size(204, st16) == 68 and pk.synthesis.swarm.scan_chunk_wide_size(400, st16) == 67
+    assert pk.synthesis.swarm.scan_chunk_wide_size(400, pk.FitnessSettings(scan_chunk_wide=100)) == 100
+    assert pk.synthesis.swarm.scan_chunk_wide_size(100, pk.FitnessSettings(scan_chunk_wide=5)) == 17  # off
     with pytest.raises(ValueError, match="scan_chunk_wide"):
-        F.scan_chunk_wide_size(100, F.FitnessSettings(scan_chunk_wide=0))
+        pk.synthesis.swarm.scan_chunk_wide_size(100, pk.FitnessSettings(scan_chunk_wide=0))
 
 
 unit = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1.0),
@@ -270,14 +273,14 @@ def test_fitness_and_diagnostics_finite_for_any_vector(fit3, task, data):
     _, fj = fit3
     U = np.array(data.draw(st.lists(st.lists(unit, min_size=12, max_size=12), min_size=16,
                                     max_size=16)), float)
-    val, d = fj(jnp.asarray(U), task, F.default_limits())
+    val, d = fj(jnp.asarray(U), task, pk.synthesis.settings.default_limits())
     for name, leaf in d._asdict().items():
         assert bool(jnp.all(jnp.isfinite(leaf))), name
     assert bool(jnp.all(val > 0)) and bool(jnp.all(val < 1e12))
     # stage and fitness agree: valid designs below 1e3, stage k inside its range
     for v, s in zip(np.asarray(val), np.asarray(d.stage)):
         if s == 0:
-            assert v < F.VALID_BELOW
+            assert v < pk.synthesis.types.VALID_BELOW
         else:
-            lo, hi = F.STAGE_RANGES[s - 1]
+            lo, hi = pk.synthesis.ladder.STAGE_RANGES[s - 1]
             assert lo <= v < hi

@@ -4,10 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MIXED_LEGS, UPS_HOME, leg_types, pin_leg_model, random_chain, ups_robot
 
 import pkmjax as pk
-from pkmjax import robot as R
-from conftest import MIXED_LEGS, UPS_HOME, leg_types, pin_leg_model, random_chain, ups_robot
+from pkmjax.model import robot as R
 
 # the last entry gives each leg its own joint types
 CHAINS = ["RRRRRR", "PRRRRR", "RRPRRR", "RPRPRR", MIXED_LEGS]
@@ -17,7 +17,7 @@ def _random_robot(rng, types):
     legs = [random_chain(rng, t, name=f"leg{i}") for i, t in enumerate(leg_types(types))]
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    return pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3))
+    return R.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3))
 
 
 @pytest.mark.parametrize("types", CHAINS)
@@ -27,8 +27,8 @@ def test_leg_fk_and_jacobian_match_pinocchio(rng, types):
     # shift world pose to zero: pkmjax reports frames in the robot base frame 0
     robot = robot.replace(world_pos=jnp.zeros(3))
     q = rng.uniform(-np.pi, np.pi, (6, 6))
-    rot, pos = pk.leg_forward_kinematics(robot, q)
-    J = pk.leg_geometric_jacobian(robot, q)
+    rot, pos = pk.kinematics.legs.leg_forward_kinematics(robot, q)
+    J = pk.kinematics.legs.leg_geometric_jacobian(robot, q)
     for leg in range(6):
         model = pin_leg_model(robot, leg)
         data = model.createData()
@@ -46,22 +46,22 @@ def test_leg_fk_and_jacobian_match_pinocchio(rng, types):
 def test_joint_transforms_compose_to_the_leg_frames(rng, types):
     """The relative DH transforms of every joint, chained from the base frame, give the joint
     frames of leg_frames_soa (checked against Pinocchio above), for a batch of poses."""
-    from pkmjax import kinematics as K, soa as S
+    from pkmjax.math import soa as S
     robot = _random_robot(rng, types)
-    lp = K.leg_params(robot)
+    lp = pk.kinematics.legs.leg_params(robot)
     q = S.from_last(jnp.asarray(rng.uniform(-1, 1, (3, 6, 6))))
-    frames = K.leg_frames_soa(lp, q)
+    frames = pk.kinematics.legs.leg_frames_soa(lp, q)
     R, p = lp.base_rot, lp.base_pos
-    for (Rj, pj), (Rf, pf) in zip(K.joint_transforms_soa(lp, q), frames):
+    for (Rj, pj), (Rf, pf) in zip(pk.kinematics.legs.joint_transforms_soa(lp, q), frames):
         R, p = S.mm(R, Rj), S.vadd(p, S.mv(R, pj))
         assert jnp.shape(p[0]) == (3, 6)
         np.testing.assert_allclose(S.mat_to_last(R), S.mat_to_last(Rf), atol=1e-12)
         np.testing.assert_allclose(S.to_last(p), np.broadcast_to(S.to_last(pf), (3, 6, 3)),
                                    atol=1e-12)
     # the public API has the batch shape everywhere (frame 1's origin does not move with q)
-    rot, pos = pk.leg_forward_kinematics(robot, S.to_last(q))
+    rot, pos = pk.kinematics.legs.leg_forward_kinematics(robot, S.to_last(q))
     assert rot.shape == (3, 6, 6, 3, 3) and pos.shape == (3, 6, 6, 3)
-    np.testing.assert_allclose(pos[1], pk.leg_forward_kinematics(robot, S.to_last(q)[1])[1])
+    np.testing.assert_allclose(pos[1], pk.kinematics.legs.leg_forward_kinematics(robot, S.to_last(q)[1])[1])
 
 
 def test_ups_actuated_joints_equal_closed_form_leg_lengths():
@@ -74,9 +74,9 @@ def test_ups_actuated_joints_equal_closed_form_leg_lengths():
     ang = jax.random.uniform(k2, (n, 3), minval=-0.25, maxval=0.25)
     x = jnp.concatenate([pos, ang], -1)
     q0 = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), (6, 6))
-    res = pk.jit(lambda r, x: pk.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
+    res = pk.jit(lambda r, x: pk.kinematics.ik.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
     assert bool(jnp.all(res.success)), f"{int(jnp.sum(~res.success))} legs did not converge"
-    Rp = pk.euler_xyz(x[:, 3:])
+    Rp = pk.math.rotations.euler_xyz(x[:, 3:])
     length = jnp.linalg.norm(x[:, None, :3] + jnp.einsum("nij,mj->nmi", Rp, robot.plf_pos)
                              - robot.base_pos[None], axis=-1)
     np.testing.assert_allclose(res.q[..., 2], length, atol=1e-9)
@@ -97,12 +97,12 @@ def test_constraint_gradients_match_finite_differences(rng, types):
     robot = _random_robot(rng, types)
     q = rng.uniform(-1, 1, (6, 6))
     x = np.array([0.1, 0.2, 0.4, 0.3, -0.2, 0.5])
-    Pq, Px = pk.constraint_jacobians(robot, q, x)
+    Pq, Px = pk.kinematics.closure.constraint_jacobians(robot, q, x)
     for leg in range(6):
-        f = lambda qi: np.asarray(pk.constraints(robot, np.asarray(q).copy().__setitem__ if False else
+        f = lambda qi: np.asarray(pk.kinematics.closure.constraints(robot, np.asarray(q).copy().__setitem__ if False else
                                                  np.concatenate([q[:leg], qi[None], q[leg + 1:]]), x))[leg]
         np.testing.assert_allclose(Pq[leg], _central(f, q[leg], 1e-6), atol=1e-7)
-    fx = lambda xx: np.asarray(pk.constraints(robot, q, xx))
+    fx = lambda xx: np.asarray(pk.kinematics.closure.constraints(robot, q, xx))
     np.testing.assert_allclose(Px, _central(fx, x, 1e-6), atol=1e-7)
 
 
@@ -119,13 +119,13 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
     robot = ups_robot()
     x, xd, xdd, dt, pose = _ups_trajectory()
     k = 37
-    res = pk.pose_ik(robot, x[k], UPS_HOME)
+    res = pk.kinematics.ik.pose_ik(robot, x[k], UPS_HOME)
     assert bool(jnp.all(res.success))
     q = res.q
-    Jt = pk.full_inverse_jacobian(robot, q, x[k])
+    Jt = pk.kinematics.closure.full_inverse_jacobian(robot, q, x[k])
     # J~^-1 = -(dPhi/dq)^-1 dPhi/dx  against FD of the IK solution map x -> q(x)
-    tight = pk.IKSettings(tol_trans=1e-13, tol_rot=1e-13)
-    solve_j = pk.jit(lambda xx: pk.pose_ik(robot, xx, q, settings=tight).q)
+    tight = pk.kinematics.ik.IKSettings(tol_trans=1e-13, tol_rot=1e-13)
+    solve_j = pk.jit(lambda xx: pk.kinematics.ik.pose_ik(robot, xx, q, settings=tight).q)
     solve = lambda xx: np.asarray(solve_j(xx))
     np.testing.assert_allclose(Jt, _central(solve, np.asarray(x[k]), 1e-6), atol=1e-6)
     # time derivative along the motion: d/dt J~^-1(q(t), x(t)) xd against FD in time
@@ -135,12 +135,12 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
     def Jt_at(tt_shift):
         xs = pose(k * dt + tt_shift)
         qs = solve_j(xs)
-        return pk.full_inverse_jacobian(robot, qs, xs)
+        return pk.kinematics.closure.full_inverse_jacobian(robot, qs, xs)
     Jdot_fd = (Jt_at(h) - Jt_at(-h)) / (2 * h)
-    term = pk.inverse_jacobian_dot_xd(robot, q, x[k], xd[k])
+    term = pk.kinematics.closure.inverse_jacobian_dot_xd(robot, q, x[k], xd[k])
     np.testing.assert_allclose(term, jnp.einsum("mjk,k->mj", Jdot_fd, xd[k]), atol=1e-6)
     # and the full eq. (7)
-    qdd = pk.joint_accelerations(robot, q, x[k], xd[k], xdd[k])
+    qdd = pk.kinematics.closure.joint_accelerations(robot, q, x[k], xd[k], xdd[k])
     np.testing.assert_allclose(qdd, jnp.einsum("mjk,k->mj", Jt, xdd[k]) + term, atol=1e-12)
     assert qd.shape == (6, 6)
 
@@ -151,10 +151,10 @@ def _rotated_robot(rng, types):
     legs = [random_chain(rng, t, name=f"leg{i}") for i, t in enumerate(leg_types(types))]
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
-    return pk.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
-                         world_rot=R.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
+    return R.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
+                         world_rot=pk.math.rotations.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
                          ee_pos=(0.02, -0.01, 0.05),
-                         ee_rot=R.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+                         ee_rot=pk.math.rotations.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
 
 
 @pytest.mark.parametrize("types", CHAINS)
@@ -162,9 +162,10 @@ def test_constraint_second_derivative_matches_forward_over_forward_autodiff(rng,
     """The analytic h of eq. (7) (velocity-product recursion) against jvp-of-jvp of the
     residual, at arbitrary (not solved) q, so Phi_r != 0 and every term of h_r counts; base,
     world and end-effector frames rotated."""
-    from pkmjax import kinematics as K, soa as S
+    from pkmjax.kinematics import closure as K
+    from pkmjax.math import soa as S
     robot = _rotated_robot(rng, types)
-    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    lp, pp = pk.kinematics.legs.leg_params(robot), K.platform_params(robot)
     B = 4
     q = S.from_last(jnp.asarray(rng.uniform(-np.pi, np.pi, (B, 6, 6))))
     qd = S.from_last(jnp.asarray(rng.uniform(-2, 2, (B, 6, 6))))
@@ -181,9 +182,11 @@ def test_constraint_second_derivative_matches_forward_over_forward_autodiff(rng,
 def test_constraint_rate_from_pose_rates_equals_dphi_dx_times_xd(rng):
     """The trajectory scan's shortcut dPhi/dx xd (from R0^T xd_t and the platform's angular
     velocity) against the full analytic dPhi/dx of the constraint evaluation."""
-    from pkmjax import kinematics as K, linalg, soa as S
+    from pkmjax.kinematics import closure as K
+    from pkmjax.math import linalg
+    from pkmjax.math import soa as S
     robot = _rotated_robot(rng, "RPRPRR")
-    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    lp, pp = pk.kinematics.legs.leg_params(robot), K.platform_params(robot)
     q = S.from_last(jnp.asarray(rng.uniform(-np.pi, np.pi, (5, 6, 6))))
     x = S.from_last(jnp.asarray(rng.uniform(-0.6, 0.6, (5, 6))))
     xd = S.from_last(jnp.asarray(rng.uniform(-1.5, 1.5, (5, 6))))
@@ -199,8 +202,8 @@ def test_constraint_rate_from_pose_rates_equals_dphi_dx_times_xd(rng):
 def ups_traj():
     robot = ups_robot()
     x, xd, xdd, dt, _ = _ups_trajectory(T=2.0)
-    q0 = pk.pose_ik(robot, x[0], UPS_HOME).q
-    tr = pk.jit(pk.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
+    q0 = pk.kinematics.ik.pose_ik(robot, x[0], UPS_HOME).q
+    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
     return robot, x, xd, xdd, dt, tr
 
 
@@ -223,7 +226,7 @@ def test_batched_designs_equal_one_call_per_design():
     robots = [ups_robot(r_base=rb, r_plf=rp, inertia=False) for rb, rp in [(1.0, 0.5), (1.2, 0.4), (0.9, 0.6)]]
     batch = R.stack_robots(robots)
     x = jnp.array([0.03, -0.02, 1.05, 0.05, 0.1, -0.1])
-    f = pk.jit(lambda r: pk.pose_ik(r, x, UPS_HOME))
+    f = pk.jit(lambda r: pk.kinematics.ik.pose_ik(r, x, UPS_HOME))
     out_b = jax.vmap(f)(batch)
     for i, r in enumerate(robots):
         out = f(r)
@@ -235,7 +238,7 @@ def test_unreachable_pose_reports_failure_with_finite_values():
     robot = ups_robot(inertia=False)
     x = jnp.array([5.0, 0.0, 9.0, 0.0, 0.0, 0.0])  # far beyond the prismatic limits
     xs = jnp.stack([x, jnp.full(6, jnp.nan), jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])])
-    res = pk.pose_ik(robot, xs, UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=3)
+    res = pk.kinematics.ik.pose_ik(robot, xs, UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=3)
     for v in res:
         assert bool(jnp.all(jnp.isfinite(v)))
     # the unreachable pose and the NaN pose fail honestly; the reachable one succeeds
@@ -246,18 +249,20 @@ def test_restarts_stop_once_an_earlier_start_converged_and_frozen_poses_do_not_m
     """pose_ik stops a random restart as soon as an earlier start of the same leg has
     converged (it can no longer be chosen): the chosen solutions must equal those of every
     start iterating to the end, with fewer iterations; frozen poses are not iterated."""
-    from pkmjax import ik, kinematics as Kin, soa as S
+    from pkmjax.kinematics import closure as Kin
+    from pkmjax.kinematics import ik
+    from pkmjax.math import soa as S
     robot = ups_robot(inertia=False)
     x = jnp.array([0.03, -0.02, 1.05, 0.05, 0.1, -0.1])
-    st = pk.IKSettings(max_iter=15)  # few iterations: some random starts do not converge
+    st = ik.IKSettings(max_iter=15)  # few iterations: some random starts do not converge
     key = jax.random.PRNGKey(3)
     n_restarts = 5
-    res = pk.pose_ik(robot, x, None, key=key, n_restarts=n_restarts, settings=st)
+    res = ik.pose_ik(robot, x, None, key=key, n_restarts=n_restarts, settings=st)
 
     # reference: every start iterates to the end, then the same choice rule
     starts = jnp.concatenate([jnp.zeros((1, 6, 6)),
                               ik.random_joint_values(robot, key, (n_restarts,))], 0)
-    lp, pp = Kin.leg_params(robot), Kin.platform_params(robot)
+    lp, pp = pk.kinematics.legs.leg_params(robot), Kin.platform_params(robot)
     xs = jnp.broadcast_to(x, (n_restarts + 1, 6))
     q, ev, conv, its = ik.solve_soa(lp, pp, S.from_last(starts), S.from_last(xs),
                                     ik._step_limits(robot, st), st, starts_axis=False)
@@ -275,7 +280,7 @@ def test_restarts_stop_once_an_earlier_start_converged_and_frozen_poses_do_not_m
                                      ik._step_limits(robot, st), st, starts_axis=True)
     assert int(jnp.sum(its_stop)) < int(jnp.sum(its))
 
-    frozen = pk.pose_ik(robot, jnp.stack([x, x]), None, key=key, n_restarts=2, settings=st,
+    frozen = ik.pose_ik(robot, jnp.stack([x, x]), None, key=key, n_restarts=2, settings=st,
                         frozen=jnp.array([True, False]))
     assert int(jnp.max(frozen.iterations[0])) == 0
     assert int(jnp.max(frozen.iterations[1])) > 0

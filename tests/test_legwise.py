@@ -1,4 +1,4 @@
-"""The leg-major trajectory stages (pkmjax.legwise, the fitness's hot path) against the
+"""The leg-major trajectory stages (pkmjax.dynamics.legwise, the fitness's hot path) against the
 reference composition: trajectory_solution_soa, stage_kinematic_checks, stage_dynamics."""
 import jax
 import jax.numpy as jnp
@@ -6,21 +6,26 @@ import numpy as np
 import pytest
 
 import pkmjax as pk
-from pkmjax import fitness as F, ik_trajectory, legwise, mass, paper, soa as S
-from pkmjax.scenario import get_scenario
+from pkmjax import paper
+from pkmjax.dynamics import legwise
+from pkmjax.kinematics import ik_trajectory
+from pkmjax.math import soa as S
+from pkmjax.model import mass
+from pkmjax.synthesis import fitness as F
+from pkmjax.task.scenario import get_scenario
 
 
 @pytest.mark.parametrize("name", ["I", "III"])  # prismatic and revolute actuators
 def test_legwise_stages_equal_the_reference_composition(name):
     sc = get_scenario("paper")
-    st = F.FitnessSettings()
-    lim = F.default_limits(st)
-    task = F.make_task(15.0, ts=0.04)
+    st = pk.FitnessSettings()
+    lim = pk.synthesis.settings.default_limits(st)
+    task = pk.make_task(15.0, ts=0.04)
     spec = paper.robot_spec(name)
     u = jnp.asarray(paper.EXAMPLE_DESIGNS[name])
     phys = paper.physical_parameters(spec, u, sc)
     robot = paper.build_robot(spec, phys, sc)
-    cs = F.stage_corners(robot, task, lim, st, F.design_key(u), phys["r_base"], phys["r_plf"])
+    cs = pk.synthesis.stages.stage_corners(robot, task, lim, st, F.design_key(u), phys["r_base"], phys["r_plf"])
     q_t, its = ik_trajectory.trajectory_scan_soa(robot, task.x, task.xd, task.xdd,
                                                  S.from_last(cs.q[0]), task.dt, st.traj_ik,
                                                  lim.traj_fail_tol)
@@ -37,16 +42,16 @@ def test_legwise_stages_equal_the_reference_composition(name):
         sol = ik_trajectory.trajectory_solution_soa(robot, task.x, task.xd, task.xdd, q_t,
                                                     lim.traj_fail_tol, its)
         return (S.to_last(sol.q), S.to_last(sol.qd), sol.first_failure,
-                F.stage_kinematic_checks(robot, task, lim, sol),
-                F.stage_dynamics(robot, task, sc.mass_model, sol))
+                pk.synthesis.stages.stage_kinematic_checks(robot, task, lim, sol),
+                pk.synthesis.stages.stage_dynamics(robot, task, sc.mass_model, sol))
 
     @pk.jit
     def leg_major(q_t):
         r = legwise.trajectory_stages_legwise(robot, task.x, task.xd, task.xdd, q_t,
                                               lim.traj_fail_tol, section)
         return (r.q, r.qd, r.first_failure,
-                F.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
-                F.dynamic_stage(robot, task, sc.mass_model.yield_strength, r.cond, r.sigma,
+                pk.synthesis.checks.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
+                pk.synthesis.checks.dynamic_stage(robot, task, sc.mass_model.yield_strength, r.cond, r.sigma,
                                 r.power, r.drive_power, r.actuator_force))
 
     for q, expect_fail in ((q_t, None), (broken, 7)):

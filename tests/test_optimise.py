@@ -1,4 +1,4 @@
-"""Tests of pkmjax.optimise on toy fitness functions in [0, 1]^5 (small P and G: seconds)."""
+"""Tests of pkmjax.optim.optimise on toy fitness functions in [0, 1]^5 (small P and G: seconds)."""
 import contextlib
 import io
 
@@ -7,12 +7,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax.optimise import (
-    FAILED_FITNESS, OptimiserConfig, compile_generation, make_generation_step, make_init,
-    progress_printer, run, run_scan,
+from pkmjax.optim.config import FAILED_FITNESS, OptimiserConfig
+from pkmjax.optim.generation import _fresh_state, _make_algorithm, _static_args
+from pkmjax.optim.optimise import (
+    compile_generation,
+    make_generation_step,
+    make_init,
+    progress_printer,
+    run,
+    run_scan,
 )
-from pkmjax.optimise import _fresh_state, _make_algorithm, _static_args
-
 
 N = 5
 CENTRE = jnp.array([0.3, 0.7, 0.2, 0.6, 0.45])
@@ -343,7 +347,7 @@ def test_initial_designs_are_checked_and_share_the_compiled_step():
                      (np.full((1, N), 1.5), r"\[0, 1\]"), (np.full((1, N), np.nan), "finite")):
         with pytest.raises(ValueError, match=msg):
             run(sphere, N, cfg, initial=bad)
-    from pkmjax.optimise import _STEP
+    from pkmjax.optim.generation import _STEP
     run(sphere, N, cfg)
     size = _STEP[cfg.xla_fusion]._get()._cache_size()
     run(sphere, N, cfg, initial=np.full((3, N), 0.5))

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from pkmjax import paper
+from pkmjax.model.couplings import base_pairwise_pyramid, platform_circular, platform_pairwise
+from pkmjax.task.scenario import get_scenario
 
 
 @pytest.mark.parametrize("name,n", [("I", 16), ("II", 19), ("III", 12), ("IV", 15)])
@@ -22,7 +24,7 @@ def test_variable_counts_and_every_variable_acts(name, n):
 
 def test_bounds_map_to_published_ranges():
     spec = paper.robot_spec("I")
-    sc = paper.get_scenario("paper")
+    sc = get_scenario("paper")
     lo = paper.physical_parameters(spec, np.zeros(16), sc)
     hi = paper.physical_parameters(spec, np.ones(16), sc)
     Lref = paper.reference_length(sc)
@@ -54,8 +56,7 @@ def test_sweep_rejects_bad_input(tmp_path):
 
 
 def test_coupling_geometry():
-    from pkmjax import robot as R
-    pos, rot = R.base_pairwise_pyramid(1.5, 0.4, 0.9)
+    pos, rot = base_pairwise_pyramid(1.5, 0.4, 0.9)
     pos, rot = np.asarray(pos), np.asarray(rot)
     for k in range(3):
         a, b = pos[2 * k], pos[2 * k + 1]
@@ -65,7 +66,7 @@ def test_coupling_geometry():
         np.testing.assert_allclose((a + b) / 2, 1.5 * np.array([np.cos(g), np.sin(g), 0]), atol=1e-12)
         # first joint axis tilted by the pyramid elevation from the vertical
         np.testing.assert_allclose(rot[2 * k][:, 2] @ [0, 0, 1], np.cos(0.9))
-    p1, _ = R.platform_circular(0.5)
+    p1, _ = platform_circular(0.5)
     np.testing.assert_allclose(np.linalg.norm(np.asarray(p1), axis=1), 0.5)
-    p3, _ = R.platform_pairwise(0.5, 0.2)
+    p3, _ = platform_pairwise(0.5, 0.2)
     np.testing.assert_allclose(np.linalg.norm(np.asarray(p3)[1] - np.asarray(p3)[0]), 0.2)

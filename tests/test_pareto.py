@@ -10,8 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax import multiobjective as mo
-from pkmjax import pareto
+from pkmjax.optim import multiobjective as mo
+from pkmjax.optim import pareto
 
 moocore = pytest.importorskip("moocore")
 

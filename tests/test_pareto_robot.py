@@ -8,11 +8,11 @@ import jax
 import numpy as np
 import pytest
 
-from pkmjax import fitness as F
 from pkmjax import paper
-from pkmjax.ladder import f_norm
-from pkmjax.multiobjective import MOConfig
-from pkmjax.problem import Problem
+from pkmjax.optim.multiobjective import MOConfig
+from pkmjax.synthesis.objectives import f_norm
+from pkmjax.synthesis.problem import Problem
+from pkmjax.task.tasks import make_task
 
 TS = 0.04
 U = np.asarray(paper.EXAMPLE_DESIGNS["III"])
@@ -21,7 +21,7 @@ CFG = MOConfig("nsga2", 100, 2, seed=0)
 
 @pytest.fixture(scope="module")
 def problem():
-    return Problem("III", F.make_task(0.0, ts=TS), objectives=("energy", "mass"))
+    return Problem(paper.design_space("III"), make_task(0.0, ts=TS), objectives=("energy", "mass"))
 
 
 def test_robot_front_is_valid_non_dominated_and_reproducible(problem):
@@ -33,7 +33,7 @@ def test_robot_front_is_valid_non_dominated_and_reproducible(problem):
     diag = jax.tree.map(lambda x: x[front], arch.aux)
     assert np.all(diag.fitness < 1e3) and np.all(diag.stage == 0)
     phys = np.stack([diag.energy, diag.mass], 1)
-    # non-dominated in the physical values (numpy, independent of pkmjax.pareto)
+    # non-dominated in the physical values (numpy, independent of pkmjax.optim.pareto)
     le = np.all(phys[:, None] <= phys[None], -1) & np.any(phys[:, None] < phys[None], -1)
     assert not le.any()
     # the optimised values are f_norm of the physical ones (eq. 23)

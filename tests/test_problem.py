@@ -6,14 +6,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import energy_rate
 
 import pkmjax as pk
-from pkmjax import dynamics as D
-from pkmjax import fitness as F
-from pkmjax import mass, paper
-from pkmjax.objectives import OBJECTIVES, limit_band
-from pkmjax.problem import Problem
-from conftest import energy_rate
+from pkmjax import paper
+from pkmjax.dynamics import unified as D
+from pkmjax.model import mass
+from pkmjax.synthesis.objectives import OBJECTIVES, limit_band
+from pkmjax.synthesis.problem import Problem
 
 TS = 0.04
 U = np.asarray(paper.EXAMPLE_DESIGNS["III"])
@@ -23,14 +23,14 @@ OBJ = ("energy", "mass", "actuator_force", "actuator_power", "active_velocity", 
 
 @pytest.fixture(scope="module")
 def case():
-    task = F.make_task(0.0, ts=TS)
-    problem = Problem("III", task)
+    task = pk.make_task(0.0, ts=TS)
+    problem = Problem(paper.design_space("III"), task)
     report = problem.evaluate(U, with_trajectory=True)
     assert report.valid, report.stage_name
     robot = paper.robot_from_vector("III", U)
     q = jnp.asarray(report.q)
-    qd = pk.joint_velocities(robot, q, task.x, task.xd)
-    qdd = pk.joint_accelerations(robot, q, task.x, task.xd, task.xdd)
+    qd = pk.kinematics.closure.joint_velocities(robot, q, task.x, task.xd)
+    qdd = pk.kinematics.closure.joint_accelerations(robot, q, task.x, task.xd, task.xdd)
     dyn = pk.jit(D.inverse_dynamics)(robot, q, qd, qdd, task.x, task.xd, task.xdd)
     return problem, report, robot, task, q, qd, qdd, dyn
 
@@ -76,7 +76,7 @@ def test_objectives_equal_independent_computations(case):
     assert v["actuator_force"] == pytest.approx(np.abs(tau).max(), rel=1e-9)
     assert v["actuator_power"] == pytest.approx(np.abs(tau * qa_dot(robot, qd)).max(), rel=1e-9)
     # condition number of J^-1 (numpy SVD)
-    Jinv = np.asarray(pk.inverse_jacobian(robot, q, task.x))
+    Jinv = np.asarray(pk.kinematics.closure.inverse_jacobian(robot, q, task.x))
     assert v["condition"] == pytest.approx(np.linalg.cond(Jinv).max(), rel=1e-9)
     # without a collision model (the paper robots' default) nothing is measured: 0
     # (tests/test_collision.py checks it against a brute force where there is one)
@@ -101,7 +101,7 @@ def test_limits_on_physical_values_are_stages(case):
     problem, report, *_ = case
     task = problem.task
     m = report.objectives["mass"]
-    tight = Problem("III", task, limits={"mass": 0.5 * m})
+    tight = Problem(paper.design_space("III"), task, limits={"mass": 0.5 * m})
     r = tight.evaluate(U)
     i = list(OBJECTIVES).index("mass")
     lo, hi = limit_band(i)
@@ -109,13 +109,13 @@ def test_limits_on_physical_values_are_stages(case):
     assert 1e3 <= lo <= r.fitness < hi <= 1e4
     # its degree of violation maps into the band: lo + (hi - lo) f_norm(m / limit - 1)
     assert r.fitness == pytest.approx(lo + (hi - lo) * 2 / np.pi * np.arctan(1.0), rel=1e-12)
-    loose = Problem("III", task, limits={"mass": 2 * m})
+    loose = Problem(paper.design_space("III"), task, limits={"mass": 2 * m})
     assert loose.evaluate(U).fitness == report.fitness  # satisfied: the objective decides
     # two violated limits: the one earlier in the catalogue decides (the higher band)
-    two = Problem("III", task, limits={"joint_range": 1e-3, "mass": 0.5 * m})
+    two = Problem(paper.design_space("III"), task, limits={"joint_range": 1e-3, "mass": 0.5 * m})
     assert two.evaluate(U).stage_name == "limit_mass"
     # limits, weights and objectives are traced: one program serves them all
-    mixed = Problem("III", task, objectives={"energy": 1.0, "mass": 3.0})
+    mixed = Problem(paper.design_space("III"), task, objectives={"energy": 1.0, "mass": 3.0})
     f_mixed = mixed.evaluate(U).fitness
     e, ms = report.objectives["energy"], m
     assert f_mixed == pytest.approx(1e3 * (2 / np.pi * np.arctan(e / 100)

@@ -1,11 +1,12 @@
-"""pkmjax.pso (MATLAB particleswarm): standard functions and the documented update rules."""
+"""pkmjax.optim.pso (MATLAB particleswarm): standard functions and the documented update rules."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax.optimise import OptimiserConfig, run, run_scan
-from pkmjax.pso import AdaptivePSO
+from pkmjax.optim.config import OptimiserConfig
+from pkmjax.optim.optimise import run, run_scan
+from pkmjax.optim.pso import AdaptivePSO
 
 N_DIMS = 10
 
@@ -177,7 +178,7 @@ def test_same_seed_same_result_and_one_program_per_generation():
     c = run(counted, N_DIMS, OptimiserConfig(population_size=30, generations=6, seed=12))
     assert not np.array_equal(a.populations, c.populations)
     # the generation step is one jitted call: it lowers to a single XLA program
-    from pkmjax.optimise import _STEP, _fresh_state, _static_args
+    from pkmjax.optim.generation import _STEP, _fresh_state, _static_args
     static = _static_args(counted, cfg, N_DIMS)
     state = _fresh_state(jnp.asarray(11, jnp.uint32), (), **static)
     assert _STEP[False].lower(state, (), **static).compile() is not None

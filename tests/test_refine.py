@@ -9,26 +9,28 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax import fitness as F, paper
-from pkmjax.refine import make_refiner
+from pkmjax import paper
+from pkmjax.synthesis.refine import make_refiner
+from pkmjax.synthesis.settings import default_limits
+from pkmjax.task.tasks import make_task
 
 _REFINERS = {}
 
 
 def refiner(name):
     if name not in _REFINERS:
-        _REFINERS[name] = make_refiner(name)
+        _REFINERS[name] = make_refiner(paper.design_space(name))
     return _REFINERS[name]
 
 
 @pytest.fixture(scope="module")
 def task():
-    return F.make_task(0.0, ts=0.04)
+    return make_task(0.0, ts=0.04)
 
 
 @pytest.fixture(scope="module")
 def lim():
-    return F.default_limits()
+    return default_limits()
 
 
 def _vec(m):
@@ -55,7 +57,7 @@ def test_directional_derivatives_match_central_differences(lim):
     the largest active-joint velocity can be attained by two legs at once -- a kink of the max
     where J is one one-sided derivative and the central difference their mean (seen for the
     session-6 example design: 0.85 vs 1.01).  A tilt breaks that symmetry."""
-    task = F.make_task(15.0, ts=0.04)
+    task = make_task(15.0, ts=0.04)
     ref, u, diag, q = _valid_start("III", task, lim)
     m, J = ref.metrics_jacobian(u, q, task, lim)
     np.testing.assert_allclose(float(m.energy[0]), float(diag.energy[0]), rtol=1e-8)
@@ -140,6 +142,7 @@ def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys
     6 steps: the programs and the case of the test above): the valid run's refined energy is what the refiner gives, the
     invalid run is copied unrefined, and a second call has nothing left to do."""
     import json
+
     from experiments import refine_study, study_io
     from experiments.sweep_run import FIELDS
     src = tmp_path / "study"

@@ -1,25 +1,26 @@
-"""Regressor form of the inverse dynamics (pkmjax.regressor) against the full inverse
-dynamics of pkmjax.dynamics, and link cross-section design (pkmjax.cross_section)."""
+"""Regressor form of the inverse dynamics (pkmjax.dynamics.regressor) against the full inverse
+dynamics of pkmjax.dynamics.unified, and link cross-section design (pkmjax.sections.tubes)."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-import pkmjax as pk
-from pkmjax import dynamics as D, fitness as F
-from pkmjax import regressor as RG
 from conftest import UPS_HOME, random_inertia, ups_robot
 
+import pkmjax as pk
+from pkmjax.dynamics import regressor as RG
+from pkmjax.dynamics import unified as D
+from pkmjax.synthesis import fitness as F
+
 # the paper's aluminium (its tube's material)
-YIELD = pk.mass.PUBLISHED.yield_strength
+YIELD = pk.model.mass.PUBLISHED.yield_strength
 
 
 @pytest.fixture(scope="module")
 def ups_motion():
     robot = ups_robot().replace(world_pos=jnp.array([0.65, 0.35, -1.2]))
-    task = F.make_task(10.0, ts=0.04)
-    q0 = pk.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
-    tr = pk.jit(pk.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0,
+    task = pk.make_task(10.0, ts=0.04)
+    q0 = pk.kinematics.ik.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
+    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0,
                                                        task.dt)
     assert int(tr.first_failure) == task.n_samples
     k = np.arange(0, task.n_samples, 7)  # a subset of samples keeps the full regressor small
@@ -44,7 +45,7 @@ def test_regressor_equals_inverse_dynamics(ups_motion, seed):
     rng = np.random.default_rng(seed)
     lm, lc, li = random_inertia(rng, 6, 6)
     A = rng.normal(0, 0.3, (3, 3))
-    other = pk.with_inertia(robot, lm, lc, li, rng.uniform(1, 5), rng.normal(0, 0.05, 3),
+    other = pk.model.robot.with_inertia(robot, lm, lc, li, rng.uniform(1, 5), rng.normal(0, 0.05, 3),
                             A @ A.T + 0.05 * np.eye(3))
     links, plf = RG.robot_parameters(other)
     y = RG.apply_columns(Y, jnp.concatenate([links.reshape(-1), plf]))
@@ -58,7 +59,9 @@ def test_regressor_equals_inverse_dynamics(ups_motion, seed):
 
 # ------------------------------------------------------------------ cross-section design
 
-from pkmjax import cross_section as CS, mass as M, paper  # noqa: E402
+from pkmjax import paper
+from pkmjax.model import mass as M
+from pkmjax.sections import tubes as CS  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +69,7 @@ def section_motion():
     """Robot III's example design at tilt 0 (valid, stress ratio ~0.66 with the paper's
     tube): its problem, design and (robot, motion, constraint factors)."""
     u = jnp.asarray(paper.EXAMPLE_DESIGNS["III"])
-    problem = pk.Problem("III", F.make_task(0.0, ts=0.04))
+    problem = pk.Problem(pk.paper.design_space("III"), pk.make_task(0.0, ts=0.04))
     return problem, u, problem.motion(u)
 
 
@@ -75,8 +78,8 @@ def section_case(section_motion):
     """The example's diagnostics, limits, and section models for one tube class and one per
     joint."""
     problem, u, (robot, ms, kin) = section_motion
-    lim = F.default_limits(F.FitnessSettings())
-    _, diag = F.make_fitness("III")(u[None], problem.task)
+    lim = pk.synthesis.settings.default_limits(pk.FitnessSettings())
+    _, diag = F.make_fitness(pk.paper.design_space("III"))(u[None], problem.task)
     classes = (CS.single_class(robot.n_joints), CS.per_joint_classes(robot.n_joints))
     models = pk.jit(lambda robot, ms, kin, dt: tuple(
         CS.section_model(robot, ms, kin, c, dt) for c in classes))(robot, ms, kin,
@@ -176,7 +179,7 @@ def test_section_space_validation():
 
 # ------------------------------------------------------------------ standard tubes, materials
 
-from pkmjax import tube_catalogue as TC  # noqa: E402
+from pkmjax.sections import catalogue as TC  # noqa: E402
 
 
 def _score(v, objective):
@@ -313,7 +316,7 @@ def test_standard_tubes_cli_sizes_the_valid_runs_of_a_study(section_motion, tmp_
 
 # ------------------------------------------------------------------ derivative of the optimum
 
-from pkmjax import section_sensitivity as SS  # noqa: E402
+from pkmjax.sections import sensitivity as SS  # noqa: E402
 
 
 def test_derivative_of_the_inner_optimum_equals_central_differences(section_case):

@@ -3,14 +3,14 @@ honest success flags); the fitness's finiteness property is in test_fitness.py."
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from conftest import random_chain
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import pkmjax as pk
-from pkmjax import fitness as F, optimise, paper, robot as R
-from pkmjax.trajectory import cube_corners, multipoint_trajectory
-
-from conftest import random_chain
-
+from pkmjax import paper
+from pkmjax.model import robot as R
+from pkmjax.task.trajectory import cube_corners, multipoint_trajectory
 
 # ----------------------------------------------------------------------------- messages
 
@@ -25,17 +25,17 @@ def test_dh_table_of_wrong_shape():
 
 
 def _ups_parts():
-    base = R.base_circular(1.0)
-    plf = R.platform_circular(0.5)
+    base = pk.model.couplings.base_circular(1.0)
+    plf = pk.model.couplings.platform_circular(0.5)
     return R.LEG_CHAINS["UPS"](), base, plf
 
 
 def test_actuated_index_out_of_range():
     leg, base, plf = _ups_parts()
     with pytest.raises(ValueError, match=r"actuated joint index 6 of leg 0 is out of range 0..5"):
-        pk.make_robot(leg, base, plf, actuated=6)
+        R.make_robot(leg, base, plf, actuated=6)
     with pytest.raises(ValueError, match=r"actuated needs one joint index per leg \(6\), got 2"):
-        pk.make_robot(leg, base, plf, actuated=(2, 2))
+        R.make_robot(leg, base, plf, actuated=(2, 2))
 
 
 def test_non_finite_or_inverted_joint_limits():
@@ -43,13 +43,13 @@ def test_non_finite_or_inverted_joint_limits():
     q_min = np.full((6, 6), -np.pi)
     q_min[3, 2] = np.nan
     with pytest.raises(ValueError, match=r"q_min must be finite, got nan at leg 3, joint 2"):
-        pk.make_robot(leg, base, plf, actuated=2, q_min=q_min)
+        R.make_robot(leg, base, plf, actuated=2, q_min=q_min)
     with pytest.raises(ValueError, match=r"inverted or empty at leg 0, joint 0: q_min 1.0 >= q_max -1.0"):
-        pk.make_robot(leg, base, plf, actuated=2, q_min=1.0, q_max=-1.0)
+        R.make_robot(leg, base, plf, actuated=2, q_min=1.0, q_max=-1.0)
     with pytest.raises(ValueError, match=r"q_max must be a scalar or broadcast to \(m, n\) = \(6, 6\)"):
-        pk.make_robot(leg, base, plf, actuated=2, q_max=np.ones(4))
+        R.make_robot(leg, base, plf, actuated=2, q_max=np.ones(4))
     with pytest.raises(ValueError, match="qd_max must be positive"):
-        pk.make_robot(leg, base, plf, actuated=2, qd_max=0.0)
+        R.make_robot(leg, base, plf, actuated=2, qd_max=0.0)
 
 
 def test_empty_or_single_point_trajectories():
@@ -57,11 +57,11 @@ def test_empty_or_single_point_trajectories():
     with pytest.raises(ValueError, match="at least two corners, got 1"):
         multipoint_trajectory(one, 1.0, 1.0, 1.0, 0.01)
     with pytest.raises(ValueError, match="at least two corners, got 0"):
-        F.make_task(corners=np.zeros((0, 6)))
+        pk.make_task(corners=np.zeros((0, 6)))
     robot = paper.robot_from_vector("III", paper.EXAMPLE_DESIGNS["III"])
     x = jnp.zeros((1, 6))
     with pytest.raises(ValueError, match="at least two samples, got 1"):
-        pk.trajectory_ik(robot, x, x, x, jnp.zeros((6, 6)), 0.01)
+        pk.kinematics.ik_trajectory.trajectory_ik(robot, x, x, x, jnp.zeros((6, 6)), 0.01)
 
 
 def test_tilt_angle_out_of_range(tmp_path):
@@ -75,15 +75,15 @@ def test_tilt_angle_out_of_range(tmp_path):
 
 def test_swarm_below_optimiser_minimum():
     with pytest.raises(ValueError, match=r"population_size=3 is too small for 'cmaes'.*>= 4"):
-        optimise.OptimiserConfig("cmaes", population_size=3)
+        pk.OptimiserConfig("cmaes", population_size=3)
     with pytest.raises(ValueError, match=r"population_size=1 is too small for 'pso'.*>= 2"):
-        optimise.OptimiserConfig("pso", population_size=1)
+        pk.OptimiserConfig("pso", population_size=1)
 
 
 def test_unknown_robot_name_suggests():
     with pytest.raises(ValueError, match=r"'6-RRRSS'.*Did you mean '6-RRRS'"):
         paper.robot_spec("6-RRRSS")
-    from pkmjax.scenario import get_scenario
+    from pkmjax.task.scenario import get_scenario
     with pytest.raises(ValueError, match=r"Did you mean 'paper-text'"):
         get_scenario("paper_txt")
 
@@ -118,7 +118,7 @@ def test_shard_option_and_refine_steps(tmp_path):
 # the fitness program it shares)
 
 
-_ik_jit = pk.jit(lambda robot, x, q0: pk.pose_ik(robot, x, q0, settings=pk.IKSettings(max_iter=25)))
+_ik_jit = pk.jit(lambda robot, x, q0: pk.kinematics.ik.pose_ik(robot, x, q0, settings=pk.kinematics.ik.IKSettings(max_iter=25)))
 
 
 @settings(max_examples=8, deadline=None)
@@ -131,15 +131,15 @@ def test_ik_outputs_finite_and_flags_honest(seed, types, scale):
     rng = np.random.default_rng(seed)
     chain = random_chain(rng, types)
     chain = chain.replace(a=tuple(scale * v for v in chain.a), d=tuple(scale * v for v in chain.d))
-    base = R.base_circular(scale * rng.uniform(0.1, 2.0))
-    plf = R.platform_circular(scale * rng.uniform(0.05, 1.0))
-    robot = pk.make_robot(chain, base, plf, actuated=0)
+    base = pk.model.couplings.base_circular(scale * rng.uniform(0.1, 2.0))
+    plf = pk.model.couplings.platform_circular(scale * rng.uniform(0.05, 1.0))
+    robot = R.make_robot(chain, base, plf, actuated=0)
     x = jnp.asarray(np.concatenate([scale * rng.normal(0, 1, 3), rng.uniform(-1, 1, 3)]))
     q0 = jnp.asarray(rng.uniform(-np.pi, np.pi, (6, 6)))
     r = _ik_jit(robot, x, q0)
     assert bool(jnp.all(jnp.isfinite(r.q))) and bool(jnp.all(jnp.isfinite(r.phi)))
-    err = np.max(np.abs(np.nan_to_num(np.asarray(pk.constraints(robot, r.q, x)), nan=1.0)), -1)
-    tol = pk.IKSettings().tol_trans  # == tol_rot
+    err = np.max(np.abs(np.nan_to_num(np.asarray(pk.kinematics.closure.constraints(robot, r.q, x)), nan=1.0)), -1)
+    tol = pk.kinematics.ik.IKSettings().tol_trans  # == tol_rot
     success = np.asarray(r.success)
     assert np.all(err[success] <= tol * 1.001 + 1e-15)
     assert np.all(err[~success] > tol * 0.999)
@@ -169,8 +169,8 @@ def test_inverse_jacobian_of_a_batch_of_samples():
     rng = np.random.default_rng(0)
     q = jnp.asarray(rng.uniform(-1, 1, (3, 6, 6)))
     x = jnp.asarray(rng.uniform(-0.1, 0.1, (3, 6)))
-    batch = pk.inverse_jacobian(robot, q, x)
+    batch = pk.kinematics.closure.inverse_jacobian(robot, q, x)
     assert batch.shape == (3, 6, 6)
     for t in range(3):
-        Jt = pk.full_inverse_jacobian(robot, q[t], x[t])
+        Jt = pk.kinematics.closure.full_inverse_jacobian(robot, q[t], x[t])
         np.testing.assert_allclose(np.asarray(batch[t]), np.asarray(Jt[np.arange(6), 0, :]), rtol=1e-12, atol=1e-14)

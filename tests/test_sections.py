@@ -1,12 +1,19 @@
 """Cross-section design as a mode of the synthesis (DesignSpace.sections): the fitness of
-designs with the tubes of pkmjax.cross_section (nested) or with tubes among their variables
+designs with the tubes of pkmjax.sections.tubes (nested) or with tubes among their variables
 (joint).  One population of two designs per fitness keeps the compiled programs few."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax import cross_section as CS, fitness as F, paper, stages
+from pkmjax import paper
+from pkmjax.sections import tubes as CS
+from pkmjax.synthesis import fitness as F
+from pkmjax.synthesis import stages
+from pkmjax.synthesis.settings import default_limits
+from pkmjax.synthesis.types import FitnessSettings
+from pkmjax.task.scenario import get_scenario
+from pkmjax.task.tasks import make_task
 
 NAME = "III"
 PAPER_TUBE = (26.7e-3, 1.67e-3)
@@ -20,8 +27,8 @@ def case():
     u = jnp.asarray(paper.EXAMPLE_DESIGNS[NAME])[None]
     rng = np.random.default_rng(3)
     pop = jnp.concatenate([u, jnp.asarray(rng.uniform(0, 1, (1, u.shape[1])))])
-    task = F.make_task(0.0, ts=0.04)
-    lim = F.default_limits()
+    task = make_task(0.0, ts=0.04)
+    lim = default_limits()
     fixed = F.make_fitness(_weak(paper.design_space(NAME)))(pop, task, lim)[1]
     return pop, task, lim, fixed
 
@@ -65,7 +72,7 @@ def _reference(space, pop, task, lim, tubes=None):
     u = pop[0]
     phys = space.physical(u)
     run = jax.jit(lambda r, t: stages.evaluate_robot(
-        r, task, space.mass_model, F.get_scenario("paper").energy_scale, F.FitnessSettings(),
+        r, task, space.mass_model, get_scenario("paper").energy_scale, FitnessSettings(),
         lim, F.design_key(u),
         phys["r_base"], phys["r_plf"], sections=space.sections, tubes=t))
     return run(space.robot(phys), None if tubes is None else space.tubes(phys))

@@ -1,4 +1,4 @@
-"""Implicit differentiation of the IK (pkmjax.sensitivity.solved_joints) at single poses:
+"""Implicit differentiation of the IK (pkmjax.synthesis.sensitivity.solved_joints) at single poses:
 cheap to compile, so it runs in the default suite.  (The full design gradients of energy and
 margins are in test_refine.py.)"""
 import jax
@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 
 import pkmjax as pk
-from pkmjax import kinematics as K, paper, soa as S
-from pkmjax.sensitivity import condition_number_smooth, newton_polish, solved_joints
-from pkmjax.trajectory import cube_corners
+from pkmjax import paper
+from pkmjax.kinematics import closure as K
+from pkmjax.math import soa as S
+from pkmjax.synthesis.sensitivity import condition_number_smooth, newton_polish, solved_joints
+from pkmjax.task.trajectory import cube_corners
 
 SPEC = paper.robot_spec("III")
 U0 = jnp.asarray(paper.EXAMPLE_DESIGNS["III"])
 X0 = jnp.asarray(cube_corners(0.0)[3])
-TIGHT = pk.IKSettings(max_iter=60, tol_trans=1e-13, tol_rot=1e-13)
+TIGHT = pk.kinematics.ik.IKSettings(max_iter=60, tol_trans=1e-13, tol_rot=1e-13)
 
 
 def _robot(u):
@@ -23,7 +25,7 @@ def _robot(u):
 
 @pk.jit
 def _ik(u, x, q0):
-    r = pk.pose_ik(_robot(u), x, q0, settings=TIGHT)
+    r = pk.kinematics.ik.pose_ik(_robot(u), x, q0, settings=TIGHT)
     return r.q, r.success
 
 
@@ -31,7 +33,7 @@ def _ik(u, x, q0):
 def _implicit_q(u, x, q_star):
     """q(u, x) through the implicit function theorem (value: q_star polished)."""
     robot = _robot(u)
-    lp, pp = K.leg_params(robot), K.platform_params(robot)
+    lp, pp = pk.kinematics.legs.leg_params(robot), K.platform_params(robot)
     xs = S.from_last(x)
     stop = jax.lax.stop_gradient
     q0, _ = newton_polish(stop(lp), stop(pp), S.from_last(stop(q_star)), stop(xs), 2)
@@ -41,7 +43,7 @@ def _implicit_q(u, x, q_star):
 @pytest.fixture(scope="module")
 def solution():
     key = jax.random.PRNGKey(0)
-    r = pk.pose_ik(_robot(U0), X0, None, key=key, n_restarts=8, settings=TIGHT)
+    r = pk.kinematics.ik.pose_ik(_robot(U0), X0, None, key=key, n_restarts=8, settings=TIGHT)
     assert bool(jnp.all(r.success))
     return r.q
 
@@ -63,7 +65,7 @@ def test_pose_derivative_equals_full_inverse_jacobian(solution):
     """dq/dx by the implicit function theorem must be J~^-1 (eq. 5), computed independently
     from the analytic Phi_q, Phi_x."""
     J = jax.jacfwd(_implicit_q, argnums=1)(U0, X0, solution)  # (m, n, 6)
-    Jt = pk.full_inverse_jacobian(_robot(U0), solution, X0)
+    Jt = K.full_inverse_jacobian(_robot(U0), solution, X0)
     np.testing.assert_allclose(np.asarray(J), np.asarray(Jt), rtol=1e-9, atol=1e-9)
 
 

@@ -10,11 +10,10 @@ import jax
 import numpy as np
 import pytest
 
-from pkmjax import cross_section as CS
-from pkmjax.design import DesignSpace
-from pkmjax import mass
-
 from experiments import synthesise
+from pkmjax.model import mass
+from pkmjax.sections import tubes as CS
+from pkmjax.synthesis.design import DesignSpace
 
 BASE = dict(chain="PUS", base="G4", platform="P3", reference_length=0.52,
             world_pos=(0.65, 0.35, -0.514))

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pkmjax import optimise
+from pkmjax.backend.sharding import swarm_mesh
+from pkmjax.optim.config import OptimiserConfig
 
 SCRIPT = Path(__file__).parent / "scripts" / "sharded_generation.py"
 
@@ -51,6 +52,6 @@ def test_compile_generation_builds_the_program_the_run_executes(sharded_results,
 
 def test_devices_validation():
     with pytest.raises(ValueError, match="devices must be .auto., None or an int >= 1"):
-        optimise.OptimiserConfig(devices=0)
+        OptimiserConfig(devices=0)
     with pytest.raises(ValueError, match="only 1 devices are visible.*force_host_platform"):
-        optimise.swarm_mesh(64)
+        swarm_mesh(64)

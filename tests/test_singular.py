@@ -1,4 +1,4 @@
-"""One-sided Jacobi singular values (pkmjax.singular) against numpy's LAPACK SVD."""
+"""One-sided Jacobi singular values (pkmjax.math.singular) against numpy's LAPACK SVD."""
 import re
 
 import jax
@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pkmjax import singular as sg
-from pkmjax import soa as S
+from pkmjax.math import singular as sg
+from pkmjax.math import soa as S
 
 cond_jit = jax.jit(lambda M: sg.condition_number_soa(S.mat_from_last(M)))
 sv_jit = jax.jit(lambda M: jnp.stack(sg.singular_values_soa(S.mat_from_last(M)), -1))
@@ -104,7 +104,7 @@ def test_float32_stays_finite():
 def test_smooth_condition_number_value_and_gradient():
     """The smooth variant equals numpy's cond and its gradient the central finite difference
     of log cond along a random direction."""
-    from pkmjax.sensitivity import condition_number_smooth
+    from pkmjax.synthesis.sensitivity import condition_number_smooth
     rng = np.random.default_rng(6)
     A = rng.normal(size=(20, 6, 6))
     np.testing.assert_allclose(np.asarray(condition_number_smooth(jnp.asarray(A))),
@@ -118,7 +118,7 @@ def test_smooth_condition_number_value_and_gradient():
 def test_no_lapack_call_in_the_programs():
     """The compiled condition number (plain and smooth, with its gradient) calls no LAPACK
     routine: the point of the module (jaxlib's CPU runtime can hang on concurrent ones)."""
-    from pkmjax.sensitivity import condition_number_smooth
+    from pkmjax.synthesis.sensitivity import condition_number_smooth
     A = jnp.asarray(np.random.default_rng(7).normal(size=(4, 6, 6)))
     texts = [cond_jit.lower(A).compile().as_text(),
              jax.jit(jax.grad(lambda M: jnp.sum(condition_number_smooth(M)))).lower(A)
@@ -128,7 +128,7 @@ def test_no_lapack_call_in_the_programs():
 
 
 def test_dynamics_condition_number_takes_arrays(rng):
-    """pkmjax.dynamics.condition_number (the notebooks' entry point) on (..., k, k) arrays."""
-    from pkmjax import dynamics as D
+    """pkmjax.dynamics.unified.condition_number (the notebooks' entry point) on (..., k, k) arrays."""
+    from pkmjax.dynamics import unified as D
     A = rng.normal(size=(3, 4, 6, 6))
     np.testing.assert_allclose(np.asarray(D.condition_number(A)), np.linalg.cond(A), rtol=1e-10)

@@ -9,19 +9,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-import pkmjax as pk
-from pkmjax import fitness as F, optimise
-from pkmjax.design import DesignSpace
-from pkmjax.problem import Problem
 from conftest import energy_rate
 
+import pkmjax as pk
 from experiments import synthesise as syn
+from pkmjax.synthesis.design import DesignSpace
+from pkmjax.synthesis.problem import Problem
 
 TS = 0.04
 REPO = Path(__file__).resolve().parents[1]
-TASK = F.make_task(0.0, ts=TS)
-LREF, WORLD = F.placement(TASK.corners)
+TASK = pk.make_task(0.0, ts=TS)
+LREF, WORLD = pk.task.tasks.placement(TASK.corners)
 
 SPACES = {
     "6-UPS": DesignSpace.create("UPS", base="G6", platform="P1", p_scale=None,
@@ -40,7 +38,7 @@ BUDGET = dict(population_size=40, generations=12)
 @pytest.fixture(scope="module", params=sorted(SPACES))
 def synthesis(request):
     problem = Problem(SPACES[request.param], TASK, objectives="energy")
-    res = problem.run(optimise.OptimiserConfig(seed=1, **BUDGET))
+    res = problem.run(pk.OptimiserConfig(seed=1, **BUDGET))
     return request.param, problem, res
 
 
@@ -49,11 +47,11 @@ def test_finds_a_valid_design(synthesis):
     d = res.best_aux  # the diagnostics of the best design, as the swarm evaluated it
     print(f"{name}: fitness {float(res.best_fitness):.4g} (stage {int(d.stage)}), energy "
           f"{float(d.energy):.4g} J, mass {float(d.mass):.4g} kg")
-    assert float(res.best_fitness) < F.VALID_BELOW and int(d.stage) == 0, \
+    assert float(res.best_fitness) < pk.synthesis.types.VALID_BELOW and int(d.stage) == 0, \
         f"{name}: best design fails stage {problem.stage_names[int(d.stage) - 1]}"
 
 
-_traj_ik = pk.jit(pk.trajectory_ik, static_argnums=(5,))
+_traj_ik = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
 
 
 def test_best_energy_equals_the_energy_balance(synthesis):

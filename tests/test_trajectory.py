@@ -1,4 +1,4 @@
-"""Tests of pkmjax.trajectory against independent derivations.
+"""Tests of pkmjax.task.trajectory against independent derivations.
 
 Reference durations are derived here in two ways that do not share code with the module:
 closed forms for the four limiting cases (worked out in the comments), and a bisection on the
@@ -9,9 +9,15 @@ import math
 import numpy as np
 import pytest
 
-from pkmjax.trajectory import (
-    CUBE_EDGES, bounding_box_diagonal, cube_corners, double_s_profile, max_tilt_deg,
-    multipoint_trajectory, reference_trajectory, synchronised_segment,
+from pkmjax.task.double_s import double_s_profile
+from pkmjax.task.trajectory import (
+    CUBE_EDGES,
+    bounding_box_diagonal,
+    cube_corners,
+    max_tilt_deg,
+    multipoint_trajectory,
+    reference_trajectory,
+    synchronised_segment,
 )
 
 VMAX, AMAX, JMAX, TS = 1.0, 3.0, 30.0, 0.01

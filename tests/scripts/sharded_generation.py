@@ -14,9 +14,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import pkmjax as pk
-from pkmjax import optimise, paper
-from pkmjax.generation import _STEP, _static_args
-from pkmjax.trajectory import cube_corners
+from pkmjax import paper
+from pkmjax.optim import optimise
+from pkmjax.optim.generation import _STEP, _static_args
+from pkmjax.task.trajectory import cube_corners
 
 assert len(jax.devices()) == 4, jax.devices()
 spec = paper.robot_spec("III")
@@ -27,7 +28,7 @@ def fitness(pop):
     def one(u):
         robot = paper.robot_from_vector("III", u)
         q = jnp.broadcast_to(jnp.pi * (u[:6] - 0.5), (6, 6))
-        phi = pk.constraints(robot, q, x0)
+        phi = pk.kinematics.closure.constraints(robot, q, x0)
 
         def body(c):
             z, k = c
@@ -45,7 +46,7 @@ out = {}
 for P in (8, 6):
     res = {}
     for devices in (None, 4):
-        cfg = optimise.OptimiserConfig("pso", population_size=P, generations=1, seed=5,
+        cfg = pk.OptimiserConfig("pso", population_size=P, generations=1, seed=5,
                                        devices=devices)
         n = len(spec.variables)
         state, rec0 = optimise.make_init(fitness, cfg, n)()

@@ -1,0 +1,2 @@
+"""Files: the MuJoCo export (:mod:`~pkmjax.io.mjcf`)."""
+from pkmjax.io import mjcf  # noqa: F401

@@ -1,0 +1,372 @@
+"""Parallel-robot model: leg chains of modified-DH links, base and platform couplings.
+
+A :class:`ParallelRobot` is a pytree.  Its *static* part (joint types per leg, the actuated
+joint of every leg) decides the shape of the computation; its *array* part
+(DH parameters, coupling frames, limits, inertial parameters) may carry leading batch
+axes, so a whole swarm of designs is one pytree that ``jax.vmap`` maps over.
+
+Conventions (Khalil's modified DH, as in the paper, ref. [17]):
+  ``T_{j-1,j} = Rx(alpha_j) Tx(a_j) Rz(theta_j) Tz(d_j)``; a revolute joint adds
+  ``q_j + offset_j`` to ``theta_j``, a prismatic one to ``d_j``.  Frame 0 of leg i is the
+  base coupling frame A_i (given in the robot base frame 0); the leg's end frame E_i is its
+  last joint frame.  The platform pose ``x`` (position + XYZ Euler angles, world frame) is the
+  pose of the end-effector frame E, which sits in the platform frame P at ``ee_pos, ee_rot``.
+  Platform coupling frames B_i are given in P.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pkmjax.math.rotations import euler_xyz
+from pkmjax.model.couplings import (  # noqa: F401  (part of this module's public names)
+    base_circular,
+    base_pairwise_pyramid,
+    platform_circular,
+    platform_pairwise,
+)
+
+JOINT_TYPES = ("R", "P")
+
+
+def _static(**kw):
+    return field(metadata=dict(static=True), **kw)
+
+
+@dataclass(frozen=True)
+class LegChain:
+    """One serial leg chain: joint types and default modified-DH values (all length n)."""
+
+    name: str
+    joint_types: tuple[str, ...]
+    alpha: tuple[float, ...]
+    a: tuple[float, ...]
+    theta: tuple[float, ...]
+    d: tuple[float, ...]
+    offset: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        n = len(self.joint_types)
+        if n == 0:
+            raise ValueError(f"leg chain {self.name!r} has no joints")
+        bad = [t for t in self.joint_types if t not in JOINT_TYPES]
+        if bad:
+            raise ValueError(
+                f"leg chain {self.name!r}: unknown joint type(s) {bad}; use 'R' (revolute) or "
+                "'P' (prismatic); a spherical joint is three 'R' with intersecting axes")
+        for nm in ("alpha", "a", "theta", "d") + (("offset",) if self.offset is not None else ()):
+            v = getattr(self, nm)
+            if len(v) != n:
+                raise ValueError(
+                    f"leg chain {self.name!r}: DH column {nm!r} has {len(v)} entries but the "
+                    f"chain has {n} joints ({''.join(self.joint_types)}); give one value per joint")
+        if self.offset is None:
+            object.__setattr__(self, "offset", (0.0,) * n)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_types)
+
+    def dh_table(self) -> np.ndarray:
+        """(n, 4) array of alpha, a, theta, d."""
+        return np.array([self.alpha, self.a, self.theta, self.d], dtype=float).T
+
+    def replace(self, **kw) -> "LegChain":
+        return dataclasses.replace(self, **kw)
+
+
+@jax.tree_util.register_dataclass
+@dataclass
+class ParallelRobot:
+    """A parallel robot with ``m`` legs of ``n`` joints each.  Array shapes (unbatched):
+
+    dh_alpha, dh_a, dh_theta, dh_d, dh_offset: (m, n)
+    base_pos (m, 3), base_rot (m, 3, 3): base coupling frames A_i in the robot base frame 0
+    plf_pos (m, 3), plf_rot (m, 3, 3): platform coupling frames B_i in the platform frame P
+    ee_pos (3,), ee_rot (3, 3): end-effector frame E in P
+    world_pos (3,), world_rot (3, 3): robot base frame 0 in the world
+    q_min, q_max, qd_max: (m, n) joint limits (rad or m, rad/s or m/s)
+    range_max: (m, n) largest range of motion of each revolute joint along a trajectory
+        (rad, up to 2 pi: a full turn; stage 6), e.g. what its cables or its encoder allow
+    link_mass (m, n), link_com (m, n, 3), link_inertia (m, n, 3, 3): body j of leg i is
+        attached to joint frame j (centre of mass and inertia about it, in that frame)
+    plf_mass (), plf_com (3,), plf_inertia (3, 3): platform + payload, in P
+    gravity (3,): in the world frame
+    """
+
+    joint_types: tuple[tuple[str, ...], ...] = _static()
+    actuated: tuple[int, ...] = _static()
+    dh_alpha: jax.Array = None
+    dh_a: jax.Array = None
+    dh_theta: jax.Array = None
+    dh_d: jax.Array = None
+    dh_offset: jax.Array = None
+    base_pos: jax.Array = None
+    base_rot: jax.Array = None
+    plf_pos: jax.Array = None
+    plf_rot: jax.Array = None
+    ee_pos: jax.Array = None
+    ee_rot: jax.Array = None
+    world_pos: jax.Array = None
+    world_rot: jax.Array = None
+    q_min: jax.Array = None
+    q_max: jax.Array = None
+    qd_max: jax.Array = None
+    range_max: jax.Array = None
+    link_mass: jax.Array = None
+    link_com: jax.Array = None
+    link_inertia: jax.Array = None
+    plf_mass: jax.Array = None
+    plf_com: jax.Array = None
+    plf_inertia: jax.Array = None
+    gravity: jax.Array = None
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.joint_types)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_types[0])
+
+    @property
+    def prismatic(self) -> np.ndarray:
+        """(m, n) float mask, 1 for prismatic joints (a constant of the static structure)."""
+        return np.array([[t == "P" for t in leg] for leg in self.joint_types], dtype=float)
+
+    @property
+    def actuated_mask(self) -> np.ndarray:
+        """(m, n) float mask of the actuated joints."""
+        m = np.zeros((self.n_legs, self.n_joints))
+        m[np.arange(self.n_legs), list(self.actuated)] = 1.0
+        return m
+
+    def replace(self, **kw) -> "ParallelRobot":
+        return dataclasses.replace(self, **kw)
+
+
+# ----------------------------------------------------------------------------- frames
+
+def frames_from_list(positions, rotations=None):
+    """General couplings: user-given positions (m, 3) and optional rotations (m, 3, 3) or
+    XYZ Euler angles (m, 3)."""
+    pos = jnp.asarray(positions, dtype=float)
+    if pos.ndim != 2 or pos.shape[-1] != 3:
+        raise ValueError(f"coupling positions must have shape (m, 3), got {pos.shape}")
+    if rotations is None:
+        rot = jnp.broadcast_to(jnp.eye(3), (pos.shape[0], 3, 3))
+    else:
+        rot = jnp.asarray(rotations, dtype=float)
+        if rot.shape == (pos.shape[0], 3):
+            rot = euler_xyz(rot)
+        if rot.shape != (pos.shape[0], 3, 3):
+            raise ValueError(f"coupling rotations must be (m, 3, 3) or Euler (m, 3), got {rot.shape}")
+    return pos, rot
+
+
+# ----------------------------------------------------------------------------- leg chains
+
+def _chain(name, types, alpha=None, a=None, theta=None, d=None):
+    n = len(types)
+    z = (0.0,) * n
+    return LegChain(name, tuple(types), tuple(alpha or z), tuple(a or z), tuple(theta or z),
+                    tuple(d or z))
+
+
+def leg_S6PRRRRR6(theta1=0.0, alpha=(0, 0, 0, 0), a=(0, 0, 0, 0, 0), d=(0, 0, 0, 0)):
+    """Robot II leg: P (alpha1 = 0, a1 = 0, theta1 free, d1 = q1) then five R, alpha5 = alpha6 = pi/2.
+
+    alpha = (alpha2, alpha3, alpha4, -), a = (a2, a3, a4, a5, a6), d = (d2, d3, d4, d5)."""
+    al = (0.0, alpha[0], alpha[1], alpha[2], np.pi / 2, np.pi / 2)
+    aa = (0.0, a[0], a[1], a[2], a[3], a[4])
+    dd = (0.0, d[0], d[1], d[2], d[3], 0.0)
+    return _chain("S6PRRRRR6", "PRRRRR", al, aa, (theta1, 0, 0, 0, 0, 0), dd)
+
+
+def leg_S6PRRRRR6V2(theta1=0.0, alpha=(0, 0, 0), a=(0, 0, 0), d=(0, 0, 0)):
+    """Robot I leg (6-PRRS): as S6PRRRRR6 with a5 = d5 = a6 = d6 = 0 (joints 4-6 spherical)."""
+    c = leg_S6PRRRRR6(theta1, tuple(alpha) + (0,), tuple(a) + (0, 0), tuple(d) + (0,))
+    return c.replace(name="S6PRRRRR6V2")
+
+
+def leg_S6RRRRRR10(alpha=(0, 0, 0), a=(0, 0, 0, 0, 0), d=(0, 0, 0, 0)):
+    """Robot IV leg: six R, alpha1 = a1 = d1 = 0, alpha5 = alpha6 = pi/2."""
+    al = (0.0, alpha[0], alpha[1], alpha[2], np.pi / 2, np.pi / 2)
+    aa = (0.0, a[0], a[1], a[2], a[3], a[4])
+    dd = (0.0, d[0], d[1], d[2], d[3], 0.0)
+    return _chain("S6RRRRRR10", "RRRRRR", al, aa, None, dd)
+
+
+def leg_S6RRRRRR10V3(alpha=(0, 0, 0), a=(0, 0, 0), d=(0, 0, 0)):
+    """Robot III leg (6-RRRS): as S6RRRRRR10 with a5 = d5 = a6 = d6 = 0."""
+    c = leg_S6RRRRRR10(alpha, tuple(a) + (0, 0), tuple(d) + (0,))
+    return c.replace(name="S6RRRRRR10V3")
+
+
+def leg_UPS():
+    """Gough-Stewart leg: universal joint (two R), prismatic leg, spherical joint (three R).
+
+    Joint 3 (prismatic) moves frame 3 along the leg axis z3, so q3 is the leg length from the
+    universal-joint centre to the spherical-joint centre."""
+    al = (0.0, np.pi / 2, np.pi / 2, 0.0, np.pi / 2, np.pi / 2)
+    th = (0.0, np.pi / 2, 0.0, 0.0, np.pi / 2, np.pi / 2)
+    return _chain("UPS", "RRPRRR", al, None, th, None)
+
+
+LEG_CHAINS = {
+    "S6PRRRRR6": leg_S6PRRRRR6,
+    "S6PRRRRR6V2": leg_S6PRRRRR6V2,
+    "S6RRRRRR10": leg_S6RRRRRR10,
+    "S6RRRRRR10V3": leg_S6RRRRRR10V3,
+    "UPS": leg_UPS,
+}
+
+
+# ----------------------------------------------------------------------------- assembly
+
+def _check_limits(qmin, qmax, qdm, rng, m, n):
+    """Joint limits: broadcastable to (m, n), finite, q_min < q_max, qd_max > 0, range_max in
+    (0, 2 pi] (skipped for traced values, e.g. inside a vmapped design mapping)."""
+    vals = {"q_min": qmin, "q_max": qmax, "qd_max": qdm, "range_max": rng}
+    if any(isinstance(v, jax.core.Tracer) for v in vals.values()):
+        return
+    arr = {}
+    for k, v in vals.items():
+        try:
+            arr[k] = np.broadcast_to(np.asarray(v, dtype=float), (m, n))
+        except ValueError:
+            raise ValueError(f"{k} must be a scalar or broadcast to (m, n) = ({m}, {n}) "
+                             f"(legs, joints), got shape {np.shape(v)}") from None
+        bad = ~np.isfinite(arr[k])
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise ValueError(f"{k} must be finite, got {arr[k][i, j]} at leg {i}, joint {j}; "
+                             "revolute joints without limits use -pi / pi")
+    inv = arr["q_min"] >= arr["q_max"]
+    if inv.any():
+        i, j = np.argwhere(inv)[0]
+        raise ValueError(f"joint limits are inverted or empty at leg {i}, joint {j}: q_min "
+                         f"{arr['q_min'][i, j]} >= q_max {arr['q_max'][i, j]}; swap them")
+    if (arr["qd_max"] <= 0).any():
+        i, j = np.argwhere(arr["qd_max"] <= 0)[0]
+        raise ValueError(f"qd_max must be positive, got {arr['qd_max'][i, j]} at leg {i}, joint {j}")
+    bad = (arr["range_max"] <= 0) | (arr["range_max"] > 2 * np.pi * (1 + 1e-12))
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(f"range_max must be in (0, 2 pi] rad, got {arr['range_max'][i, j]} at "
+                         f"leg {i}, joint {j}")
+
+
+def make_robot(
+    legs,
+    base,
+    platform,
+    *,
+    actuated=0,
+    ee_pos=(0.0, 0.0, 0.0),
+    ee_rot=None,
+    world_pos=(0.0, 0.0, 0.0),
+    world_rot=None,
+    q_min=None,
+    q_max=None,
+    qd_max=None,
+    range_max=None,
+    gravity=(0.0, 0.0, -9.81),
+    dtype=None,
+):
+    """Assemble a :class:`ParallelRobot`.
+
+    Args:
+      legs: one :class:`LegChain` (used for every leg) or a list of m chains with equal joint
+        counts (joint types may differ).
+      base: (pos (m, 3), rot (m, 3, 3)) base coupling frames, e.g. from :func:`base_circular`.
+      platform: (pos (m, 3), rot (m, 3, 3)) platform coupling frames in P.
+      actuated: joint index actuated in every leg, or one index per leg.
+      q_min, q_max, qd_max: (m, n) limits; defaults: revolute +-pi, prismatic [-1, 10] m, 10.
+      range_max: (m, n) largest range of motion of the revolute joints along a trajectory
+        (rad, in (0, 2 pi]); default 2 pi (no limit).
+    Inertial parameters are zero; set them with :func:`pkmjax.model.mass.with_mass_model` or
+    :func:`with_inertia`.
+    """
+    base_pos, base_rot = (jnp.asarray(b) for b in base)
+    plf_pos, plf_rot = (jnp.asarray(b) for b in platform)
+    m = base_pos.shape[0]
+    if isinstance(legs, LegChain):
+        legs = [legs] * m
+    legs = list(legs)
+    if len(legs) != m:
+        raise ValueError(f"{len(legs)} leg chains given but the base has {m} coupling frames")
+    if plf_pos.shape[0] != m:
+        raise ValueError(f"the platform has {plf_pos.shape[0]} coupling frames, the base {m}")
+    n = legs[0].n_joints
+    if any(l.n_joints != n for l in legs):
+        raise ValueError("all legs must have the same number of joints "
+                         f"(got {[l.n_joints for l in legs]}); pad a shorter chain is not supported")
+    act = (actuated,) * m if np.isscalar(actuated) else tuple(int(a) for a in actuated)
+    if len(act) != m:
+        raise ValueError(f"actuated needs one joint index per leg ({m}), got {len(act)}")
+    for i, a in enumerate(act):
+        if not 0 <= a < n:
+            raise ValueError(f"actuated joint index {a} of leg {i} is out of range 0..{n - 1}")
+    f = lambda key: jnp.asarray(np.array([getattr(l, key) for l in legs], dtype=float))
+    types = tuple(tuple(l.joint_types) for l in legs)
+    pris = np.array([[t == "P" for t in leg] for leg in types], dtype=float)
+    qmin = jnp.asarray(q_min) if q_min is not None else jnp.asarray(np.where(pris > 0, -1.0, -np.pi))
+    qmax = jnp.asarray(q_max) if q_max is not None else jnp.asarray(np.where(pris > 0, 10.0, np.pi))
+    qdm = jnp.asarray(qd_max) if qd_max is not None else jnp.full((m, n), 10.0)
+    rng = jnp.asarray(range_max) if range_max is not None else jnp.full((m, n), 2 * np.pi)
+    _check_limits(qmin, qmax, qdm, rng, m, n)
+    robot = ParallelRobot(
+        joint_types=types, actuated=act,
+        dh_alpha=f("alpha"), dh_a=f("a"), dh_theta=f("theta"), dh_d=f("d"), dh_offset=f("offset"),
+        base_pos=base_pos, base_rot=base_rot, plf_pos=plf_pos, plf_rot=plf_rot,
+        ee_pos=jnp.asarray(ee_pos, dtype=float),
+        ee_rot=jnp.eye(3) if ee_rot is None else jnp.asarray(ee_rot, dtype=float),
+        world_pos=jnp.asarray(world_pos, dtype=float),
+        world_rot=jnp.eye(3) if world_rot is None else jnp.asarray(world_rot, dtype=float),
+        q_min=jnp.broadcast_to(qmin, (m, n)), q_max=jnp.broadcast_to(qmax, (m, n)),
+        qd_max=jnp.broadcast_to(qdm, (m, n)), range_max=jnp.broadcast_to(rng, (m, n)),
+        link_mass=jnp.zeros((m, n)), link_com=jnp.zeros((m, n, 3)),
+        link_inertia=jnp.zeros((m, n, 3, 3)),
+        plf_mass=jnp.zeros(()), plf_com=jnp.zeros(3), plf_inertia=jnp.zeros((3, 3)),
+        gravity=jnp.asarray(gravity, dtype=float),
+    )
+    if dtype is not None:
+        robot = astype(robot, dtype)
+    return robot
+
+
+def with_inertia(robot: ParallelRobot, link_mass, link_com, link_inertia,
+                 plf_mass, plf_com, plf_inertia) -> ParallelRobot:
+    """Explicit inertial parameters: per link (m, n), (m, n, 3), (m, n, 3, 3) in the joint
+    frame (inertia about the centre of mass); platform incl. payload in P."""
+    m, n = robot.n_legs, robot.n_joints
+    shp = {"link_mass": (m, n), "link_com": (m, n, 3), "link_inertia": (m, n, 3, 3),
+           "plf_mass": (), "plf_com": (3,), "plf_inertia": (3, 3)}
+    vals = dict(link_mass=link_mass, link_com=link_com, link_inertia=link_inertia,
+                plf_mass=plf_mass, plf_com=plf_com, plf_inertia=plf_inertia)
+    out = {}
+    for k, v in vals.items():
+        v = jnp.asarray(v, dtype=robot.dh_a.dtype)
+        if v.shape[-len(shp[k]):] != shp[k] if shp[k] else False:
+            raise ValueError(f"{k} must end in shape {shp[k]}, got {v.shape}")
+        out[k] = v
+    return robot.replace(**out)
+
+
+def astype(robot: ParallelRobot, dtype) -> ParallelRobot:
+    """Cast every floating array of the robot to ``dtype`` (e.g. float32 on accelerators)."""
+    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype=dtype), robot)
+
+
+def stack_robots(robots) -> ParallelRobot:
+    """Stack designs of the same structure into one batched pytree (leading design axis)."""
+    return jax.tree_util.tree_map(lambda *v: jnp.stack(v), *robots)
+
+
+def index_robot(robot: ParallelRobot, i) -> ParallelRobot:
+    return jax.tree_util.tree_map(lambda v: v[i], robot)

@@ -1,0 +1,15 @@
+"""Optimisers over the unit box, one jitted call per generation: the MATLAB-style PSO
+(:mod:`~pkmjax.optim.pso`), NSGA-II (:mod:`~pkmjax.optim.nsga2`), MOPSO
+(:mod:`~pkmjax.optim.mopso`), Pareto tools (:mod:`~pkmjax.optim.pareto`), the single- and
+multi-objective drivers (:mod:`~pkmjax.optim.optimise`, :mod:`~pkmjax.optim.multiobjective`,
+:mod:`~pkmjax.optim.generation`) and their settings (:mod:`~pkmjax.optim.config`)."""
+from pkmjax.optim import (  # noqa: F401
+    config,
+    generation,
+    mopso,
+    multiobjective,
+    nsga2,
+    optimise,
+    pareto,
+    pso,
+)

@@ -1,0 +1,150 @@
+"""The fitness of a design space: ``make_fitness`` -> f(u (P, n)) -> (fitness (P,), Diagnostics).
+
+A whole swarm is one batched, jitted call with masked hierarchical constraints (the ladder:
+:mod:`pkmjax.synthesis.ladder`), no early abort.  The pieces, in pipeline order: the task
+(:mod:`pkmjax.task.tasks`), the settings (:mod:`pkmjax.synthesis.settings`), the checks
+(:mod:`pkmjax.synthesis.checks`), the stages of one design (:mod:`pkmjax.synthesis.stages`) and of a swarm
+(:mod:`pkmjax.synthesis.swarm`).  Their names are re-exported here.
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from pkmjax.backend.compile import jit
+from pkmjax.synthesis.design import DesignSpace
+from pkmjax.synthesis.objectives import OBJECTIVES
+from pkmjax.synthesis.settings import default_limits
+from pkmjax.synthesis.swarm import (
+    _sanitise_design,
+    evaluate_swarm,
+    scan_chunk_size,
+    scan_chunk_wide_size,
+    trajectory_chunk_size,
+)
+from pkmjax.synthesis.types import FitnessSettings, Limits, RobotLimits
+from pkmjax.task.scenario import Scenario, get_scenario
+from pkmjax.task.tasks import Task
+
+
+def design_hash(u):
+    """uint32 hash of a design vector (its values quantised to 1e-12), for seeding its IK
+    restarts: equal designs get equal keys wherever they sit in a swarm."""
+    q = jnp.round(_sanitise_design(u) * 1e12)
+    lo = jnp.mod(q, 2.0**31).astype(jnp.uint32)
+    hi = jnp.floor(q / 2.0**31).astype(jnp.uint32)
+    primes = jnp.asarray([2654435761, 2246822519, 3266489917, 668265263, 374761393],
+                         jnp.uint32)
+    w = primes[jnp.arange(u.shape[-1]) % primes.shape[0]]
+    h = jnp.sum(lo * w + hi * (w ^ jnp.uint32(0x9E3779B9)), dtype=jnp.uint32)
+    return h ^ (h >> 15)
+
+
+def design_key(u, seed: int = 0):
+    """The PRNG key the fitness uses for design u's IK restarts."""
+    return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
+
+
+def check_space(space) -> DesignSpace:
+    """``space`` if it is a :class:`~pkmjax.synthesis.design.DesignSpace`, else a TypeError
+    that says how to get one."""
+    if isinstance(space, DesignSpace):
+        return space
+    hint = (f"; for a paper robot: pkmjax.paper.design_space({space!r})"
+            if isinstance(space, str) else "")
+    raise TypeError(f"expected a DesignSpace, got {space!r}{hint}")
+
+
+def make_design_evaluator(space: DesignSpace, scenario: Scenario | str = "paper",
+                          settings: FitnessSettings = FitnessSettings(),
+                          with_solution: bool = True):
+    """Batched evaluation of designs: ``evaluate(pop (P, n), task, limits) ->
+    (Diagnostics, q (P, T, m, n))`` (only Diagnostics with ``with_solution=False``).
+
+    ``space``: any :class:`~pkmjax.synthesis.design.DesignSpace` (the paper robots:
+    :func:`pkmjax.paper.design_space`); ``scenario``: its energy scale.
+    The core of :func:`make_fitness` (see :func:`evaluate_swarm`); the joint trajectories are
+    what gradient refinement (:mod:`pkmjax.synthesis.refine`) differentiates around.  Compiled
+    programs are shared per (design space structure, scenario, settings, with_solution):
+    objectives, limits, tasks and the space's robot limits (:attr:`DesignSpace.limits`:
+    speeds, joint ranges, yield strength) are traced arguments, so one program serves
+    them all."""
+    sc = get_scenario(scenario)
+    space = check_space(space)
+    core = _design_evaluator(space.structure(), sc, settings, bool(with_solution))
+    robot_limits = space.limits
+
+    def evaluate(pop, task: Task, limits: Limits):
+        pop = jnp.asarray(pop)
+        if pop.ndim != 2 or pop.shape[-1] != len(space.variables):
+            raise ValueError(f"population must have shape (P, {len(space.variables)}) for robot "
+                             f"{space.name} ({space.label}), got {pop.shape}")
+        K = len(OBJECTIVES)
+        for name in ("objective_weights", "objective_limits"):
+            if jnp.shape(getattr(limits, name)) != (K,):
+                raise ValueError(f"limits.{name} must have shape ({K},) (one entry per "
+                                 f"objective of pkmjax.synthesis.objectives.OBJECTIVES), got "
+                                 f"{jnp.shape(getattr(limits, name))}; build Limits with "
+                                 f"default_limits")
+        return core(pop, task, limits, robot_limits)
+
+    evaluate.spec = space
+    evaluate.scenario = sc
+    evaluate.settings = settings
+    return evaluate
+
+
+@functools.lru_cache(maxsize=64)
+def _design_evaluator(structure: DesignSpace, sc: Scenario, settings: FitnessSettings,
+                      with_solution: bool):
+    # validate early
+    trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)
+    scan_chunk_wide_size(1, settings)
+
+    # A jitted core, created once per evaluator: traced again with the same shapes (the
+    # optimiser traces the fitness for its state template and then for the generation step)
+    # it is not re-traced, and tracing is a large part of the compile time (BENCHMARKS.md,
+    # "Compile time").  Called inside another jit it is inlined into that program.  The
+    # robot's limits are arguments: spaces that differ only in them share the program.
+    @jit
+    def swarm(pop, task: Task, limits: Limits, robot_limits: RobotLimits):
+        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
+        return evaluate_swarm(structure.with_limits(robot_limits), sc, settings, pop, keys,
+                              task, limits, with_solution)
+
+    return swarm
+
+
+def make_fitness(space: DesignSpace, task: Task | None = None,
+                 scenario: Scenario | str = "paper",
+                 settings: FitnessSettings = FitnessSettings()):
+    """Batched fitness of a design space: ``f(u (P, n), task=None,
+    limits=None) -> (fitness (P,), Diagnostics)``.  The objective (weights) and the limits
+    on physical values come with ``limits`` (:func:`default_limits`: energy, none).
+
+    ``task`` may be passed per call (it is a pytree of arrays, so under ``jit`` one
+    compilation serves every task of the same shapes, e.g. all tilt angles); otherwise the
+    task given here is used; ``limits`` (:class:`~pkmjax.synthesis.types.Limits`, traced too)
+    overrides the ladder's thresholds.  The random IK restarts of a design are seeded from
+    ``settings.seed`` and a hash of its vector u, so the fitness is a pure function of
+    (u, task, limits), whatever the design's position in the swarm."""
+    evaluate = make_design_evaluator(space, scenario, settings, with_solution=False)
+    sc = evaluate.scenario
+    default_task = task
+    base_limits = default_limits(settings)
+
+    def fitness(pop, task=None, limits=None):
+        tk = default_task if task is None else task
+        lim = base_limits if limits is None else limits
+        if tk is None:
+            raise ValueError("no task: pass one to make_fitness or to the fitness call")
+        diag = evaluate(pop, tk, lim)
+        return diag.fitness, diag
+
+    fitness.spec = evaluate.spec
+    fitness.n_dims = len(evaluate.spec.variables)
+    fitness.scenario = sc
+    fitness.settings = settings
+    return fitness
