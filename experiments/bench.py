@@ -55,7 +55,7 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
     from pkmjax.synthesis import fitness as F
     task = make_task(tilt, ts=ts)
     if sections != "fixed":
-        from experiments.sweep_run import design_space
+        from pkmjax.paper.sweep import design_space
         robot = design_space(robot, dict(scenario="paper", sections=dict(
             mode=sections, classes="single", objective="energy")))
     fit = F.make_fitness(robot, settings=FitnessSettings(trajectory_chunk=trajectory_chunk,

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.study_io import init_jax, run_command
+from pkmjax.backend.compile import init_jax
+from pkmjax.io.cli import run_command
 
 
 def export_run(space, task, u, out: Path, name: str, tubes=None):
@@ -162,7 +163,7 @@ def main(argv=None) -> int:
                              f"its file with --space")
         robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
         scenario = st.get("scenario", "paper")
-        from experiments.sweep_run import design_space
+        from pkmjax.paper.sweep import design_space
         space = design_space(robot, dict(st, scenario=scenario))
         task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
         what = f"{space.label}, tilt {tilt:g} deg"

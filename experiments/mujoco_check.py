@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.study_io import init_jax, run_command
+from pkmjax.backend.compile import init_jax
+from pkmjax.io.cli import run_command
 
 ROBOTS = ("I", "II", "III", "IV", "6-UPS")
 

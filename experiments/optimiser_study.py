@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.study_io import read_results
-from experiments.sweep_run import ROBOT_KEYS
+from pkmjax.io.study import read_results
+from pkmjax.paper.sweep import ROBOT_KEYS
 
 VALID_BELOW = 1e3
 COLUMNS = ["optimiser", "robot", "tilt_deg", "runs", "valid_runs", "median_J", "best_J",

@@ -27,8 +27,8 @@ import sys
 import time
 from pathlib import Path
 
-from experiments import study_io
-from experiments.study_io import atomic_write, check_study, read_results, write_results
+from pkmjax.io import study as study_io
+from pkmjax.io.study import atomic_write, check_study, read_results, write_results
 
 PAPER_ROBOTS = ("I", "II", "III", "IV")
 
@@ -85,8 +85,8 @@ def parse_args(argv=None):
 
 def problems(a):
     """[(key, tilt, Problem)] of the study (a file's own task: tilt None)."""
-    from pkmjax.synthesis.problem import Problem
     from pkmjax import paper
+    from pkmjax.synthesis.problem import Problem
     from pkmjax.task.tasks import make_task
     out = []
     for rob in a.robots or []:
@@ -128,14 +128,6 @@ def front_rows(robot, tilt, prob, res, optimiser):
     first = prob.objective_names[0]
     return sorted(rows, key=lambda r: r[first])
 
-
-def knee_index(values):
-    """Index of the knee of a front (n, k): the point nearest the ideal point after scaling
-    every objective to [0, 1] over the front."""
-    import numpy as np
-    v = np.asarray(values, float)
-    span = np.where(v.max(0) > v.min(0), v.max(0) - v.min(0), 1.0)
-    return int(np.argmin(np.linalg.norm((v - v.min(0)) / span, axis=1)))
 
 
 def main(argv=None):
@@ -209,7 +201,7 @@ def main(argv=None):
               f"{hist[-1]['hypervolume']:.4f}, {record['wall_s']:.1f} s", flush=True)
     collect(out)
     if not a.no_figures:
-        from experiments.pareto_figures import make_all
+        from pkmjax.viz.pareto_figures import make_all
         for f in make_all(out, todo):
             print("figure:", f, flush=True)
     return 0

@@ -13,7 +13,7 @@ design and its energy history.  ``experiments.optimiser_study`` reads the refine
 skipped, so an interrupted refinement continues where it stopped.  Invalid runs are copied
 unrefined (refinement starts only from valid designs).  At the end it draws the energy of
 the valid runs against the tilt before and after (``fig9_refined_energy_vs_tilt.png``,
-:func:`experiments.figures.fig9_refined`).
+:func:`pkmjax.viz.tilt_figures.fig9_refined`).
 """
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ import json
 import time
 from pathlib import Path
 
-from experiments import study_io
-from experiments.sweep_run import FIELDS, refine_run, run_key
+from pkmjax.io import study as study_io
+from pkmjax.paper.sweep import FIELDS, refine_run, run_key
 from pkmjax.task.tasks import make_task
 
 FIGURE = "fig9_refined_energy_vs_tilt.png"  # energy vs tilt before / after, drawn at the end
@@ -54,8 +54,8 @@ def main(argv=None) -> int:
     pkmjax.backend.compile.cap_cpu_isa()
     import jax
     jax.config.update("jax_enable_x64", True)
-    from pkmjax.synthesis.refine import make_refiner
     from pkmjax import paper
+    from pkmjax.synthesis.refine import make_refiner
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "runs").mkdir(exist_ok=True)
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
               f"{float(row['energy_refined_J']):.4g} J | elapsed {el:.0f} s, left "
               f"~{el / (i + 1) * (len(todo) - i - 1):.0f} s", flush=True)
     if rows:
-        from experiments import figures
+        from pkmjax.viz import tilt_figures as figures
         print("figure:", figures.fig9_refined(figures.load(out), out / FIGURE), flush=True)
     return 0
 

@@ -17,7 +17,9 @@ import json
 import os
 from pathlib import Path
 
-from experiments.study_io import init_jax, run_command, write_results
+from pkmjax.backend.compile import init_jax
+from pkmjax.io.cli import run_command
+from pkmjax.io.study import write_results
 
 FIELDS = ("robot", "nominal_tilt_deg", "repetition", "mode", "material", "run_energy_J",
           "run_tubes_mm", "D_mm", "t_mm", "energy_J", "stress_ratio", "mass_kg",
@@ -31,7 +33,7 @@ def _mm(a):
 
 def size_run(rec: dict, settings: dict, materials, log=print) -> list[dict]:
     """The rows of one run record (a valid design) for every material."""
-    from experiments.sweep_run import design_space
+    from pkmjax.paper.sweep import design_space
     from pkmjax.synthesis.problem import Problem
     from pkmjax.task.tasks import make_task
 

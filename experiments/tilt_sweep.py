@@ -22,7 +22,7 @@ angle, repetition) into ``--out/shard_I_of_N``; ``--merge`` with the same study 
 checks that the N parts hold every run exactly once and writes the combined ``results.csv``,
 ``runs/`` and figures into ``--out``.
 
-``--jobs N`` runs N whole runs at a time in worker processes (:mod:`experiments.study_workers`),
+``--jobs N`` runs N whole runs at a time in worker processes (:mod:`pkmjax.io.workers`),
 cores / N CPU devices each; this process still writes every file, in the same form and
 order, and a run's numbers are those of ``--jobs 1``.  ``--jobs auto`` takes one worker per
 core (at most one per run, as many as the available memory holds): on 2 cores the quick
@@ -42,8 +42,9 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.study_io import atomic_write, check_study, read_results
-from experiments.sweep_run import (
+from pkmjax.io.study import atomic_write, check_study, read_results
+from pkmjax.optim.config import OptimiserConfig
+from pkmjax.paper.sweep import (
     ROBOT_KEYS,
     BackgroundCompiler,
     all_runs,
@@ -53,7 +54,6 @@ from experiments.sweep_run import (
     run_key,
     write_results,
 )
-from pkmjax.optim.config import OptimiserConfig
 from pkmjax.task.tasks import make_task
 
 DEFAULT_ANGLES = (0, 10, 20, 30, 45, 60, 75, 90)
@@ -147,7 +147,7 @@ def validate(a):
         raise ValueError(f"--ts must be positive, got {a.ts}")
     if a.refine < 0:
         raise ValueError(f"--refine must be >= 0 steps, got {a.refine}")
-    from experiments.study_workers import auto_jobs, parse_jobs
+    from pkmjax.io.workers import auto_jobs, parse_jobs
     a.jobs = parse_jobs(a.jobs)
     if a.jobs == "auto":
         a.jobs = auto_jobs(len(a.robots) * len(a.angles) * a.repetitions)
@@ -271,7 +271,7 @@ def merge(out: Path, settings: dict, parts=None):
 def main(argv=None):
     a = parse_args(argv)
     validate(a)
-    from experiments.study_io import init_jax
+    from pkmjax.backend.compile import init_jax
     # one CPU device per core (the generation is sharded over them), cores / jobs per process
     init_jax(a.cache_dir, jobs=a.jobs)
     from pkmjax.synthesis import fitness as F
@@ -281,7 +281,7 @@ def main(argv=None):
     if a.merge or a.merge_from:
         merge(study_out, settings, a.merge_from)
         if not a.no_figures:
-            from experiments import figures
+            from pkmjax.viz import tilt_figures as figures
             paths = figures.make_all(study_out, settings)
             print("figures:", ", ".join(str(p) for p in paths), flush=True)
         return 0
@@ -335,7 +335,7 @@ def main(argv=None):
               flush=True)
 
     if a.jobs > 1 and todo:
-        from experiments.study_workers import run_in_workers
+        from pkmjax.paper.sweep import run_in_workers
         print(f"running {min(a.jobs, len(todo))} runs at a time in worker processes", flush=True)
         run_in_workers(todo, a.jobs, settings, a.cache_dir, a.refine, store)
         todo_serial = []
@@ -349,8 +349,8 @@ def main(argv=None):
             fitness = fitnesses[robot]
             refiner = None
             if a.refine:
-                from pkmjax.synthesis.refine import make_refiner
                 from pkmjax import paper
+                from pkmjax.synthesis.refine import make_refiner
                 refiner = make_refiner(paper.design_space(robot, settings["scenario"]),
                                        settings["scenario"])
             for (_, angle, rep) in mine:
@@ -361,7 +361,7 @@ def main(argv=None):
     finally:
         background.close()
     if not a.no_figures and a.shard_index is None:
-        from experiments import figures
+        from pkmjax.viz import tilt_figures as figures
         paths = figures.make_all(out, settings)
         print("figures:", ", ".join(str(p) for p in paths), flush=True)
     return 0

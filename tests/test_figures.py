@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from experiments import figures  # noqa: E402
+from pkmjax.viz import tilt_figures as figures  # noqa: E402
 
 
 def _rows(robots, angles, reps=4, seed=0):

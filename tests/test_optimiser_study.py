@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from experiments import optimiser_study as osd
-from experiments import study_io
-from experiments.sweep_run import FIELDS
+from pkmjax.io import study as study_io
+from pkmjax.paper.sweep import FIELDS
 
 
 def _study(path, energies, valid, refined=None, particles=10, swarms=None, robot="III",

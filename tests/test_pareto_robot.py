@@ -90,7 +90,7 @@ def test_pareto_cli_builds_design_space_files():
 def test_best_designs_of_tilt_sweep_studies(tmp_path):
     """--seed-from (pareto and tilt_sweep): the valid best designs of a robot's runs, by tilt,
     leaving a tilt out, the lowest fitness first when limited, in run-file order."""
-    from experiments.study_io import best_designs
+    from pkmjax.io.study import best_designs
     runs = tmp_path / "runs"
     runs.mkdir()
 

@@ -144,7 +144,7 @@ def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys
     import json
 
     from experiments import refine_study, study_io
-    from experiments.sweep_run import FIELDS
+    from pkmjax.paper.sweep import FIELDS
     src = tmp_path / "study"
     (src / "runs").mkdir(parents=True)
     (src / "study.json").write_text(json.dumps(dict(

@@ -147,17 +147,18 @@ def test_ik_outputs_finite_and_flags_honest(seed, types, scale):
 
 def test_figures_without_any_valid_run(tmp_path):
     """Fig. 9/10 of a study in which no run is valid yet: drawn, not a crash of the sweep."""
-    from experiments import figures
+    from pkmjax.viz import tilt_figures as figures
     rows = [dict(robot="III", label="6-RRRS", nominal_tilt_deg=0.0, energy_J=0.0, valid=False)]
     path = figures._vs_tilt(rows, "energy_J", "E [J]", tmp_path / "fig9.png")
     assert path.exists()
 
 
 def test_importing_figures_keeps_the_matplotlib_backend():
-    """A notebook that imports experiments.figures keeps its own (inline) backend."""
+    """A notebook that imports the figure modules keeps its own (inline) backend."""
     import subprocess
     import sys
-    code = ("import matplotlib; matplotlib.use('svg'); import experiments.figures; "
+    code = ("import matplotlib; matplotlib.use('svg'); import pkmjax.viz.tilt_figures, "
+            "pkmjax.viz.pareto_figures, pkmjax.viz.collision_figures, pkmjax.viz.synthesis; "
             "b = matplotlib.get_backend(); assert b == 'svg', b")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=str(__import__("pathlib").Path(__file__).resolve().parents[1]))

@@ -10,7 +10,7 @@ import jax
 import numpy as np
 import pytest
 
-from experiments import synthesise
+from pkmjax.io import synthesis_file as synthesise
 from pkmjax.model import mass
 from pkmjax.sections import tubes as CS
 from pkmjax.synthesis.design import DesignSpace
@@ -50,7 +50,6 @@ SPACE_ARGS = {
     "platform_parameters": (((0.3, 0.5),), ["bounds", "plf_pos"]),
     "p_scale": ((0.5, 2.0), ["bounds", "dh_a"]),
     "reference_length": (1.0, ["bounds", "dh_a"]),
-    "n_legs": (4, ["base_pos"]),
     "mass_model": (mass.MassModel(density=7850.0), ["link_mass"]),
     "world_pos": ((0.0, 0.0, -1.0), ["world_pos"]),
     "gravity": ((0.0, 0.0, -1.62), ["gravity"]),
@@ -69,7 +68,7 @@ SPACE_ARGS = {
 def test_every_argument_of_design_space_create_is_covered():
     import inspect
     args = [p for p in inspect.signature(DesignSpace.create).parameters if p != "cls"]
-    assert sorted(args) == sorted(SPACE_ARGS)
+    assert sorted(args) == sorted(list(SPACE_ARGS) + ["n_legs"])  # n_legs: only 6 (below)
 
 
 @pytest.mark.parametrize("arg", sorted(SPACE_ARGS))
@@ -94,6 +93,16 @@ def test_the_robot_limits_reach_the_robot():
     traced = jax.jit(lambda l: space.structure().with_limits(l).to_robot(
         np.full(space.n_dims, 0.4)).qd_max)(lim)
     np.testing.assert_array_equal(np.asarray(traced), np.asarray(robot.qd_max))
+
+
+def test_unsupported_leg_counts_and_chain_lengths_are_errors():
+    from pkmjax.model.robot import LegChain
+    for n_legs in (3, 4, 8):
+        with pytest.raises(ValueError, match="6 legs"):
+            DesignSpace.create(**BASE | {"n_legs": n_legs})
+    five = LegChain("RRRRR", tuple("RRRRR"), (0.0,) * 5, (0.1,) * 5, (0.0,) * 5, (0.0,) * 5)
+    with pytest.raises(ValueError, match="5 joints"):
+        DesignSpace.create(five, reference_length=0.52)
 
 
 @pytest.mark.parametrize("arg,value", [("qd_max_revolute", 0.0), ("qd_max_prismatic", -1.0),
@@ -140,7 +149,6 @@ FILE_KEYS = {
         "base_parameters": ("[[1.0, 1.5]]", lambda p, s, o: p.space.base_parameters),
         "platform_parameters": ("[[0.3, 0.5]]", lambda p, s, o: p.space.platform_parameters),
         "p_scale": ("[0.5, 2.0]", lambda p, s, o: p.space.p_scale),
-        "n_legs": ("4", lambda p, s, o: p.space.n_legs),
         "prismatic_limits": ("[-0.2, 50.0]", lambda p, s, o: p.space.prismatic_limits),
         "qd_max_revolute": ("0.8", lambda p, s, o: p.space.limits.qd_max_revolute),
         "qd_max_prismatic": ("0.5", lambda p, s, o: p.space.limits.qd_max_prismatic),
@@ -180,7 +188,7 @@ def _load(tmp_path, section="", line="", context=""):
     path.write_text(textwrap.dedent(text))
     cfg = synthesise.load_config(path)
     problem, settings = synthesise.build_problem(path, cfg)
-    opt = synthesise.optimiser_settings(path, cfg, synthesise.parse_args([str(path)]))
+    opt = synthesise.optimiser_settings(path, cfg)
     return problem, settings, opt
 
 
@@ -195,6 +203,19 @@ def test_each_synthesis_file_key_changes_what_it_owns(tmp_path, section, key):
 
 
 def test_every_robot_key_of_the_synthesis_file_is_covered():
-    assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass"}) == sorted(FILE_KEYS["robot"])
+    assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass", "n_legs"}) == sorted(FILE_KEYS["robot"])
     assert sorted(synthesise.TASK_KEYS) == sorted(FILE_KEYS["task"])
     assert sorted(synthesise.OPTIMISER_KEYS) == sorted(FILE_KEYS["optimiser"])
+
+
+def test_a_file_without_a_chain_is_an_error_and_defaults_are_listed(tmp_path):
+    path = tmp_path / "nochain.toml"
+    path.write_text('[robot]\nlabel = "mine"\n')
+    with pytest.raises(synthesise.ConfigError, match="chain is missing"):
+        synthesise.build_problem(path, synthesise.load_config(path))
+    problem, settings, _ = _load(tmp_path)
+    text = "\n".join(settings["defaults"])
+    for key in ("[robot] r_base = (1.0, 2.0)", "[robot] qd_max_revolute = 8.0",
+                "[robot] base = 'G1'", "[task] ts = 0.01 s", "[optimiser] particles = 100"):
+        assert key in text, key
+    assert "[robot] chain" not in text and "[objectives]" not in text

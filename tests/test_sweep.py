@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from experiments import sweep_run
 from experiments import tilt_sweep as ts
+from pkmjax.paper import sweep as sweep_run
 
 STUDY = ["--robots", "III", "--angles", "0", "--repetitions", "3",
          "--particles", str(ts.QUICK["particles"]), "--generations", "1",
@@ -129,14 +129,14 @@ def test_jobs_two_equal_jobs_one(reference, tmp_path, cache_dir):
 
 
 def test_interleave_by_robot():
-    from experiments.study_workers import interleave_by_robot
+    from pkmjax.io.workers import interleave_by_robot
     runs = [("I", 0, 0), ("I", 0, 1), ("II", 0, 0), ("III", 0, 0), ("III", 30, 0)]
     assert interleave_by_robot(runs) == [("I", 0, 0), ("II", 0, 0), ("III", 0, 0),
                                          ("I", 0, 1), ("III", 30, 0)]
 
 
 def test_jobs_auto_takes_cores_runs_and_memory_into_account(tmp_path):
-    from experiments.study_workers import WORKER_MEMORY_GB, auto_jobs, parse_jobs
+    from pkmjax.io.workers import WORKER_MEMORY_GB, auto_jobs, parse_jobs
     assert auto_jobs(240, cores=2, memory_gb=20.0) == 2
     assert auto_jobs(1, cores=2, memory_gb=20.0) == 1  # one run: no second worker
     assert auto_jobs(240, cores=1, memory_gb=20.0) == 1

@@ -13,6 +13,8 @@ from conftest import energy_rate
 
 import pkmjax as pk
 from experiments import synthesise as syn
+from pkmjax.io import synthesis_file as sf
+from pkmjax.io.study import read_results
 from pkmjax.synthesis.design import DesignSpace
 from pkmjax.synthesis.problem import Problem
 
@@ -75,9 +77,9 @@ def test_cli_runs_resumes_and_reports(tmp_path):
     args = [str(REPO / "examples" / "6-RUS.toml"), "--particles", "40", "--generations", "1",
             "--ts", str(TS), "--no-figures", "--cache-dir", cache, "--repetitions", "2"]
     assert syn.main(args + ["--out", str(out)]) == 0
-    rows = syn.read_results(out / "results.csv")
+    rows = read_results(out / "results.csv")
     assert [r["repetition"] for r in rows] == ["0", "1"]
-    assert all(float(r["energy"]) >= 0 and r["stage_name"] for r in rows)
+    assert all(float(r["energy_J"]) >= 0 and r["stage_name"] for r in rows)
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert set(rec["physical"]) >= {"r_base", "r_plf", "a2", "d4"}
     with pytest.raises(ValueError, match="different study"):
@@ -87,7 +89,7 @@ def test_cli_runs_resumes_and_reports(tmp_path):
     assert syn.main(args + ["--out", str(out2), "--jobs", "2"]) == 0
 
     def comparable(path):
-        return [{k: v for k, v in r.items() if k != "wall_s"} for r in syn.read_results(path)]
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in read_results(path)]
     assert comparable(out2 / "results.csv") == comparable(out / "results.csv")
     for rep in (0, 1):
         a, b = (json.loads((o / "runs" / f"rep_{rep}.json").read_text()) for o in (out, out2))
@@ -99,19 +101,21 @@ def test_cli_runs_resumes_and_reports(tmp_path):
 @pytest.mark.parametrize("text, match", [
     ("[robot]\nchain = 'RUSS'\n", r"bad\.toml: \[robot\]: leg chain: unknown name 'RUSS'"),
     ("[robot]\nchain = 'RUS'\ncolour = 1\n", r"\[robot\] unknown key\(s\) \['colour'\]"),
-    ("[robot]\nbase = 'G9'\n", r"\[robot\]: base coupling: unknown name 'G9'"),
-    ("[robot]\nfree = ['a9']\n", r"free entry 'a9': the chain"),
-    ("[robot]\n[objectives]\nenrgy = 1\n", r"objective: unknown name 'enrgy'"),
-    ("[robot]\n[task]\ntilt_deg = 120\n", r"\[task\] tilt_deg must lie in \[0, 90\]"),
-    ("[robot]\n[task]\ncorners = [[1, 2, 3]]\n", r"\[task\] corners must be a list"),
-    ("[robot]\n[optimiser]\nmethod = 'newton'\n", r"\[optimiser\]: unknown optimiser method"),
+    ("[robot]\nlabel = 'x'\n", r"\[robot\] chain is missing"),
+    ("[robot]\nchain = 'RUS'\nn_legs = 3\n", r"n_legs=3: pkmjax synthesises 3T3R robots with 6 legs"),
+    ("[robot]\nchain = 'RUS'\nbase = 'G9'\n", r"\[robot\]: base coupling: unknown name 'G9'"),
+    ("[robot]\nchain = 'RUS'\nfree = ['a9']\n", r"free entry 'a9': the chain"),
+    ("[robot]\nchain = 'RUS'\n[objectives]\nenrgy = 1\n", r"objective: unknown name 'enrgy'"),
+    ("[robot]\nchain = 'RUS'\n[task]\ntilt_deg = 120\n", r"\[task\] tilt_deg must lie in \[0, 90\]"),
+    ("[robot]\nchain = 'RUS'\n[task]\ncorners = [[1, 2, 3]]\n", r"\[task\] corners must be a list"),
+    ("[robot]\nchain = 'RUS'\n[optimiser]\nmethod = 'newton'\n", r"\[optimiser\]: unknown optimiser method"),
     ("[robto]\n", r"unknown table\(s\) \['robto'\]"),
     ("[robot\n", r"cannot parse"),
 ])
 def test_cli_errors_name_file_key_and_fix(tmp_path, text, match):
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    with pytest.raises(syn.ConfigError, match=match):
-        cfg = syn.load_config(path)
-        syn.build_problem(path, cfg)
-        syn.optimiser_settings(path, cfg, syn.parse_args([str(path)]))
+    with pytest.raises(sf.ConfigError, match=match):
+        cfg = sf.load_config(path)
+        sf.build_problem(path, cfg)
+        sf.optimiser_settings(path, cfg)

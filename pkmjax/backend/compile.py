@@ -47,7 +47,7 @@ import warnings
 import jax
 
 __all__ = ["CPU_COMPILER_OPTIONS", "CPU_YNN_OPTIONS", "compiler_options", "xla_accepts", "jit",
-           "cap_cpu_isa", "cpu_cores", "use_cpu_cores"]
+           "cap_cpu_isa", "cpu_cores", "use_cpu_cores", "init_jax"]
 
 CPU_COMPILER_OPTIONS = {"xla_disable_hlo_passes": "fusion"}
 # elementwise operations through YNNPACK (opt-in, module doc); added only where XLA accepts it
@@ -239,3 +239,17 @@ def jit(fun=None, *, fusion: bool = False, **kwargs):
     if fun is None:
         return lambda f: _LazyJit(f, kwargs, fusion)
     return _LazyJit(fun, kwargs, fusion)
+
+
+def init_jax(cache_dir: str | None, jobs: int = 1):
+    """The command-line tools' JAX setup, before the first computation: the CPU instruction
+    set cap (:func:`pkmjax.cap_cpu_isa`), one CPU device per core for each of ``jobs``
+    processes (:func:`use_cpu_cores`; the optimiser shards its generations
+    over them), float64 and the persistent compilation cache in ``cache_dir`` (None or ''
+    for none)."""
+    cap_cpu_isa()
+    use_cpu_cores(jobs)
+    jax.config.update("jax_enable_x64", True)
+    if cache_dir:
+        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(cache_dir))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)

@@ -21,10 +21,12 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 __all__ = [
     "dominance_matrix", "pareto_ranks", "crowding_distance", "Archive", "archive_init",
     "archive_update", "spread_selection", "TRUNCATIONS", "hypervolume", "igd", "first_front",
+    "knee_index",
 ]
 
 
@@ -346,3 +348,11 @@ def igd(f, reference_front, mask=None):
     d = jnp.sqrt(jnp.sum((z[:, None, :] - f[None, :, :]) ** 2, axis=-1))
     d = jnp.where(mask[None, :], d, jnp.inf)
     return jnp.mean(jnp.min(d, axis=1))
+
+
+def knee_index(values):
+    """Index of the knee of a front (n, k): the point nearest the ideal point after scaling
+    every objective to [0, 1] over the front."""
+    v = np.asarray(values, float)
+    span = np.where(v.max(0) > v.min(0), v.max(0) - v.min(0), 1.0)
+    return int(np.argmin(np.linalg.norm((v - v.min(0)) / span, axis=1)))

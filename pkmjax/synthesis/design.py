@@ -236,9 +236,16 @@ class DesignSpace:
             return tuple(_pair(b, f"{what} coupling {ctype.name} {p}")
                          for b, p in zip(given, ctype.parameters))
 
-        if n_legs < 2 or (("pair" in bt.parameters or "pair" in pt.parameters) and n_legs % 2):
-            raise ValueError(f"n_legs={n_legs}: need >= 2, and an even number for pairwise "
-                             f"couplings")
+        # the fitness solves each leg's six constraint equations (eq. 2-4) for its joints and
+        # the platform's six coordinates from one actuated joint per leg: both systems are
+        # square only for 3T3R robots of six legs of six joints
+        if n_legs != 6:
+            raise ValueError(f"n_legs={n_legs}: pkmjax synthesises 3T3R robots with 6 legs "
+                             f"(one actuated joint each for the platform's 6 DoF)")
+        if n != 6:
+            raise ValueError(f"the leg chain {leg.name!r} has {n} joints: pkmjax synthesises "
+                             f"3T3R robots whose legs have 6 joints (6 constraint equations "
+                             f"per leg)")
         for nm, v in (("qd_max_revolute", qd_max_revolute),
                       ("qd_max_prismatic", qd_max_prismatic)):
             if not (np.isfinite(float(v)) and float(v) > 0):
@@ -414,15 +421,32 @@ class DesignSpace:
         """The robot of normalised design u (n,): pure jnp, vmappable."""
         return self.robot(self.physical(u))
 
+    def _unit(self, nm: str) -> tuple:
+        """(unit of the bound, unit of the physical value) of variable ``nm``."""
+        if nm in dict((e[0], 0) for e in self.free) and _entry(nm)[0] in LENGTH_COLUMNS \
+                and self.p_scale is not None:
+            return "x p_scale", "m"
+        if nm.endswith("_pair"):
+            return f"x {'r_base' if nm.startswith('base') else 'r_plf'}", "m"
+        if nm.startswith(("alpha", "theta", "plf_alpha")):
+            return "rad", "rad"
+        if nm.startswith("wall_"):
+            return "x admissible wall range", "-"
+        return "m", "m"
+
+    def physical_units(self) -> dict:
+        """The unit of every value of :meth:`physical` (lengths and pair distances in m,
+        angles in rad; the bounds of some are relative: :meth:`describe`)."""
+        return {nm: self._unit(nm)[1] for nm in self.variables}
+
     def describe(self) -> str:
-        """A table of the variables: name, bounds, unit."""
+        """A table of the variables: name, bounds and their unit, and the unit of the
+        physical value (:meth:`physical`, run records) where the bound is relative."""
         lines = [f"{self.label}: {self.n_legs} x {''.join(self.chain.joint_types)} "
                  f"(actuated joint {self.actuated + 1}), base {self.base}, platform "
                  f"{self.platform}; {self.n_dims} variables"]
         for nm, lo, hi in self._table():
-            unit = ("x p_scale" if nm in dict((e[0], 0) for e in self.free)
-                    and _entry(nm)[0] in LENGTH_COLUMNS and self.p_scale is not None
-                    else "x r" if nm.endswith("_pair") else
-                    "rad" if nm.startswith(("alpha", "theta", "plf_alpha")) else "m")
-            lines.append(f"  {nm:<10} [{lo:.4g}, {hi:.4g}] {unit}")
+            bound, value = self._unit(nm)
+            note = f" (physical value in {value})" if bound.startswith("x ") else ""
+            lines.append(f"  {nm:<10} [{lo:.4g}, {hi:.4g}] {bound}{note}")
         return "\n".join(lines)

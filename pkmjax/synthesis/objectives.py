@@ -36,7 +36,7 @@ import numpy as np
 from pkmjax.backend.messages import suggest
 from pkmjax.synthesis.types import VALID_BELOW
 
-__all__ = ["Objective", "OBJECTIVES", "objective", "objective_values", "objective_weights",
+__all__ = ["Objective", "OBJECTIVES", "objective", "objective_column", "objective_values", "objective_weights",
            "objective_limits", "limit_band", "normalised", "scalar_objective", "limit_stages"]
 
 
@@ -81,6 +81,16 @@ def f_norm(rho, scale=1.0):
     r = jnp.where(jnp.isfinite(rho), rho, 1e300) / scale
     # clipping at 1e12 keeps the value strictly below 1 in float64 (atan(1e300) rounds to pi/2)
     return 2.0 / jnp.pi * jnp.arctan(jnp.clip(r, 0.0, 1e12))
+
+
+def objective_column(name: str) -> str:
+    """The column name of objective ``name``'s physical value in a results table: the name
+    and its unit (``energy_J``, ``actuator_force_N_or_Nm``, ``condition``: no unit)."""
+    unit = objective(name).unit
+    if unit == "-":
+        return name
+    slug = unit.replace(" or ", "_or_").replace("/", "_").replace(" ", "")
+    return f"{name}_{slug}"
 
 
 def normalised(obj: Objective, value, scale=None):

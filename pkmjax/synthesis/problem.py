@@ -34,7 +34,7 @@ from pkmjax.sections import catalogue as TC
 from pkmjax.sections import tubes as CS
 from pkmjax.synthesis import stages
 from pkmjax.synthesis.design import DesignSpace
-from pkmjax.synthesis.fitness import design_key, make_design_evaluator, check_space
+from pkmjax.synthesis.fitness import check_space, design_key, make_design_evaluator
 from pkmjax.synthesis.ladder import STAGE_NAMES
 from pkmjax.synthesis.objectives import OBJECTIVES, normalised, objective, objective_values
 from pkmjax.synthesis.settings import default_limits

@@ -1,4 +1,5 @@
-"""Files of a study directory: atomic writes, the settings check, the results table."""
+"""Files of a study directory: atomic writes, the settings check, the results table, the
+best designs of earlier runs."""
 from __future__ import annotations
 
 import csv
@@ -6,6 +7,10 @@ import io
 import json
 import os
 from pathlib import Path
+
+import numpy as np
+
+__all__ = ["atomic_write", "check_study", "read_results", "write_results", "best_designs"]
 
 
 def atomic_write(path: Path, text: str):
@@ -66,7 +71,6 @@ def best_designs(studies, robot: str, n_dims: int, tilt=None, other_than=None, l
     Returns:
         (d, n) array, in the order of the studies and their run files.
     """
-    import numpy as np
     studies = [studies] if isinstance(studies, (str, Path)) else list(studies)
     found = []
     for study in studies:
@@ -81,32 +85,3 @@ def best_designs(studies, robot: str, n_dims: int, tilt=None, other_than=None, l
             found.append((float(row["best_fitness"]), len(found), rec["u"]))
     kept = sorted(sorted(found)[:limit], key=lambda t: t[1])
     return np.asarray([u for _, _, u in kept], float).reshape(-1, n_dims)
-
-
-def init_jax(cache_dir: str | None, jobs: int = 1):
-    """The command-line tools' JAX setup, before the first computation: the CPU instruction
-    set cap (:func:`pkmjax.cap_cpu_isa`), one CPU device per core for each of ``jobs``
-    processes (:func:`pkmjax.backend.compile.use_cpu_cores`; the optimiser shards its generations
-    over them), float64 and the persistent compilation cache in ``cache_dir`` (None or ''
-    for none)."""
-    import os
-
-    import pkmjax
-    from pkmjax.backend.compile import use_cpu_cores
-    pkmjax.backend.compile.cap_cpu_isa()
-    use_cpu_cores(jobs)
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    if cache_dir:
-        jax.config.update("jax_compilation_cache_dir", os.path.expanduser(cache_dir))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
-
-
-def run_command(main) -> None:
-    """Exit with main()'s status; a ValueError (bad input) prints ``error: ...`` and exits 2."""
-    import sys
-    try:
-        sys.exit(main())
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)

@@ -1,17 +1,33 @@
-"""One run of a tilt sweep: its key and seed, the design space and optimiser it uses, the
-run itself (:func:`one_run`), its gradient refinement (:func:`refine_run`) and the background
-compiles that overlap a sweep's runs.  :mod:`experiments.tilt_sweep` (the command line),
-:mod:`experiments.study_workers` (runs in worker processes) and
-:mod:`experiments.refine_study` call these, so a run is the same wherever it runs."""
+"""One run of the paper's tilt sweep: its key and seed, the design space and optimiser it
+uses, the run itself (:func:`one_run`), its gradient refinement (:func:`refine_run`), the
+background compiles that overlap a sweep's runs and the runs in worker processes
+(:func:`run_in_workers`).  ``experiments.tilt_sweep`` (the command line) and
+``experiments.refine_study`` call these, so a run is the same wherever it runs."""
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import jax
 import numpy as np
 
-from experiments import study_io
+from pkmjax import paper
+from pkmjax.io import study as study_io
+from pkmjax.io.workers import interleave_by_robot, run_pool
+from pkmjax.optim import optimise
 from pkmjax.optim.config import OptimiserConfig
+from pkmjax.sections import tubes as CS
+from pkmjax.synthesis import fitness as F
+from pkmjax.synthesis.refine import make_refiner
+from pkmjax.synthesis.types import VALID_BELOW
+from pkmjax.task.tasks import make_task
+from pkmjax.task.trajectory import max_tilt_deg
+
+__all__ = ["ROBOT_KEYS", "FIELDS", "section_design", "design_space", "write_results", "run_key",
+           "run_seed", "all_runs", "refine_run", "optimiser_config", "BackgroundCompiler",
+           "seed_designs", "one_run", "run_in_workers"]
 
 ROBOT_KEYS = ("I", "II", "III", "IV")
 # the columns of a study's results.csv, one row per run
@@ -20,12 +36,12 @@ FIELDS = ["robot", "label", "nominal_tilt_deg", "max_tilt_deg", "repetition", "s
           "stress_ratio", "mass_kg", "valid_share", "evaluations", "wall_s", "cpu_s",
           "energy_refined_J", "valid_refined", "refine_s"]
 
+
 def section_design(settings: dict):
     """The study's :class:`pkmjax.sections.tubes.SectionDesign`, or None (fixed tubes)."""
     sec = settings.get("sections")
     if sec is None:
         return None
-    from pkmjax.sections import tubes as CS
     make = CS.single_class if sec["classes"] == "single" else CS.per_joint_classes
 
     def design(n_joints):
@@ -35,7 +51,6 @@ def section_design(settings: dict):
 
 def design_space(robot: str, settings: dict):
     """The design space of paper robot ``robot`` under the study's settings."""
-    from pkmjax import paper
     space = paper.design_space(robot, settings["scenario"], collision=settings.get("collision"))
     design = section_design(settings)
     if design is None:
@@ -79,10 +94,9 @@ def refine_run(refiner, task, row, record, steps):
 
 
 def optimiser_config(settings, seed):
-    return OptimiserConfig(method=settings["optimiser"],
-                                    population_size=settings["particles"],
-                                    generations=settings["generations"], seed=seed,
-                                    swarms=settings.get("swarms", 1))
+    return OptimiserConfig(method=settings["optimiser"], population_size=settings["particles"],
+                           generations=settings["generations"], seed=seed,
+                           swarms=settings.get("swarms", 1))
 
 
 class BackgroundCompiler:
@@ -102,7 +116,6 @@ class BackgroundCompiler:
         self.pool = None
         if not cache_on or len(robots) < 2:
             return
-        from concurrent.futures import ThreadPoolExecutor
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pkmjax-compile")
         for rob in robots[1:]:
             shapes = {}  # one compile per distinct trajectory length
@@ -116,7 +129,6 @@ class BackgroundCompiler:
 
     @staticmethod
     def _compile(fitness, tasks, settings):
-        from pkmjax.optim import optimise
         t0 = time.perf_counter()
         for task in tasks:
             optimise.compile_generation(fitness, optimiser_config(settings, 0), fitness.n_dims,
@@ -153,11 +165,6 @@ def seed_designs(settings, robot, angle, n_dims):
 
 def one_run(fitness, task, robot, angle, rep, settings, log=print):
     """Optimise one (robot, tilt, repetition); returns (csv row, run record)."""
-    import jax
-
-    from pkmjax.optim import optimise
-    from pkmjax.synthesis.types import VALID_BELOW
-    from pkmjax.task.trajectory import max_tilt_deg
     seed = run_seed(settings["seed"], robot, angle, rep)
     cfg = optimiser_config(settings, seed)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -189,3 +196,39 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
                   stages_last=np.asarray(res.aux.stage[-1]).tolist(),
                   tubes_m=np.asarray(d.tubes).tolist())
     return row, record
+
+
+_WORKER: dict = {}
+
+
+def _init_sweep(settings: dict, refine_steps: int):
+    _WORKER.update(settings=settings, refine=refine_steps, fitness={}, task={}, refiner={})
+
+
+def _run_sweep(robot: str, angle: float, rep: int):
+    """One run in a worker: (row, record) as :func:`one_run`."""
+    st = _WORKER["settings"]
+    if robot not in _WORKER["fitness"]:
+        _WORKER["fitness"][robot] = F.make_fitness(design_space(robot, st), None,
+                                                   st["scenario"])
+    if angle not in _WORKER["task"]:
+        _WORKER["task"][angle] = make_task(angle, st["scenario"], ts=st["ts"])
+    fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]
+    row, record = one_run(fitness, task, robot, angle, rep, st,
+                          log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
+    if _WORKER["refine"]:
+        if robot not in _WORKER["refiner"]:
+            _WORKER["refiner"][robot] = make_refiner(paper.design_space(robot, st["scenario"]),
+                                                          st["scenario"])
+        row, record = refine_run(_WORKER["refiner"][robot], task, row, record,
+                                 _WORKER["refine"])
+    return row, record
+
+
+def run_in_workers(todo, jobs: int, settings: dict, cache_dir: str, refine_steps: int,
+                   on_result):
+    """The tilt sweep's runs ``todo`` [(robot, angle, rep), ...] in ``jobs`` worker
+    processes (interleaved by robot), calling ``on_result(robot, angle, rep, row, record)``
+    in this process as each run finishes (in completion order)."""
+    run_pool(interleave_by_robot(todo), jobs, _init_sweep, (settings, refine_steps),
+             _run_sweep, lambda item, result: on_result(*item, *result), cache_dir)

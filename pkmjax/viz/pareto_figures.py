@@ -6,13 +6,12 @@ import json
 from itertools import combinations
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from pkmjax.synthesis.objectives import OBJECTIVES  # noqa: E402
+from pkmjax.optim.pareto import knee_index
+from pkmjax.synthesis.objectives import OBJECTIVES
+from pkmjax.viz.robot import draw_robot
 
 
 def _runs(out: Path):
@@ -50,8 +49,6 @@ def front_figure(runs, tilt, path: Path) -> Path:
 
 def designs_figure(rec, prob, path: Path) -> Path | None:
     """A run's extreme designs (best in each objective) and its knee point, drawn."""
-    from experiments.pareto import knee_index
-    from pkmjax.viz.robot import draw_robot
     front, names = rec["front"], rec["objectives"]
     if not front:
         return None

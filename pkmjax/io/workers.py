@@ -1,5 +1,6 @@
 """Whole optimisation runs of a study in N worker processes (``--jobs N`` of
-``experiments.tilt_sweep`` and ``experiments.synthesise``).
+``experiments.tilt_sweep`` and ``experiments.synthesise``; the tilt sweep's use:
+:func:`pkmjax.paper.sweep.run_in_workers`).
 
 Each worker is a fresh process (``spawn``: JAX is not fork-safe) with its own JAX runtime on
 cores / N CPU devices (one on 2 cores with 2 jobs); it builds a problem (the tilt sweep: a
@@ -7,8 +8,7 @@ robot's fitness, the first time it gets one of that robot's runs) once and keeps
 parent process stays the only writer of the study's files: it receives each finished run's
 (row, record) and stores it exactly as a single-process study does, so resume, shards and
 merge behave the same, and a run's numbers do not depend on which process ran it (same
-seed, same program).  :func:`run_pool` is the pool; :func:`run_in_workers` the tilt sweep's
-use of it.
+seed, same program).  :func:`run_pool` is the pool.
 
 The tilt sweep's runs are handed out interleaved by robot (I, II, III, IV, I, II, ...): the
 workers' first runs are then of different robots, each robot's generation program is
@@ -21,15 +21,14 @@ no orphaned worker computing a run nobody will store.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import multiprocessing as mp
 import os
 import signal
 
-from pkmjax.task.tasks import make_task
+from pkmjax.backend.compile import cpu_cores, init_jax
 
-__all__ = ["interleave_by_robot", "run_pool", "run_in_workers", "auto_jobs", "parse_jobs", "WORKER_MEMORY_GB"]
-
-_WORKER: dict = {}
+__all__ = ["interleave_by_robot", "run_pool", "auto_jobs", "parse_jobs", "WORKER_MEMORY_GB"]
 
 # Peak resident memory of one worker running a paper study's run (100 particles, Ts 0.01 s:
 # about 2.5 GB, BENCHMARKS.md "Current figures"), with room for the compiler's peaks.
@@ -55,7 +54,6 @@ def auto_jobs(n_runs: int, cores: int | None = None, memory_gb: float | None = N
     a study of 8 paper runs 1.53x faster with 2 jobs on 2 cores, the quick study 1.85x).
     ``cores`` and ``memory_gb`` default to this host's (affinity mask, MemAvailable of
     ``meminfo``; where that cannot be read, the cores alone decide)."""
-    from pkmjax.backend.compile import cpu_cores
     cores = cpu_cores() if cores is None else cores
     memory_gb = _available_memory_gb(meminfo) if memory_gb is None else memory_gb
     by_memory = cores if memory_gb is None else int(memory_gb // WORKER_MEMORY_GB)
@@ -92,7 +90,6 @@ def interleave_by_robot(runs):
 
 def _die_with_parent(parent_pid: int):
     try:
-        import ctypes
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # not Linux: a killed study may leave workers running
         pass
@@ -104,7 +101,6 @@ def _die_with_parent(parent_pid: int):
 
 def _pool_init(cache_dir: str, jobs: int, parent_pid: int, worker_init, init_args):
     _die_with_parent(parent_pid)
-    from experiments.study_io import init_jax
     init_jax(cache_dir, jobs=jobs)  # cores / jobs CPU devices (one each on 2 cores, 2 jobs)
     worker_init(*init_args)
 
@@ -114,7 +110,7 @@ def run_pool(items, jobs: int, worker_init, init_args: tuple, worker_run, on_res
     """Call ``worker_run(*item)`` for every item of ``items`` in ``jobs`` worker processes
     and ``on_result(item, result)`` in this process as each finishes (completion order).
 
-    Each worker runs :func:`experiments.study_io.init_jax` (cores / jobs CPU devices, the
+    Each worker runs :func:`pkmjax.backend.compile.init_jax` (cores / jobs CPU devices, the
     persistent compilation cache ``cache_dir``), then ``worker_init(*init_args)`` once;
     ``worker_init`` and ``worker_run`` are module-level functions (they are pickled by
     name).  A failing item raises here after the items already finished were handed to
@@ -135,40 +131,3 @@ def run_pool(items, jobs: int, worker_init, init_args: tuple, worker_run, on_res
             for f in futures:
                 f.cancel()
             raise
-
-
-def _init_sweep(settings: dict, refine_steps: int):
-    _WORKER.update(settings=settings, refine=refine_steps, fitness={}, task={}, refiner={})
-
-
-def _run_sweep(robot: str, angle: float, rep: int):
-    """One run in a worker: (row, record) as :func:`experiments.sweep_run.one_run`."""
-    from experiments import sweep_run
-    from pkmjax.synthesis import fitness as F
-    st = _WORKER["settings"]
-    if robot not in _WORKER["fitness"]:
-        _WORKER["fitness"][robot] = F.make_fitness(sweep_run.design_space(robot, st), None,
-                                                   st["scenario"])
-    if angle not in _WORKER["task"]:
-        _WORKER["task"][angle] = make_task(angle, st["scenario"], ts=st["ts"])
-    fitness, task = _WORKER["fitness"][robot], _WORKER["task"][angle]
-    row, record = sweep_run.one_run(fitness, task, robot, angle, rep, st,
-                                    log=lambda *m: print(f"[worker {os.getpid()}]", *m, flush=True))
-    if _WORKER["refine"]:
-        if robot not in _WORKER["refiner"]:
-            from pkmjax.synthesis.refine import make_refiner
-            from pkmjax import paper
-            _WORKER["refiner"][robot] = make_refiner(paper.design_space(robot, st["scenario"]),
-                                                          st["scenario"])
-        row, record = sweep_run.refine_run(_WORKER["refiner"][robot], task, row, record,
-                                           _WORKER["refine"])
-    return row, record
-
-
-def run_in_workers(todo, jobs: int, settings: dict, cache_dir: str, refine_steps: int,
-                   on_result):
-    """The tilt sweep's runs ``todo`` [(robot, angle, rep), ...] in ``jobs`` worker
-    processes (interleaved by robot), calling ``on_result(robot, angle, rep, row, record)``
-    in this process as each run finishes (in completion order)."""
-    run_pool(interleave_by_robot(todo), jobs, _init_sweep, (settings, refine_steps),
-             _run_sweep, lambda item, result: on_result(*item, *result), cache_dir)

@@ -11,7 +11,9 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pkmjax import paper
 from pkmjax.task.tasks import make_task
+from pkmjax.viz.robot import draw_robot
 
 MARKERS = {"I": "o", "II": "s", "III": "^", "IV": "D"}
 COLORS = {"I": "C0", "II": "C1", "III": "C2", "IV": "C3"}
@@ -166,8 +168,6 @@ def fig6(out: Path, rows, path):
 
 def fig5(out: Path, rows, settings, path):
     """Each robot's best design (lowest fitness over the study) drawn at the trajectory start."""
-    from pkmjax import paper
-    from pkmjax.viz.robot import draw_robot
     robots = _robots(rows)
     fig = plt.figure(figsize=(5 * min(len(robots), 2), 4.5 * ((len(robots) + 1) // 2)))
     for i, rob in enumerate(robots):
