@@ -148,7 +148,7 @@ def main(argv=None) -> int:
     study = run.parent.parent / "study.json"
     st = json.loads(study.read_text()) if study.exists() else {}
     if a.space is not None:
-        from experiments import synthesise as syn
+        from pkmjax.io import synthesis_file as syn
         problem, settings = syn.build_problem(Path(a.space), syn.load_config(Path(a.space)),
                                               st.get("ts"))
         if list(problem.space.variables) != rec.get("variables"):

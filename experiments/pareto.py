@@ -93,7 +93,7 @@ def problems(a):
         for t in a.tilts:
             task = make_task(t, ts=a.ts) if a.ts else make_task(t)
             out.append((rob, t, Problem(paper.design_space(rob), task, objectives=tuple(a.objectives))))
-    from experiments.synthesise import build_problem, load_config
+    from pkmjax.io.synthesis_file import build_problem, load_config
     for f in a.space or []:
         path = Path(f)
         base, settings = build_problem(path, load_config(path), a.ts)

@@ -10,14 +10,15 @@ from pkmjax.io import mjcf as export
 from pkmjax.task.tasks import make_task
 
 mujoco = pytest.importorskip("mujoco")
-from experiments import mujoco_check as mc  # noqa: E402
+from experiments import mujoco_check as mc  # noqa
+from pkmjax.io import mujoco_check as mj  # noqa: E402
 
 
 @pytest.fixture(scope="module", params=list(mc.ROBOTS))
 def case(request):
     """A robot, its corner poses and pkmjax's IK solutions there (converged legs only)."""
     robot = mc.example_robot(request.param)
-    x, q = mc.corner_solutions(robot, make_task(0.0).corners)
+    x, q = mj.corner_solutions(robot, make_task(0.0).corners)
     assert len(q) >= 4, f"robot {request.param}: IK converged at {len(q)} corners only"
     return request.param, robot, x, q
 
@@ -34,7 +35,7 @@ def test_exported_model_loads_and_closes_at_pkmjax_ik(case):
     np.testing.assert_allclose(D.qpos, q[0].ravel(), atol=0)
     mujoco.mj_forward(M, D)
     assert (D.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY).sum() == 6 * (m - 1)
-    residual, position, rotation = mc.closure_errors(M, x, q)
+    residual, position, rotation = mj.closure_errors(M, x, q)
     assert residual < 1e-9 and position < 1e-9 and rotation < 1e-9
 
 
@@ -49,7 +50,7 @@ def test_inverse_dynamics_from_mujoco_quantities(case):
     rng = np.random.default_rng(0)
     xd = rng.normal(size=x.shape) * np.array([0.3, 0.3, 0.3, 0.5, 0.5, 0.5])
     xdd = rng.normal(size=x.shape) * np.array([2, 2, 2, 3, 3, 3.0])
-    e_tau, e_force, e_moment = mc.inverse_dynamics_errors(M, export.exported_robot(robot), x,
+    e_tau, e_force, e_moment = mj.inverse_dynamics_errors(M, export.exported_robot(robot), x,
                                                           q, xd, xdd)
     assert e_tau < 1e-8 and e_force < 1e-8 and e_moment < 1e-8
 
@@ -73,7 +74,7 @@ def test_forward_tracking_with_feed_forward(name):
     100 g here, in both models (lighter ones make the loops numerically stiff at this time
     step).  The start configuration is the fitness's corner sweep (legs in one assembly
     mode).  Robot III in ``make test``, the others in ``make test-slow`` (a minute each)."""
-    (p_ff, r_ff), (p_pd, _) = mc.tracking_errors(mc.example_robot(name))
+    (p_ff, r_ff), (p_pd, _) = mj.tracking_errors(mc.example_robot(name))
     print(f"tracking error with feed-forward {p_ff * 1e3:.3f} mm, {r_ff:.4f} deg; "
           f"PD only {p_pd * 1e3:.3f} mm")
     assert p_ff < 1e-3 and r_ff < 0.1

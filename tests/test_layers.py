@@ -22,7 +22,7 @@ LAZY_ALLOWED = {
     ("pkmjax.backend.compile", "jax._src"),  # private API, read only when asked
     ("pkmjax.optim.generation", "evosax.algorithms"),  # evosax's algorithms when one is built
     ("pkmjax.viz.robot", "mpl_toolkits.mplot3d.art3d"),  # matplotlib's 3D toolkit
-    ("pkmjax.backend.sharding", "jax.sharding"),
+    ("pkmjax.io.mujoco_check", "mujoco"),  # an optional dependency (the mujoco extra)
 }
 
 

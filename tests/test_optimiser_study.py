@@ -8,6 +8,7 @@ import pytest
 
 from experiments import optimiser_study as osd
 from pkmjax.io import study as study_io
+from pkmjax.paper.summary import summarise
 from pkmjax.paper.sweep import FIELDS
 
 
@@ -71,9 +72,9 @@ def test_filters_and_evaluations_of_several_swarms(tmp_path):
     assert (a["runs"], float(a["median_J"]), float(a["best_J"])) == ("2", 85.0, 80.0)
     # runs 0 and 1 valid from generation 1 and 2: 2 and 3 generations of 4 x 10 designs
     assert float(a["median_evals_to_first_valid"]) == np.median([80, 120])
-    assert osd.summarise({"a": tmp_path / "a"}, robots=["II"]) == []
-    assert osd.summarise({"a": tmp_path / "a"}, angles=[0.0]) == []
-    assert len(osd.summarise({"a": tmp_path / "a"}, robots=["III"], angles=[30.0])) == 1
+    assert summarise({"a": tmp_path / "a"}, robots=["II"]) == []
+    assert summarise({"a": tmp_path / "a"}, angles=[0.0]) == []
+    assert len(summarise({"a": tmp_path / "a"}, robots=["III"], angles=[30.0])) == 1
 
 
 def test_grid_of_robots_and_tilts_from_parts_of_a_study(tmp_path):

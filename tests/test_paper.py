@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from pkmjax import paper
+from pkmjax.io.study import check_study
 from pkmjax.model.couplings import base_pairwise_pyramid, platform_circular, platform_pairwise
 from pkmjax.task.scenario import get_scenario
 
@@ -50,9 +51,9 @@ def test_sweep_rejects_bad_input(tmp_path):
     a = ts.parse_args(["--particles", "1", "--out", str(tmp_path)])
     with pytest.raises(ValueError, match="pso"):
         ts.validate(a)
-    ts.check_study(tmp_path, {"robots": ["III"]})
+    check_study(tmp_path, {"robots": ["III"]})
     with pytest.raises(ValueError, match="different study"):
-        ts.check_study(tmp_path, {"robots": ["I"]})
+        check_study(tmp_path, {"robots": ["I"]})
 
 
 def test_coupling_geometry():

@@ -143,7 +143,8 @@ def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys
     invalid run is copied unrefined, and a second call has nothing left to do."""
     import json
 
-    from experiments import refine_study, study_io
+    from experiments import refine_study
+    from pkmjax.io import study as study_io
     from pkmjax.paper.sweep import FIELDS
     src = tmp_path / "study"
     (src / "runs").mkdir(parents=True)

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 import pkmjax as pk
 from pkmjax import paper
+from pkmjax.io.study import check_study
 from pkmjax.model import robot as R
 from pkmjax.task.trajectory import cube_corners, multipoint_trajectory
 
@@ -92,13 +93,13 @@ def test_output_directory_of_a_different_study(tmp_path):
     from experiments import tilt_sweep as ts
     a = ts.parse_args(["--quick", "--out", str(tmp_path)])
     ts.validate(a)
-    ts.check_study(tmp_path, ts.study_settings(a))
-    ts.check_study(tmp_path, ts.study_settings(a))  # same study: fine (resume)
+    check_study(tmp_path, ts.study_settings(a))
+    check_study(tmp_path, ts.study_settings(a))  # same study: fine (resume)
     b = ts.parse_args(["--quick", "--particles", "8", "--out", str(tmp_path)])
     ts.validate(b)
     with pytest.raises(ValueError, match=r"holds results of a different study \(differs in "
                                          rf"particles: {ts.QUICK['particles']} there vs 8 now\)"):
-        ts.check_study(tmp_path, ts.study_settings(b))
+        check_study(tmp_path, ts.study_settings(b))
 
 
 def test_shard_option_and_refine_steps(tmp_path):

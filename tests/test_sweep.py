@@ -249,8 +249,8 @@ def test_quick_study_finds_a_valid_design_for_every_robot(reference, tmp_path, c
     out = tmp_path / "quick"
     assert ts.main(["--quick", "--out", str(out), "--cache-dir", cache_dir, "--no-figures"]) == 0
     rows = _rows(out / "results.csv")
-    assert {r["robot"] for r in rows} == set(ts.ROBOT_KEYS)
-    assert len(rows) == len(ts.ROBOT_KEYS) * len(ts.QUICK["angles"])
+    assert {r["robot"] for r in rows} == set(sweep_run.ROBOT_KEYS)
+    assert len(rows) == len(sweep_run.ROBOT_KEYS) * len(ts.QUICK["angles"])
     bad = [(r["robot"], r["nominal_tilt_deg"], r["stage"]) for r in rows if r["valid"] != "True"]
     assert not bad, f"runs without a valid design (robot, tilt, stage): {bad}"
 

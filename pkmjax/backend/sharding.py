@@ -9,6 +9,8 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import NamedSharding
+from jax.sharding import PartitionSpec as PS
 
 __all__ = ["FitnessFn", "swarm_mesh", "sharded_fitness", "resolve_devices", "replicated", "replicated_shapes"]
 
@@ -43,8 +45,6 @@ def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
     Each device evaluates its block of the (padded) swarm independently (``shard_map``: no
     communication inside the fitness, so per-design ``while_loop``s do not synchronise across
     devices); the padding rows (copies of particle 0) are removed from the outputs."""
-    from jax.sharding import NamedSharding
-    from jax.sharding import PartitionSpec as PS
     mesh = swarm_mesh(n_devices)
 
     def f(population, *args):
@@ -65,8 +65,6 @@ def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
 
 def _replicated_sharding(n_devices):
     """The sharding of an array replicated on every device of the swarm mesh."""
-    from jax.sharding import NamedSharding
-    from jax.sharding import PartitionSpec as PS
     return NamedSharding(swarm_mesh(n_devices), PS())
 
 

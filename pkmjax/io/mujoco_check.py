@@ -1,0 +1,193 @@
+"""MuJoCo's view of an exported design (:mod:`pkmjax.io.mjcf`): loop closure at pkmjax's IK
+solutions (:func:`closure_errors`), inverse dynamics from MuJoCo's mass matrix, bias forces
+and weld Jacobian against pkmjax's (:func:`inverse_dynamics_errors`), and forward tracking of
+the cube path with pkmjax's actuator forces plus a PD loop (:func:`tracking_errors`).
+``mujoco`` is an optional dependency (the ``mujoco`` extra), imported where it is used.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pkmjax.dynamics import unified as Dy
+from pkmjax.io import mjcf as export
+from pkmjax.kinematics import closure as K
+from pkmjax.kinematics.ik import IKSettings, pose_ik
+from pkmjax.kinematics.ik_trajectory import trajectory_ik
+from pkmjax.synthesis.settings import default_limits
+from pkmjax.synthesis.stages import corner_ik
+from pkmjax.synthesis.types import FitnessSettings
+from pkmjax.task.tasks import make_task
+
+__all__ = ["corner_solutions", "start_configuration", "rot_xyz", "closure_errors",
+           "full_mass_matrix", "inverse_dynamics_errors", "GAINS", "tracking_errors"]
+
+
+def corner_solutions(robot, corners, tol=1e-10, seed=0):
+    """pkmjax's IK at the corner poses (K, 6): (poses, q (k, m, n)) of the converged ones
+    (random restarts from ``seed``)."""
+
+    res = pose_ik(robot, jnp.asarray(corners), key=jax.random.PRNGKey(seed), n_restarts=12,
+                  settings=IKSettings(max_iter=60, tol_trans=1e-12, tol_rot=1e-12))
+    ok = np.all(np.abs(np.asarray(res.phi)) < tol, axis=(-2, -1))
+    return np.asarray(corners)[ok], np.asarray(res.q)[ok]
+
+
+def start_configuration(robot, task, seed=0):
+    """The trajectory's start configuration (m, n) as the fitness finds it: the corner sweep
+    of stage 3 (each corner warm-started from the previous one, random restarts from
+    ``seed``), whose legs stay in one assembly mode around the cube.  Independent random
+    restarts per corner (:func:`corner_solutions`) may pick a leg's other solution, from
+    which the path runs into a singularity (robot II's example design)."""
+
+    st = FitnessSettings()
+    q, _ = corner_ik(robot, task.corners, jax.random.PRNGKey(seed), st,
+                     default_limits(st))
+    return q[0]
+
+
+def rot_xyz(phi):
+    """XYZ-Euler rotation (numpy): the task's orientation convention."""
+    a, b, c = phi
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    return Rx @ Ry @ Rz
+
+
+def _equality(D):
+    import mujoco
+    return D.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+
+
+def closure_errors(M, x, q):
+    """(largest weld residual, largest site position error m, largest site rotation
+    matrix error) over the poses x (k, 6) at joint values q (k, m, n)."""
+    import mujoco
+    D = mujoco.MjData(M)
+    out = np.zeros(3)
+    for xk, qk in zip(x, q):
+        D.qpos[:] = qk.ravel()
+        mujoco.mj_forward(M, D)
+        out = np.maximum(out, [np.abs(D.efc_pos[_equality(D)]).max(),
+                               np.abs(D.site("ee").xpos - xk[:3]).max(),
+                               np.abs(D.site("ee").xmat.reshape(3, 3) - rot_xyz(xk[3:])).max()])
+    return out
+
+
+def full_mass_matrix(M, D):
+    import mujoco
+    Mf = np.zeros((M.nv, M.nv))
+    try:
+        mujoco.mj_fullM(M, D, Mf)  # mujoco >= 4
+    except TypeError:
+        mujoco.mj_fullM(M, Mf, D.qM)
+    return Mf
+
+
+def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
+    """Solve M qacc + bias = B tau_a + J_eq^T lambda with MuJoCo's quantities at pkmjax's
+    q, qd, qdd (of ``robot_e``, the robot with the MJCF's inertia) for each pose: (largest
+    |tau_a - pkmjax's| / largest |pkmjax tau_a|, largest |weld force - coupling force| /
+    largest |coupling force|, the same for the weld moments).
+
+    The weld moments are compared as generalised forces: a weld's rotational rows act on
+    the joints as (J_r,1 - J_r,2)^T m, with m the cut moment about the weld's anchor (the
+    platform origin P), m_P = m_B + (B_i - P) x f, and J_r the bodies' rotational Jacobians;
+    this avoids MuJoCo's quaternion parametrisation of the rotational residual."""
+    import mujoco
+
+    D = mujoco.MjData(M)
+    m, nv = robot_e.n_legs, M.nv
+    qj = jnp.asarray(q)
+    qd = np.asarray(K.joint_velocities(robot_e, qj, x, xd))
+    qdd = np.asarray(K.joint_accelerations(robot_e, qj, x, xd, xdd))
+    ref = Dy.inverse_dynamics(robot_e, qj, qd, qdd, x, xd, xdd)
+    tau, wB = np.asarray(ref.tau_a), np.asarray(ref.w_B)
+    B = np.zeros((nv, m))
+    for i in range(m):
+        B[M.jnt_dofadr[M.actuator(i).trnid[0]], i] = 1.0
+    R0 = np.asarray(robot_e.world_rot)
+    n = robot_e.n_joints
+    jr1, jr2 = np.zeros((3, nv)), np.zeros((3, nv))
+    e_tau = e_force = e_moment = 0.0
+    for k in range(len(q)):
+        D.qpos[:], D.qvel[:] = q[k].ravel(), qd[k].ravel()
+        mujoco.mj_forward(M, D)
+        J = D.efc_J.reshape(-1, nv)[_equality(D)]
+        sol = np.linalg.solve(np.hstack([B, J.T]),
+                              full_mass_matrix(M, D) @ qdd[k].ravel() + D.qfrc_bias)
+        lam = sol[m:].reshape(m - 1, 6)
+        force, moment = wB[k, 1:, :3] @ R0.T, wB[k, 1:, 3:] @ R0.T  # frame 0 -> world
+        e_tau = max(e_tau, np.abs(sol[:m] - tau[k]).max() / np.abs(tau[k]).max())
+        e_force = max(e_force, np.abs(lam[:, :3] - force).max() / np.abs(force).max())
+        P = D.body("platform").xpos
+        g_mj, g_pk = [], []
+        for i in range(1, m):
+            m_P = moment[i - 1] + np.cross(D.site(f"B{i + 1}").xpos - P, force[i - 1])
+            mujoco.mj_jacBody(M, D, None, jr1, M.body(f"leg{i + 1}_link{n}").id)
+            mujoco.mj_jacBody(M, D, None, jr2, M.body("platform").id)
+            g_pk.append((jr1 - jr2).T @ m_P)
+            g_mj.append(J.reshape(m - 1, 6, nv)[i - 1, 3:].T @ lam[i - 1, 3:])
+        g_pk = np.asarray(g_pk)
+        e_moment = max(e_moment, np.abs(np.asarray(g_mj) - g_pk).max() / np.abs(g_pk).max())
+    return e_tau, e_force, e_moment
+
+
+# PD gains of the tracking check on the actuated joints: revolute (N m/rad, N m s/rad) and
+# prismatic (N/m, N s/m); weak next to the joints' force scales (a 1 mm or 1 mrad error
+# gives 2-50 N or N m), so the feed-forward carries the motion
+GAINS = {"revolute": (2000.0, 60.0), "prismatic": (5e4, 1500.0)}
+
+
+def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=0.1, min_inertia=1e-4):
+    """The cube path (tilt 0, sampled at ``ts``) simulated in MuJoCo (time step ``dt``):
+    ((position error m, rotation error deg) with pkmjax's actuator forces as feed-forward
+    plus the PD loop ``gains`` (:data:`GAINS`) on the actuated joints, (the same) with the
+    PD loop alone).  Bodies pkmjax models massless carry ``min_mass`` in both models."""
+    import mujoco
+
+    robot_e = export.exported_robot(robot, min_mass, min_inertia)
+    task = make_task(0.0, ts=ts)
+    x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
+    for seed in range(8):  # other random starts until one runs through
+        tr = trajectory_ik(robot_e, x, xd, xdd, start_configuration(robot_e, task, seed),
+                           float(task.dt))
+        if int(tr.first_failure) == len(x):
+            break
+    else:
+        raise ValueError("the trajectory IK fails from every start configuration tried")
+    T = len(x)
+    q, qd = np.asarray(tr.q).reshape(T, -1), np.asarray(tr.qd).reshape(T, -1)
+    tau = np.asarray(Dy.inverse_dynamics(robot_e, tr.q, tr.qd, tr.qdd, x, xd, xdd).tau_a)
+    M = mujoco.MjModel.from_xml_string(export.to_mjcf(
+        robot, q[0].reshape(robot.n_legs, robot.n_joints), timestep=dt, min_mass=min_mass,
+        min_inertia=min_inertia))
+    act = [M.jnt_dofadr[M.actuator(i).trnid[0]] for i in range(M.nu)]
+    slide = np.array([M.jnt_type[M.actuator(i).trnid[0]] == mujoco.mjtJoint.mjJNT_SLIDE
+                      for i in range(M.nu)])
+    kp = np.where(slide, gains["prismatic"][0], gains["revolute"][0])
+    kd = np.where(slide, gains["prismatic"][1], gains["revolute"][1])
+    steps = int(round((T - 1) * ts / dt))
+    lerp = lambda v, s: (1 - (s - min(int(s), T - 2))) * v[min(int(s), T - 2)] + \
+        (s - min(int(s), T - 2)) * v[min(int(s), T - 2) + 1]
+
+    def simulate(feed_forward):
+        D = mujoco.MjData(M)
+        D.qpos[:], D.qvel[:] = q[0], qd[0]
+        e_pos = e_rot = 0.0
+        for k in range(steps):
+            s = k * dt / ts
+            ff = lerp(tau, s) if feed_forward else 0.0
+            D.ctrl[:] = (ff + kp * (lerp(q, s)[act] - D.qpos[act])
+                         + kd * (lerp(qd, s)[act] - D.qvel[act]))
+            mujoco.mj_step(M, D)
+            if (k + 1) % 10 == 0:
+                xr = lerp(x, (k + 1) * dt / ts)
+                e_pos = max(e_pos, np.linalg.norm(D.site("ee").xpos - xr[:3]))
+                R = rot_xyz(xr[3:]).T @ D.site("ee").xmat.reshape(3, 3)
+                e_rot = max(e_rot, np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+        return e_pos, e_rot
+
+    return simulate(True), simulate(False)
