@@ -25,7 +25,7 @@ from pkmjax.paper import sweep as sweep_run
 STUDY = ["--robots", "III", "--angles", "0", "--repetitions", "3",
          "--particles", str(ts.QUICK["particles"]), "--generations", "1",
          "--ts", str(ts.QUICK["ts"]), "--no-figures"]
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from pkmjax.synthesis.design import DesignSpace
 from pkmjax.synthesis.problem import Problem
 
 TS = 0.04
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TASK = pk.make_task(0.0, ts=TS)
 LREF, WORLD = pk.task.tasks.placement(TASK.corners)
 

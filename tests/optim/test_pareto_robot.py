@@ -75,7 +75,7 @@ def test_pareto_cli_builds_design_space_files():
     from pathlib import Path
 
     from experiments import pareto
-    f = Path(__file__).resolve().parents[1] / "examples" / "6-RUS.toml"
+    f = Path(__file__).resolve().parents[2] / "examples" / "6-RUS.toml"
     a = pareto.parse_args(["--space", str(f), "--objectives", "energy", "actuator_force",
                            "--ts", "0.04"])
     assert a.robots is None

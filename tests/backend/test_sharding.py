@@ -13,7 +13,7 @@ import pytest
 from pkmjax.backend.sharding import swarm_mesh
 from pkmjax.optim.config import OptimiserConfig
 
-SCRIPT = Path(__file__).parent / "scripts" / "sharded_generation.py"
+SCRIPT = Path(__file__).parents[1] / "scripts" / "sharded_generation.py"
 
 
 @pytest.fixture(scope="module")
