@@ -99,7 +99,7 @@ def time_stages(fit, task, U, repeats=2):
     from pkmjax.math import soa as S
     from pkmjax.model import mass
     from pkmjax.synthesis import fitness as F
-    spec, sc, st = fit.spec, fit.scenario, fit.settings
+    spec, sc, st = fit.space, fit.scenario, fit.settings
     lim = default_limits(st)
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys
     section = mass.tube_section(sc.mass_model)
@@ -225,7 +225,7 @@ def main(argv=None):
 
     import pkmjax
     from pkmjax.backend.compile import use_cpu_cores
-    pkmjax.backend.compile.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
+    pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
     if a.devices is None:  # the default path: one CPU device per core, sharded ("auto")
         use_cpu_cores()
     elif a.devices > 1 and "device_count" not in os.environ.get("XLA_FLAGS", ""):

@@ -51,7 +51,7 @@ def main(argv=None) -> int:
         raise FileNotFoundError(f"{src} is not a tilt-sweep study (no study.json / results.csv)")
     settings = json.loads((src / "study.json").read_text())
     import pkmjax
-    pkmjax.backend.compile.cap_cpu_isa()
+    pkmjax.cap_cpu_isa()
     import jax
     jax.config.update("jax_enable_x64", True)
     from pkmjax import paper

@@ -42,9 +42,10 @@ import sys
 import time
 from pathlib import Path
 
-from pkmjax.io.study import atomic_write, check_study, read_results
+from pkmjax.io.study import atomic_write, check_study, read_results, write_results
 from pkmjax.optim.config import OptimiserConfig
 from pkmjax.paper.sweep import (
+    FIELDS,
     ROBOT_KEYS,
     BackgroundCompiler,
     all_runs,
@@ -52,7 +53,6 @@ from pkmjax.paper.sweep import (
     one_run,
     refine_run,
     run_key,
-    write_results,
 )
 from pkmjax.task.tasks import make_task
 
@@ -263,7 +263,7 @@ def merge(out: Path, settings: dict, parts=None):
         src = source[k] / "runs" / f"{k}.json"
         atomic_write(out / "runs" / f"{k}.json", src.read_text())
     check_study(out, settings)
-    write_results(out / "results.csv", [rows[k] for k in keys])
+    write_results(out / "results.csv", [rows[k] for k in keys], FIELDS)
     print(f"merged {len(keys)} runs from {n} parts into {out}", flush=True)
     return out
 
@@ -320,7 +320,7 @@ def main(argv=None):
         # the study's order (robot, angle, repetition), whichever process finished first
         rows.sort(key=lambda r: position.get(
             run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"]), len(position)))
-        write_results(results_path, rows)
+        write_results(results_path, rows, FIELDS)
         n_new += 1
         el = time.perf_counter() - t_start
         left = len(todo) - n_new

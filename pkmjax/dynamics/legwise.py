@@ -26,7 +26,7 @@ from pkmjax.dynamics.rnea import gravity_base, leg_inertia
 from pkmjax.kinematics import closure as K
 from pkmjax.kinematics.ik_trajectory import failure_flags, zero_non_finite
 from pkmjax.kinematics.legs import leg_params
-from pkmjax.math import linalg
+from pkmjax.math import linalg, singular
 from pkmjax.math import soa as S
 
 
@@ -137,7 +137,7 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
     qd_a = sum(e[:, None] * v for e, v in zip(legs[4], sol.qd))  # (m, T)
     drive_power = (tau_a * qd_a).T  # (T, m)
     tau_max = jnp.max(jnp.where(jnp.isfinite(tau_a), jnp.abs(tau_a), jnp.inf))
-    cond = D.condition_number_soa(Jinv) if with_cond else None
+    cond = singular.condition_number_soa(Jinv) if with_cond else None
     return cond, sigma, jnp.sum(drive_power, axis=-1), drive_power, tau_max
 
 

@@ -256,24 +256,18 @@ def inverse_dynamics_soa(model: DynamicsModel, motion: MotionSoA,
     power = jnp.sum(drive_power, axis=-1)
     cond = None
     if with_cond:
-        cond = condition_number_soa(Jinv)
+        cond = singular.condition_number_soa(Jinv)
     return DynamicsSoA(tau_a_list, tau_x, leg.tau, fB + mB, jf, jm, drive_power, power, cond), Jinv
-
-
-def condition_number_soa(A):
-    """2-norm condition number of square matrices given as nested tuples (batch (...)), by
-    one-sided Jacobi (:func:`pkmjax.math.singular.condition_number_soa`): no LAPACK call, so
-    programs that evaluate it may run on several devices or threads at once.  Singular
-    matrices give 1e300, not inf."""
-    return singular.condition_number_soa(A)
 
 
 # ----------------------------------------------------------------------------- public API
 
 def condition_number(A):
     """2-norm condition number of square matrices A (..., k, k), e.g. J^-1 (..., m, 6) of a
-    trajectory (stage 9), by one-sided Jacobi (:func:`condition_number_soa`)."""
-    return condition_number_soa(S.mat_from_last(jnp.asarray(A)))
+    trajectory (stage 9), by one-sided Jacobi (:func:`pkmjax.math.singular.condition_number_soa`:
+    no LAPACK call, so programs that evaluate it may run on several devices or threads at
+    once; singular matrices give 1e300, not inf)."""
+    return singular.condition_number_soa(S.mat_from_last(jnp.asarray(A)))
 
 
 def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd) -> DynamicsResult:

@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -25,7 +24,7 @@ from pkmjax.synthesis.types import VALID_BELOW
 from pkmjax.task.tasks import make_task
 from pkmjax.task.trajectory import max_tilt_deg
 
-__all__ = ["ROBOT_KEYS", "FIELDS", "section_design", "design_space", "write_results", "run_key",
+__all__ = ["ROBOT_KEYS", "FIELDS", "section_design", "design_space", "run_key",
            "run_seed", "all_runs", "refine_run", "optimiser_config", "BackgroundCompiler",
            "seed_designs", "one_run", "run_in_workers"]
 
@@ -56,10 +55,6 @@ def design_space(robot: str, settings: dict):
     if design is None:
         return space
     return space.replace(sections=design(space.chain.n_joints).validate(space.chain.n_joints))
-
-
-def write_results(path: Path, rows: list[dict]):
-    study_io.write_results(path, rows, FIELDS)
 
 
 def run_key(robot, angle, rep):
@@ -178,7 +173,7 @@ def one_run(fitness, task, robot, angle, rep, settings, log=print):
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     d = jax.tree.map(np.asarray, res.best_aux)
     fit_all = np.asarray(res.fitness)
-    spec = fitness.spec
+    spec = fitness.space
     phys = {k: float(v) for k, v in spec.physical(res.best_x).items()}
     row = dict(robot=robot, label=spec.label, nominal_tilt_deg=float(angle),
                max_tilt_deg=round(float(max_tilt_deg(np.asarray(task.x))), 3),

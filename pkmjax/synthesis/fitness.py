@@ -71,15 +71,38 @@ def make_design_evaluator(space: DesignSpace, scenario: Scenario | str = "paper"
     objectives, limits, tasks and the space's robot limits (:attr:`DesignSpace.limits`:
     speeds, joint ranges, yield strength) are traced arguments, so one program serves
     them all."""
-    sc = get_scenario(scenario)
-    space = check_space(space)
-    core = _design_evaluator(space.structure(), sc, settings, bool(with_solution))
-    robot_limits = space.limits
+    return DesignEvaluator(check_space(space), get_scenario(scenario), settings,
+                           bool(with_solution))
 
-    def evaluate(pop, task: Task, limits: Limits):
+
+class DesignEvaluator:
+    """``evaluate(pop (P, n), task, limits) -> Diagnostics (P,)`` (and the joint trajectories
+    (P, T, m, n) with ``with_solution``) of a design space's designs: the batched, jitted
+    call of :func:`make_design_evaluator`.
+
+    Attributes:
+        space: the :class:`~pkmjax.synthesis.design.DesignSpace`.
+        scenario: the :class:`~pkmjax.task.scenario.Scenario` (its energy scale).
+        settings: the :class:`~pkmjax.synthesis.types.FitnessSettings`.
+        with_solution: whether the joint trajectories are returned too.
+    """
+
+    def __init__(self, space: DesignSpace, scenario: Scenario, settings: FitnessSettings,
+                 with_solution: bool):
+        self.space, self.scenario, self.settings = space, scenario, settings
+        self.with_solution = with_solution
+        self._core = _design_evaluator(space.structure(), scenario, settings, with_solution)
+        self._robot_limits = space.limits
+
+    @property
+    def n_dims(self) -> int:
+        return self.space.n_dims
+
+    def __call__(self, pop, task: Task, limits: Limits):
         pop = jnp.asarray(pop)
-        if pop.ndim != 2 or pop.shape[-1] != len(space.variables):
-            raise ValueError(f"population must have shape (P, {len(space.variables)}) for robot "
+        space = self.space
+        if pop.ndim != 2 or pop.shape[-1] != space.n_dims:
+            raise ValueError(f"population must have shape (P, {space.n_dims}) for robot "
                              f"{space.name} ({space.label}), got {pop.shape}")
         K = len(OBJECTIVES)
         for name in ("objective_weights", "objective_limits"):
@@ -88,12 +111,7 @@ def make_design_evaluator(space: DesignSpace, scenario: Scenario | str = "paper"
                                  f"objective of pkmjax.synthesis.objectives.OBJECTIVES), got "
                                  f"{jnp.shape(getattr(limits, name))}; build Limits with "
                                  f"default_limits")
-        return core(pop, task, limits, robot_limits)
-
-    evaluate.spec = space
-    evaluate.scenario = sc
-    evaluate.settings = settings
-    return evaluate
+        return self._core(pop, task, limits, self._robot_limits)
 
 
 @functools.lru_cache(maxsize=64)
@@ -130,21 +148,32 @@ def make_fitness(space: DesignSpace, task: Task | None = None,
     overrides the ladder's thresholds.  The random IK restarts of a design are seeded from
     ``settings.seed`` and a hash of its vector u, so the fitness is a pure function of
     (u, task, limits), whatever the design's position in the swarm."""
-    evaluate = make_design_evaluator(space, scenario, settings, with_solution=False)
-    sc = evaluate.scenario
-    default_task = task
-    base_limits = default_limits(settings)
+    return Fitness(make_design_evaluator(space, scenario, settings, with_solution=False),
+                   task, default_limits(settings))
 
-    def fitness(pop, task=None, limits=None):
-        tk = default_task if task is None else task
-        lim = base_limits if limits is None else limits
-        if tk is None:
+
+class Fitness:
+    """``fitness(pop (P, n), task=None, limits=None) -> (fitness (P,), Diagnostics)``: the
+    function an optimiser minimises (:func:`make_fitness`; :func:`pkmjax.optim.optimise.run`
+    passes task and limits as traced arguments).
+
+    Attributes:
+        evaluate: the :class:`DesignEvaluator` behind it.
+        task: the default :class:`~pkmjax.task.tasks.Task` (None: every call passes one).
+        limits: the default :class:`~pkmjax.synthesis.types.Limits`.
+    """
+
+    def __init__(self, evaluate: DesignEvaluator, task: Task | None, limits: Limits):
+        self.evaluate, self.task, self.limits = evaluate, task, limits
+
+    space = property(lambda self: self.evaluate.space)
+    scenario = property(lambda self: self.evaluate.scenario)
+    settings = property(lambda self: self.evaluate.settings)
+    n_dims = property(lambda self: self.evaluate.n_dims)
+
+    def __call__(self, pop, task: Task | None = None, limits: Limits | None = None):
+        task = self.task if task is None else task
+        if task is None:
             raise ValueError("no task: pass one to make_fitness or to the fitness call")
-        diag = evaluate(pop, tk, lim)
+        diag = self.evaluate(pop, task, self.limits if limits is None else limits)
         return diag.fitness, diag
-
-    fitness.spec = evaluate.spec
-    fitness.n_dims = len(evaluate.spec.variables)
-    fitness.scenario = sc
-    fitness.settings = settings
-    return fitness

@@ -34,7 +34,7 @@ from pkmjax.sections import catalogue as TC
 from pkmjax.sections import tubes as CS
 from pkmjax.synthesis import stages
 from pkmjax.synthesis.design import DesignSpace
-from pkmjax.synthesis.fitness import check_space, design_key, make_design_evaluator
+from pkmjax.synthesis.fitness import Fitness, check_space, design_key, make_design_evaluator
 from pkmjax.synthesis.ladder import STAGE_NAMES
 from pkmjax.synthesis.objectives import OBJECTIVES, normalised, objective, objective_values
 from pkmjax.synthesis.settings import default_limits
@@ -117,16 +117,7 @@ class Problem:
         self._evaluate_q = make_design_evaluator(self.space, self.scenario, settings,
                                                  with_solution=True)
 
-        def fitness(pop, task=None, limits=None):
-            diag = self._evaluate(pop, self.task if task is None else task,
-                                  self.limits if limits is None else limits)
-            return diag.fitness, diag
-
-        fitness.n_dims = self.space.n_dims
-        fitness.spec = self.space
-        fitness.scenario = self.scenario
-        fitness.settings = settings
-        self.fitness = fitness
+        self.fitness = Fitness(self._evaluate, self.task, self.limits)
         """``fitness(pop (P, n), task=None, limits=None) -> (fitness (P,), Diagnostics)``:
         the function :func:`pkmjax.optim.optimise.run` minimises (task and limits traced)."""
 

@@ -196,7 +196,7 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
     per-design pipeline (evaluate_robot: every stage for every design) vmapped over the same
     swarm."""
     f, fj = fit3
-    spec, sc, st = f.spec, f.scenario, f.settings
+    spec, sc, st = f.space, f.scenario, f.settings
     assert pk.synthesis.swarm.scan_chunk_size(16, st) == 3 and pk.synthesis.swarm.trajectory_chunk_size(16, st) == 1
     lim = pk.synthesis.settings.default_limits(st)
     rng = np.random.default_rng(0)
