@@ -59,10 +59,10 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
         robot = design_space(robot, dict(scenario="paper", sections=dict(
             mode=sections, classes="single", objective="energy")))
     fit = F.make_fitness(robot, settings=FitnessSettings(trajectory_chunk=trajectory_chunk,
-                                                           scan_chunk=scan_chunk,
-                                                           scan_chunk_wide=scan_chunk_wide))
+                                                         scan_chunk=scan_chunk,
+                                                         scan_chunk_wide=scan_chunk_wide))
     cfg = OptimiserConfig(method=method, population_size=particles, generations=n_gen,
-                                   seed=seed, devices=devices, xla_fusion=xla_fusion)
+                          seed=seed, devices=devices, xla_fusion=xla_fusion)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
     step = optimise.make_generation_step(fit, cfg, fit.n_dims, (task,))
     t0 = time.perf_counter()
@@ -225,7 +225,7 @@ def main(argv=None):
 
     import pkmjax
     from pkmjax.backend.compile import use_cpu_cores
-    pkmjax.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
+    pkmjax.backend.compile.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
     if a.devices is None:  # the default path: one CPU device per core, sharded ("auto")
         use_cpu_cores()
     elif a.devices > 1 and "device_count" not in os.environ.get("XLA_FLAGS", ""):

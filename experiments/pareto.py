@@ -133,7 +133,7 @@ def front_rows(robot, tilt, prob, res, optimiser):
 def main(argv=None):
     a = parse_args(argv)
     import pkmjax
-    pkmjax.cap_cpu_isa()
+    pkmjax.backend.compile.cap_cpu_isa()
     import jax
     import numpy as np
     if a.cache_dir:

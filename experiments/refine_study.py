@@ -51,7 +51,7 @@ def main(argv=None) -> int:
         raise FileNotFoundError(f"{src} is not a tilt-sweep study (no study.json / results.csv)")
     settings = json.loads((src / "study.json").read_text())
     import pkmjax
-    pkmjax.cap_cpu_isa()
+    pkmjax.backend.compile.cap_cpu_isa()
     import jax
     jax.config.update("jax_enable_x64", True)
     from pkmjax import paper
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
         record = json.loads((src / "runs" / f"{key}.json").read_text())
         if robot not in refiners:
             refiners[robot] = make_refiner(paper.design_space(robot, settings["scenario"]),
-                                             settings["scenario"])
+                                           settings["scenario"])
         if angle not in tasks:
             tasks[angle] = make_task(angle, settings["scenario"], ts=settings["ts"])
         row = dict(r, valid=r["valid"] == "True", energy_J=float(r["energy_J"]))

@@ -170,7 +170,7 @@ def validate(a):
                              "--shard I/N, then merge them once with --merge")
     # raises for unknown optimisers and too small swarms, with the method's minimum
     OptimiserConfig(method=a.optimiser, population_size=a.particles,
-                             generations=a.generations, seed=0, swarms=a.swarms)
+                    generations=a.generations, seed=0, swarms=a.swarms)
 
 
 def parse_shard(text: str):

@@ -119,7 +119,7 @@ def ups_robot(r_base=1.0, r_plf=0.5, inertia=True, seed=0):
         rng = np.random.default_rng(seed)
         lm, lc, li = random_inertia(rng, 6, 6)
         rob = R.with_inertia(rob, lm, lc, li, 4.0, np.array([0.01, -0.02, 0.05]),
-                              np.diag([0.1, 0.12, 0.2]))
+                             np.diag([0.1, 0.12, 0.2]))
     return rob
 
 
@@ -190,7 +190,7 @@ def energy_oracle(robot):
     return energy
 
 
-@pk.jit
+@pk.backend.compile.jit
 def energy_rate(robot, q, qd, qdd, x, xd, xdd):
     """d/dt of :func:`energy_oracle` along samples (T, ...): the mechanical power the drives
     deliver, by the chain rule through the oracle (independent of the inverse dynamics)."""

@@ -58,7 +58,7 @@ def test_empty_or_single_point_trajectories():
     with pytest.raises(ValueError, match="at least two corners, got 1"):
         multipoint_trajectory(one, 1.0, 1.0, 1.0, 0.01)
     with pytest.raises(ValueError, match="at least two corners, got 0"):
-        pk.make_task(corners=np.zeros((0, 6)))
+        pk.task.tasks.make_task(corners=np.zeros((0, 6)))
     robot = paper.robot_from_vector("III", paper.EXAMPLE_DESIGNS["III"])
     x = jnp.zeros((1, 6))
     with pytest.raises(ValueError, match="at least two samples, got 1"):
@@ -76,9 +76,9 @@ def test_tilt_angle_out_of_range(tmp_path):
 
 def test_swarm_below_optimiser_minimum():
     with pytest.raises(ValueError, match=r"population_size=3 is too small for 'cmaes'.*>= 4"):
-        pk.OptimiserConfig("cmaes", population_size=3)
+        pk.optim.config.OptimiserConfig("cmaes", population_size=3)
     with pytest.raises(ValueError, match=r"population_size=1 is too small for 'pso'.*>= 2"):
-        pk.OptimiserConfig("pso", population_size=1)
+        pk.optim.config.OptimiserConfig("pso", population_size=1)
 
 
 def test_unknown_robot_name_suggests():
@@ -119,7 +119,7 @@ def test_shard_option_and_refine_steps(tmp_path):
 # the fitness program it shares)
 
 
-_ik_jit = pk.jit(lambda robot, x, q0: pk.kinematics.ik.pose_ik(robot, x, q0, settings=pk.kinematics.ik.IKSettings(max_iter=25)))
+_ik_jit = pk.backend.compile.jit(lambda robot, x, q0: pk.kinematics.ik.pose_ik(robot, x, q0, settings=pk.kinematics.ik.IKSettings(max_iter=25)))
 
 
 @settings(max_examples=8, deadline=None)

@@ -23,9 +23,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from pkmjax.dynamics.rnea import (  # noqa: F401  (re-exported: the leg layer of this module)
+from pkmjax.dynamics.rnea import (
     LegInertia,
-    LegMotion,
     gravity_base,
     leg_inertia,
     leg_rnea,

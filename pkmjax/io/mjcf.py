@@ -188,7 +188,7 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
         for k in range(depth - 1, -1, -1):
             out.append("  " * (3 + k) + "</body>")
     out += ["    </body>", "  </worldbody>", "  <equality>"] + welds + ["  </equality>",
-                                                                    "  <actuator>"]
+                                                                        "  <actuator>"]
     for i, j in enumerate(r.actuated):
         out.append(f'    <motor name="act{i + 1}" joint="leg{i + 1}_q{j + 1}" gear="1"/>')
     out += ["  </actuator>", "  <keyframe>",

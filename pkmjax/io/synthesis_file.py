@@ -135,7 +135,7 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         cols = {k: chain.get(k, [0.0] * n) for k in ("alpha", "a", "theta", "d")}
         chain = wrap("[robot.chain]", lambda: R.LegChain(
             chain.get("name", "custom"), tuple(joints), *(tuple(map(float, cols[k]))
-                                                           for k in ("alpha", "a", "theta", "d")),
+                                                          for k in ("alpha", "a", "theta", "d")),
             tuple(map(float, chain["offset"])) if "offset" in chain else None))
     mm = sc.mass_model
     if "mass" in rob:
@@ -143,7 +143,7 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         _check_keys(path, "robot.mass", m_cfg, set(mass.MassModel._fields))
         mm = mm._replace(**{k: float(v) for k, v in m_cfg.items()})
     kw = {k: rob[k] for k in ("free", "actuated", "base", "platform", "r_base", "r_plf",
-                               "base_parameters", "platform_parameters", "n_legs",
+                              "base_parameters", "platform_parameters", "n_legs",
                                "prismatic_limits", "qd_max_revolute", "qd_max_prismatic",
                                "range_revolute_active", "range_revolute_passive",
                                "name", "label") if k in rob}

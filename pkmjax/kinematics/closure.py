@@ -25,15 +25,11 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from pkmjax.kinematics.legs import (  # noqa: F401  (re-exported: the leg layer of this module)
-    LegParams,
+from pkmjax.kinematics.legs import (
     _q_soa,
     geometric_jacobian_soa,
     joint_kind_mix,
-    joint_transforms_soa,
-    leg_forward_kinematics,
     leg_frames_soa,
-    leg_geometric_jacobian,
     leg_params,
 )
 from pkmjax.math import linalg

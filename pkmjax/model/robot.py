@@ -23,12 +23,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from pkmjax.math.rotations import euler_xyz
-from pkmjax.model.couplings import (  # noqa: F401  (part of this module's public names)
-    base_circular,
-    base_pairwise_pyramid,
-    platform_circular,
-    platform_pairwise,
-)
 
 JOINT_TYPES = ("R", "P")
 

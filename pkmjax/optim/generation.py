@@ -103,7 +103,7 @@ def _make_algorithm(config: OptimiserConfig, n_dims: int):
         algo = PSO(config.population_size, dummy)
         params = algo.default_params
         overrides = {k: getattr(config, k) for k in ("inertia_coeff", "cognitive_coeff",
-                                                      "social_coeff")
+                                                     "social_coeff")
                      if getattr(config, k) is not None}
         params = params.replace(**overrides)
     else:

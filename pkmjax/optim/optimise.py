@@ -34,39 +34,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pkmjax.backend.sharding import (  # noqa: F401  (re-exported)
+from pkmjax.backend.sharding import (
     FitnessFn,
     replicated_shapes,
     resolve_devices,
-    sharded_fitness,
-    swarm_mesh,
 )
-from pkmjax.optim.config import (  # noqa: F401  (re-exported)
-    FAILED_FITNESS,
-    METHODS,
-    MIN_POPULATION,
+from pkmjax.optim.config import (
     OptimiserConfig,
-    _is_finite_real,
-    _is_int,
 )
-from pkmjax.optim.generation import (  # noqa: F401  (re-exported: pkmjax.optimise is the public entry)
+from pkmjax.optim.generation import (
     _SCAN,
     _STEP,
     GenerationRecord,
     OptimiserState,
-    _aux_template,
-    _best_of,
-    _ByIdentity,
-    _check_n_dims,
-    _dtype,
-    _evaluate,
     _fresh_state,
-    _into_box,
-    _make_algorithm,
-    _scan_impl,
     _static_args,
-    _step_impl,
-    _update_best,
     initial_designs,
 )
 

@@ -214,7 +214,7 @@ def _run_sweep(robot: str, angle: float, rep: int):
     if _WORKER["refine"]:
         if robot not in _WORKER["refiner"]:
             _WORKER["refiner"][robot] = make_refiner(paper.design_space(robot, st["scenario"]),
-                                                          st["scenario"])
+                                                     st["scenario"])
         row, record = refine_run(_WORKER["refiner"][robot], task, row, record,
                                  _WORKER["refine"])
     return row, record

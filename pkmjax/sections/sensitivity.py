@@ -55,7 +55,10 @@ def optimal_sections(model: CS.SectionModel, space: CS.SectionSpace, yield_stren
     stop = jax.lax.stop_gradient  # the iterations are not differentiated (see the module doc)
     res = CS.optimise_sections(stop(model), space, stop(ys), objective, steps=steps, mm=mm,
                                peaks=peaks)
-    u = _optimal_unit(model, ys, res.unit, space, objective, mm, float(active_tol))
+    # the mass model is a static argument of the derivative rule: its yield strength, which
+    # may be traced (it is ys here), stays out of it
+    const = mm._replace(yield_strength=None)
+    u = _optimal_unit(model, ys, res.unit, space, objective, const, float(active_tol))
     sections = CS.sections_from_unit(space, u)
     v = CS.section_values(model, space, sections, ys, mm)
     return CS.SectionResult(sections, v, v.stress_ratio <= 1.0, u, res.history)

@@ -214,7 +214,8 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
     robots, phys = jax.vmap(build)(pop)
     cs = swarm_corners(robots, task, lim, st, keys, phys["r_base"], phys["r_plf"])
     alive = ~(cs.flags[0] | cs.flags[1] | cs.flags[2] | cs.flags[3])  # (P,)
-    geom = None if space.collision is None else collision_geometry(space)
+    # the geometry is that of the structure (the robot limits, traced here, do not enter it)
+    geom = None if space.collision is None else collision_geometry(space.structure())
     if geom is not None:
         # the corner collision stages come before the trajectory: designs failing them are
         # decided there and skip the trajectory stages like those failing stages 1-4

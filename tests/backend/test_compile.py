@@ -26,7 +26,7 @@ def problem():
     # order in which the test files run (and the round-off bound below holds for this one)
     rng = np.random.default_rng(2020)
     chain = random_chain(rng)
-    robot = pk.make_robot(chain, pk.model.couplings.base_circular(0.5), pk.model.couplings.platform_circular(0.2))
+    robot = pk.model.robot.make_robot(chain, pk.model.couplings.base_circular(0.5), pk.model.couplings.platform_circular(0.2))
     q = jnp.asarray(rng.uniform(-1, 1, (40, 6, 6)))
     x = jnp.asarray(np.c_[rng.normal(0, 0.1, (40, 3)) + [0, 0, 0.6], rng.normal(0, 0.2, (40, 3))])
     # two Newton steps on the constraints: a long unrolled elementwise DAG like the kernels
@@ -101,12 +101,12 @@ def test_optimiser_step_with_and_without_fusion_agree():
     def sphere(pop):
         return jnp.sum((pop - 0.3) ** 2, axis=-1), {}
 
-    runs = {f: optimise.run_scan(sphere, 3, pk.OptimiserConfig(
+    runs = {f: optimise.run_scan(sphere, 3, pk.optim.config.OptimiserConfig(
         population_size=8, generations=3, seed=1, xla_fusion=f)) for f in (False, True)}
     np.testing.assert_allclose(np.asarray(runs[False].best_x), np.asarray(runs[True].best_x),
                                rtol=1e-12)
     with pytest.raises(ValueError, match="xla_fusion"):
-        pk.OptimiserConfig(xla_fusion="yes")
+        pk.optim.config.OptimiserConfig(xla_fusion="yes")
 
 
 def test_usable_under_other_transformations():

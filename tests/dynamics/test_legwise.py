@@ -18,9 +18,9 @@ from pkmjax.task.scenario import get_scenario
 @pytest.mark.parametrize("name", ["I", "III"])  # prismatic and revolute actuators
 def test_legwise_stages_equal_the_reference_composition(name):
     sc = get_scenario("paper")
-    st = pk.FitnessSettings()
+    st = pk.synthesis.types.FitnessSettings()
     lim = pk.synthesis.settings.default_limits(st)
-    task = pk.make_task(15.0, ts=0.04)
+    task = pk.task.tasks.make_task(15.0, ts=0.04)
     spec = paper.robot_spec(name)
     u = jnp.asarray(paper.EXAMPLE_DESIGNS[name])
     phys = paper.physical_parameters(spec, u, sc)
@@ -37,7 +37,7 @@ def test_legwise_stages_equal_the_reference_composition(name):
     # two programs, not one: with both paths in one program XLA's CPU runtime may run their
     # two LAPACK SVDs (condition numbers) concurrently, and jaxlib 0.10.2 then hangs
     # (reproduced here 3 of 3 times within 3 calls; BENCHMARKS.md, "Forced CPU devices")
-    @pk.jit
+    @pk.backend.compile.jit
     def reference(q_t, its):
         sol = ik_trajectory.trajectory_solution_soa(robot, task.x, task.xd, task.xdd, q_t,
                                                     lim.traj_fail_tol, its)
@@ -45,14 +45,14 @@ def test_legwise_stages_equal_the_reference_composition(name):
                 pk.synthesis.stages.stage_kinematic_checks(robot, task, lim, sol),
                 pk.synthesis.stages.stage_dynamics(robot, task, sc.mass_model, sol))
 
-    @pk.jit
+    @pk.backend.compile.jit
     def leg_major(q_t):
         r = legwise.trajectory_stages_legwise(robot, task.x, task.xd, task.xdd, q_t,
                                               lim.traj_fail_tol, section)
         return (r.q, r.qd, r.first_failure,
                 pk.synthesis.checks.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
                 pk.synthesis.checks.dynamic_stage(robot, task, sc.mass_model.yield_strength, r.cond, r.sigma,
-                                r.power, r.drive_power, r.actuator_force))
+                                                  r.power, r.drive_power, r.actuator_force))
 
     for q, expect_fail in ((q_t, None), (broken, 7)):
         ref, new = reference(q, its), leg_major(q)

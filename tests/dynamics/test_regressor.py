@@ -18,10 +18,10 @@ YIELD = pk.model.mass.PUBLISHED.yield_strength
 @pytest.fixture(scope="module")
 def ups_motion():
     robot = ups_robot().replace(world_pos=jnp.array([0.65, 0.35, -1.2]))
-    task = pk.make_task(10.0, ts=0.04)
+    task = pk.task.tasks.make_task(10.0, ts=0.04)
     q0 = pk.kinematics.ik.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
-    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0,
-                                                       task.dt)
+    tr = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0,
+                                                                                task.dt)
     assert int(tr.first_failure) == task.n_samples
     k = np.arange(0, task.n_samples, 7)  # a subset of samples keeps the full regressor small
     motion = (tr.q[k], tr.qd[k], tr.qdd[k], task.x[k], task.xd[k], task.xdd[k])
@@ -41,15 +41,15 @@ def test_regressor_equals_inverse_dynamics(ups_motion, seed):
     regressor is taken at the robot's own parameters and never sees the random ones)."""
     robot, motion = ups_motion
     ms = D.MotionSoA.from_arrays(*motion)
-    Y = pk.jit(RG.inertial_regressor)(robot, ms)
+    Y = pk.backend.compile.jit(RG.inertial_regressor)(robot, ms)
     rng = np.random.default_rng(seed)
     lm, lc, li = random_inertia(rng, 6, 6)
     A = rng.normal(0, 0.3, (3, 3))
     other = pk.model.robot.with_inertia(robot, lm, lc, li, rng.uniform(1, 5), rng.normal(0, 0.05, 3),
-                            A @ A.T + 0.05 * np.eye(3))
+                                        A @ A.T + 0.05 * np.eye(3))
     links, plf = RG.robot_parameters(other)
     y = RG.apply_columns(Y, jnp.concatenate([links.reshape(-1), plf]))
-    full = pk.jit(D.inverse_dynamics)(other, *motion)
+    full = pk.backend.compile.jit(D.inverse_dynamics)(other, *motion)
     for got, want in ((y.tau_a, full.tau_a), (y.joint_force, full.joint_force),
                       (y.joint_moment, full.joint_moment), (y.power, full.power)):
         scale = float(jnp.max(jnp.abs(want)))
@@ -69,7 +69,7 @@ def section_motion():
     """Robot III's example design at tilt 0 (valid, stress ratio ~0.66 with the paper's
     tube): its problem, design and (robot, motion, constraint factors)."""
     u = jnp.asarray(paper.EXAMPLE_DESIGNS["III"])
-    problem = pk.Problem(pk.paper.design_space("III"), pk.make_task(0.0, ts=0.04))
+    problem = pk.synthesis.problem.Problem(pk.paper.design_space("III"), pk.task.tasks.make_task(0.0, ts=0.04))
     return problem, u, problem.motion(u)
 
 
@@ -78,12 +78,12 @@ def section_case(section_motion):
     """The example's diagnostics, limits, and section models for one tube class and one per
     joint."""
     problem, u, (robot, ms, kin) = section_motion
-    lim = pk.synthesis.settings.default_limits(pk.FitnessSettings())
+    lim = pk.synthesis.settings.default_limits(pk.synthesis.types.FitnessSettings())
     _, diag = F.make_fitness(pk.paper.design_space("III"))(u[None], problem.task)
     classes = (CS.single_class(robot.n_joints), CS.per_joint_classes(robot.n_joints))
-    models = pk.jit(lambda robot, ms, kin, dt: tuple(
+    models = pk.backend.compile.jit(lambda robot, ms, kin, dt: tuple(
         CS.section_model(robot, ms, kin, c, dt) for c in classes))(robot, ms, kin,
-                                                                    problem.task.dt)
+                                                                   problem.task.dt)
     return diag, lim, classes, models
 
 

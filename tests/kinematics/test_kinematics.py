@@ -74,7 +74,7 @@ def test_ups_actuated_joints_equal_closed_form_leg_lengths():
     ang = jax.random.uniform(k2, (n, 3), minval=-0.25, maxval=0.25)
     x = jnp.concatenate([pos, ang], -1)
     q0 = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), (6, 6))
-    res = pk.jit(lambda r, x: pk.kinematics.ik.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
+    res = pk.backend.compile.jit(lambda r, x: pk.kinematics.ik.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
     assert bool(jnp.all(res.success)), f"{int(jnp.sum(~res.success))} legs did not converge"
     Rp = pk.math.rotations.euler_xyz(x[:, 3:])
     length = jnp.linalg.norm(x[:, None, :3] + jnp.einsum("nij,mj->nmi", Rp, robot.plf_pos)
@@ -100,7 +100,7 @@ def test_constraint_gradients_match_finite_differences(rng, types):
     Pq, Px = pk.kinematics.closure.constraint_jacobians(robot, q, x)
     for leg in range(6):
         f = lambda qi: np.asarray(pk.kinematics.closure.constraints(robot, np.asarray(q).copy().__setitem__ if False else
-                                                 np.concatenate([q[:leg], qi[None], q[leg + 1:]]), x))[leg]
+                                                                    np.concatenate([q[:leg], qi[None], q[leg + 1:]]), x))[leg]
         np.testing.assert_allclose(Pq[leg], _central(f, q[leg], 1e-6), atol=1e-7)
     fx = lambda xx: np.asarray(pk.kinematics.closure.constraints(robot, q, xx))
     np.testing.assert_allclose(Px, _central(fx, x, 1e-6), atol=1e-7)
@@ -125,7 +125,7 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
     Jt = pk.kinematics.closure.full_inverse_jacobian(robot, q, x[k])
     # J~^-1 = -(dPhi/dq)^-1 dPhi/dx  against FD of the IK solution map x -> q(x)
     tight = pk.kinematics.ik.IKSettings(tol_trans=1e-13, tol_rot=1e-13)
-    solve_j = pk.jit(lambda xx: pk.kinematics.ik.pose_ik(robot, xx, q, settings=tight).q)
+    solve_j = pk.backend.compile.jit(lambda xx: pk.kinematics.ik.pose_ik(robot, xx, q, settings=tight).q)
     solve = lambda xx: np.asarray(solve_j(xx))
     np.testing.assert_allclose(Jt, _central(solve, np.asarray(x[k]), 1e-6), atol=1e-6)
     # time derivative along the motion: d/dt J~^-1(q(t), x(t)) xd against FD in time
@@ -152,9 +152,9 @@ def _rotated_robot(rng, types):
     base = R.frames_from_list(rng.normal(0, 0.5, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     plf = R.frames_from_list(rng.normal(0, 0.2, (6, 3)), rng.uniform(-np.pi, np.pi, (6, 3)))
     return R.make_robot(legs, base, plf, world_pos=(0.1, -0.2, 0.3),
-                         world_rot=pk.math.rotations.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
-                         ee_pos=(0.02, -0.01, 0.05),
-                         ee_rot=pk.math.rotations.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
+                        world_rot=pk.math.rotations.euler_xyz(jnp.array([0.3, -0.2, 0.5])),
+                        ee_pos=(0.02, -0.01, 0.05),
+                        ee_rot=pk.math.rotations.euler_xyz(jnp.array([-0.4, 0.1, 0.7])))
 
 
 @pytest.mark.parametrize("types", CHAINS)
@@ -193,7 +193,7 @@ def test_constraint_rate_from_pose_rates_equals_dphi_dx_times_xd(rng):
     plat = K.platform_pose_soa(pp, x)
     ev = K.evaluate_constraints_soa(lp, pp, q, x, plat)
     fast = jnp.stack(jnp.broadcast_arrays(*K.constraint_rate_soa(ev, plat,
-                                                                  K.pose_rates_soa(pp, plat, xd))), -1)
+                                                                 K.pose_rates_soa(pp, plat, xd))), -1)
     full = jnp.stack(linalg.matvec(ev.phi_x, tuple(c[..., None] for c in xd)), -1)
     assert float(jnp.max(jnp.abs(full))) > 0.1
     np.testing.assert_allclose(fast, full, rtol=0, atol=1e-12)
@@ -203,7 +203,7 @@ def ups_traj():
     robot = ups_robot()
     x, xd, xdd, dt, _ = _ups_trajectory(T=2.0)
     q0 = pk.kinematics.ik.pose_ik(robot, x[0], UPS_HOME).q
-    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
+    tr = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
     return robot, x, xd, xdd, dt, tr
 
 
@@ -226,7 +226,7 @@ def test_batched_designs_equal_one_call_per_design():
     robots = [ups_robot(r_base=rb, r_plf=rp, inertia=False) for rb, rp in [(1.0, 0.5), (1.2, 0.4), (0.9, 0.6)]]
     batch = R.stack_robots(robots)
     x = jnp.array([0.03, -0.02, 1.05, 0.05, 0.1, -0.1])
-    f = pk.jit(lambda r: pk.kinematics.ik.pose_ik(r, x, UPS_HOME))
+    f = pk.backend.compile.jit(lambda r: pk.kinematics.ik.pose_ik(r, x, UPS_HOME))
     out_b = jax.vmap(f)(batch)
     for i, r in enumerate(robots):
         out = f(r)

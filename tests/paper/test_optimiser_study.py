@@ -16,7 +16,7 @@ def _study(path, energies, valid, refined=None, particles=10, swarms=None, robot
            tilt=30.0):
     (path / "runs").mkdir(parents=True)
     settings = dict(particles=particles) if swarms is None else dict(particles=particles,
-                                                                      swarms=swarms)
+                                                                     swarms=swarms)
     (path / "study.json").write_text(json.dumps(settings))
     rows = []
     for k, (e, ok) in enumerate(zip(energies, valid)):

@@ -46,8 +46,8 @@ out = {}
 for P in (8, 6):
     res = {}
     for devices in (None, 4):
-        cfg = pk.OptimiserConfig("pso", population_size=P, generations=1, seed=5,
-                                       devices=devices)
+        cfg = pk.optim.config.OptimiserConfig("pso", population_size=P, generations=1, seed=5,
+                                 devices=devices)
         n = len(spec.variables)
         state, rec0 = optimise.make_init(fitness, cfg, n)()
         # the executable the step runs on this state vs the one compile_generation builds

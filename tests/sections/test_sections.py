@@ -43,7 +43,7 @@ def _weak(space):
 def nested(case):
     pop, task, weak, _ = case
     space = _weak(paper.design_space(NAME, sections=CS.SectionDesign(CS.single_class(6),
-                                                                       objective="mass")))
+                                                                     objective="mass")))
     return space, F.make_fitness(space)(pop, task, weak)[1]
 
 

@@ -18,7 +18,7 @@ from pkmjax.task.trajectory import cube_corners
 # the reference cube at tilt 0, sampled at Ts = 0.04 (keeps run times small)
 @pytest.fixture(scope="module")
 def task():
-    return pk.make_task(0.0, ts=0.04)
+    return pk.task.tasks.make_task(0.0, ts=0.04)
 
 
 # a shortened trajectory for the tiny PSO: the first two cube edges
@@ -180,8 +180,8 @@ def test_fitness_finite_for_random_vectors_and_box_corners(fit3, task):
 @pytest.mark.slow  # the same properties run in CI through test_synthesis (a valid design by PSO)
 def test_tiny_pso_finds_a_valid_design_deterministically(fit3):  # and test_sweep (same seed, same numbers)
     f, _ = fit3
-    short = pk.make_task(corners=SHORT_CORNERS, ts=0.04)
-    cfg = pk.OptimiserConfig(population_size=32, generations=12, seed=3)
+    short = pk.task.tasks.make_task(corners=SHORT_CORNERS, ts=0.04)
+    cfg = pk.optim.config.OptimiserConfig(population_size=32, generations=12, seed=3)
     r1 = optimise.run(f, f.n_dims, cfg, fitness_args=(short,))
     r2 = optimise.run(f, f.n_dims, cfg, fitness_args=(short,))
     assert float(r1.best_fitness) < pk.synthesis.types.VALID_BELOW
@@ -210,10 +210,10 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
             phys = paper.physical_parameters(spec, pk.synthesis.swarm._sanitise_design(u), sc)
             robot = paper.build_robot(spec, phys, sc)
             return pk.synthesis.stages.evaluate_robot(robot, task, spec.mass_model, sc.energy_scale, st, lim, k,
-                                    phys["r_base"], phys["r_plf"])
+                                                      phys["r_base"], phys["r_plf"])
         return jax.vmap(one)(pop, keys)
 
-    dense = pk.jit(every_stage)(pop, keys, task, lim)
+    dense = pk.backend.compile.jit(every_stage)(pop, keys, task, lim)
     _, packed = fj(jnp.asarray(pop), task, lim)
     ran = ~np.isin(np.asarray(dense.stage), [1, 2, 3, 4])
     assert 4 < ran.sum() < 16, f"the swarm should mix surviving and failing designs: {dense.stage}"
@@ -229,9 +229,9 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
     assert pk.synthesis.swarm.scan_chunk_wide_size(16, st) == 6
     assert all(int(c) > 0 for c in pk.synthesis.swarm.scan_chunk_plan(int(ran.sum()), 3, 6)), ran.sum()
     with pytest.raises(ValueError, match="trajectory_chunk"):
-        F.make_fitness(paper.design_space("III"), settings=pk.FitnessSettings(trajectory_chunk=0))
+        F.make_fitness(paper.design_space("III"), settings=pk.synthesis.types.FitnessSettings(trajectory_chunk=0))
     with pytest.raises(ValueError, match="scan_chunk"):
-        F.make_fitness(paper.design_space("III"), settings=pk.FitnessSettings(scan_chunk=2.5))
+        F.make_fitness(paper.design_space("III"), settings=pk.synthesis.types.FitnessSettings(scan_chunk=2.5))
 
 
 def test_scan_chunk_plan_covers_the_designs_at_least_cost():
@@ -251,14 +251,14 @@ def test_scan_chunk_plan_covers_the_designs_at_least_cost():
             for n in range(0, 8 * K + 1):
                 a, b = (int(c) for c in pk.synthesis.swarm.scan_chunk_plan(n, K, Kw))
                 assert (a * Kw if Kw > K else 0) + b * K >= n and (Kw > K or a == 0)
-    st16 = pk.FitnessSettings()
+    st16 = pk.synthesis.types.FitnessSettings()
     assert pk.synthesis.swarm.scan_chunk_wide_size(100, st16) == 34 and pk.synthesis.swarm.scan_chunk_size(100, st16) == 17
     assert pk.synthesis.swarm.scan_chunk_wide_size(3, st16) == 2  # capped at P
     assert pk.synthesis.swarm.scan_chunk_wide_size(204, st16) == 68 and pk.synthesis.swarm.scan_chunk_wide_size(400, st16) == 67
-    assert pk.synthesis.swarm.scan_chunk_wide_size(400, pk.FitnessSettings(scan_chunk_wide=100)) == 100
-    assert pk.synthesis.swarm.scan_chunk_wide_size(100, pk.FitnessSettings(scan_chunk_wide=5)) == 17  # off
+    assert pk.synthesis.swarm.scan_chunk_wide_size(400, pk.synthesis.types.FitnessSettings(scan_chunk_wide=100)) == 100
+    assert pk.synthesis.swarm.scan_chunk_wide_size(100, pk.synthesis.types.FitnessSettings(scan_chunk_wide=5)) == 17  # off
     with pytest.raises(ValueError, match="scan_chunk_wide"):
-        pk.synthesis.swarm.scan_chunk_wide_size(100, pk.FitnessSettings(scan_chunk_wide=0))
+        pk.synthesis.swarm.scan_chunk_wide_size(100, pk.synthesis.types.FitnessSettings(scan_chunk_wide=0))
 
 
 unit = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1.0),

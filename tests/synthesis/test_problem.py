@@ -23,7 +23,7 @@ OBJ = ("energy", "mass", "actuator_force", "actuator_power", "active_velocity", 
 
 @pytest.fixture(scope="module")
 def case():
-    task = pk.make_task(0.0, ts=TS)
+    task = pk.task.tasks.make_task(0.0, ts=TS)
     problem = Problem(paper.design_space("III"), task)
     report = problem.evaluate(U, with_trajectory=True)
     assert report.valid, report.stage_name
@@ -31,7 +31,7 @@ def case():
     q = jnp.asarray(report.q)
     qd = pk.kinematics.closure.joint_velocities(robot, q, task.x, task.xd)
     qdd = pk.kinematics.closure.joint_accelerations(robot, q, task.x, task.xd, task.xdd)
-    dyn = pk.jit(D.inverse_dynamics)(robot, q, qd, qdd, task.x, task.xd, task.xdd)
+    dyn = pk.backend.compile.jit(D.inverse_dynamics)(robot, q, qd, qdd, task.x, task.xd, task.xdd)
     return problem, report, robot, task, q, qd, qdd, dyn
 
 

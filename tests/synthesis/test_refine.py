@@ -162,7 +162,7 @@ def test_refine_study_refines_valid_runs_and_resumes(task, lim, tmp_path, capsys
     got = {r["repetition"]: r for r in study_io.read_results(out / "results.csv")}
     expect = refiner("III")(np.asarray(paper.EXAMPLE_DESIGNS["III"])[None], task, 6)
     assert float(got["0"]["energy_refined_J"]) == pytest.approx(float(expect.energy[0]),
-                                                               rel=1e-12)
+                                                                rel=1e-12)
     assert float(got["0"]["energy_refined_J"]) < float(got["0"]["energy_J"])
     assert got["0"]["valid_refined"] == "True"
     assert got["1"]["valid_refined"] == "False" and got["1"]["energy_refined_J"] == "1e+30"

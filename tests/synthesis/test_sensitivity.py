@@ -23,13 +23,13 @@ def _robot(u):
     return paper.build_robot(SPEC, paper.physical_parameters(SPEC, u))
 
 
-@pk.jit
+@pk.backend.compile.jit
 def _ik(u, x, q0):
     r = pk.kinematics.ik.pose_ik(_robot(u), x, q0, settings=TIGHT)
     return r.q, r.success
 
 
-@pk.jit
+@pk.backend.compile.jit
 def _implicit_q(u, x, q_star):
     """q(u, x) through the implicit function theorem (value: q_star polished)."""
     robot = _robot(u)

@@ -20,7 +20,7 @@ from pkmjax.synthesis.problem import Problem
 
 TS = 0.04
 REPO = Path(__file__).resolve().parents[2]
-TASK = pk.make_task(0.0, ts=TS)
+TASK = pk.task.tasks.make_task(0.0, ts=TS)
 LREF, WORLD = pk.task.tasks.placement(TASK.corners)
 
 SPACES = {
@@ -40,7 +40,7 @@ BUDGET = dict(population_size=40, generations=12)
 @pytest.fixture(scope="module", params=sorted(SPACES))
 def synthesis(request):
     problem = Problem(SPACES[request.param], TASK, objectives="energy")
-    res = problem.run(pk.OptimiserConfig(seed=1, **BUDGET))
+    res = problem.run(pk.optim.config.OptimiserConfig(seed=1, **BUDGET))
     return request.param, problem, res
 
 
@@ -53,7 +53,7 @@ def test_finds_a_valid_design(synthesis):
         f"{name}: best design fails stage {problem.stage_names[int(d.stage) - 1]}"
 
 
-_traj_ik = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
+_traj_ik = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
 
 
 def test_best_energy_equals_the_energy_balance(synthesis):
