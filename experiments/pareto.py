@@ -168,7 +168,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         every = max(1, a.generations // 5)
 
-        def progress(gen, rec, t0=t0, every=every):
+        def progress(gen, rec, state, t0=t0, every=every):
             if gen % every == 0 or gen == a.generations:
                 print(f"  gen {gen}/{a.generations}  hypervolume {float(rec.hypervolume):.4f}  "
                       f"valid front {int(rec.feasible_count)}  {time.perf_counter() - t0:.1f} s",

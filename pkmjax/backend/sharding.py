@@ -40,7 +40,8 @@ def swarm_mesh(n_devices: int):
 
 
 def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
-    """``fitness_fn`` evaluated with its population axis split over ``n_devices`` devices.
+    """``fitness_fn`` evaluated with its population axis split over ``n_devices`` devices
+    (any output pytree whose leaves lead with the population axis).
 
     Each device evaluates its block of the (padded) swarm independently (``shard_map``: no
     communication inside the fitness, so per-design ``while_loop``s do not synchronise across
@@ -57,8 +58,9 @@ def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
         args = jax.lax.with_sharding_constraint(args, NamedSharding(mesh, PS()))
         body = jax.shard_map(lambda pop, a: fitness_fn(pop, *a), mesh=mesh,
                              in_specs=(PS("swarm"), PS()), out_specs=PS("swarm"), check_vma=False)
-        raw, aux = body(population, args)
-        return jax.tree.map(lambda v: v[:P], (raw, aux))
+        # every output leaf has the population axis first (fitness and aux, or objectives,
+        # violation and aux): the padding rows go
+        return jax.tree.map(lambda v: v[:P], body(population, args))
 
     return f
 

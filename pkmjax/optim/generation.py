@@ -15,6 +15,7 @@ import numpy as np
 
 from pkmjax.backend.compile import jit
 from pkmjax.backend.sharding import FitnessFn, replicated, resolve_devices, sharded_fitness
+from pkmjax.optim import driver
 from pkmjax.optim.config import FAILED_FITNESS, OptimiserConfig, _is_int
 from pkmjax.optim.pso import AdaptivePSO
 
@@ -209,12 +210,7 @@ def initial_designs(config: OptimiserConfig, n_dims: int, designs=None):
     seeded = np.zeros(k * P, bool)
     if designs is None:
         return initial, seeded
-    d = np.asarray(designs, initial.dtype)
-    if d.ndim != 2 or d.shape[1] != n_dims or len(d) > P:
-        raise ValueError(f"initial designs must have shape (d, {n_dims}) with d <= the "
-                         f"population size {P}, got {d.shape}")
-    if not np.all(np.isfinite(d)) or (d.size and (d.min() < 0 or d.max() > 1)):
-        raise ValueError("initial designs must be finite and lie in [0, 1] (the unit box)")
+    d = driver.initial_designs(designs, n_dims, P, initial.dtype)
     for s in range(k):
         initial[s * P:s * P + len(d)] = d
         seeded[s * P:s * P + len(d)] = True

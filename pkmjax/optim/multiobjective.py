@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from dataclasses import dataclass
 from typing import Any, Callable, NamedTuple
 
@@ -32,6 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from pkmjax.backend.compile import jit
+from pkmjax.backend.sharding import replicated, resolve_devices, sharded_fitness
+from pkmjax.optim.driver import drive, initial_designs
 from pkmjax.optim.mopso import MOPSO
 from pkmjax.optim.nsga2 import NSGA2
 from pkmjax.optim.pareto import TRUNCATIONS, Archive, archive_init, archive_update, hypervolume, igd
@@ -70,9 +71,13 @@ class MOConfig:
             evenly spread set of A points on DTLZ2's octant holds 92 % (A = 100), 95.6 %
             (300) and 96.7 % (500) of the true front's hypervolume.
         xla_fusion: compile the generation with XLA's fusion pass.  ``False`` (default, as
-            :class:`pkmjax.optim.optimise.OptimiserConfig`) suits a robot fitness on the CPU;
+            :class:`pkmjax.optim.config.OptimiserConfig`) suits a robot fitness on the CPU;
             ``True`` compiles a cheap analytic fitness (ZDT, DTLZ) in less than half the
             time and runs it faster.
+        devices: the population axis of every evaluation over devices, as
+            :class:`~pkmjax.optim.config.OptimiserConfig`'s: ``"auto"`` (default) over every
+            local CPU device when there are several, an int k over the first k devices, None
+            unsharded.  The result does not depend on it.
     """
 
     method: str = "nsga2"
@@ -85,6 +90,7 @@ class MOConfig:
     mopso_weights: tuple = (0.4, 2.0, 2.0)
     truncation: str = "auto"
     xla_fusion: bool = False
+    devices: int | str | None = "auto"
 
     def __post_init__(self):
         if self.method not in MO_METHODS:
@@ -117,6 +123,11 @@ class MOConfig:
                              f"{', '.join(map(repr, TRUNCATIONS))})")
         if not isinstance(self.xla_fusion, bool):
             raise ValueError(f"xla_fusion must be True or False, got {self.xla_fusion!r}")
+        if not (self.devices is None or self.devices == "auto"
+                or (isinstance(self.devices, int) and not isinstance(self.devices, bool)
+                    and self.devices >= 1)):
+            raise ValueError(f"devices must be 'auto', None or an int >= 1, got "
+                             f"{self.devices!r}")
 
 
 class MOState(NamedTuple):
@@ -187,7 +198,10 @@ def _sanitise(f, v):
             jnp.where(bad, FAILED, jnp.maximum(v, 0.0)).astype(f.dtype))
 
 
-def _evaluate(fitness_fn, population, fitness_args):
+def _evaluate(fitness_fn, population, fitness_args, devices=None):
+    devices = resolve_devices(devices)
+    if devices is not None and devices > 1:
+        fitness_fn = sharded_fitness(fitness_fn, devices)
     out = fitness_fn(population, *fitness_args)
     if not (isinstance(out, tuple) and len(out) == 3):
         raise TypeError("fitness_fn must return (objectives (P, k), violation (P,), aux)")
@@ -207,12 +221,14 @@ def _fresh(seed, generations, fitness_args, *, fitness_fn, config, n_dims, n_obj
     x = jnp.full((P, n_dims), 0.5, dt)
     f = jnp.full((P, n_obj), FAILED, dt)
     v = jnp.full((P,), FAILED, dt)
-    aux = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a)[2],
+    aux = jax.eval_shape(lambda p, a: _evaluate(fitness_fn, p, a, config.devices)[2],
                          jax.ShapeDtypeStruct((P, n_dims), dt), fitness_args)
     one = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype), aux)
     arch = archive_init(config.archive_size or P, n_dims, n_obj, dt, one)
-    return MOState(algo.init(key, x, f, v, params), arch, key, jnp.asarray(-1, jnp.int32),
-                   jnp.asarray(True))
+    # replicated over the devices like every later state (one compile of the step)
+    return replicated(MOState(algo.init(key, x, f, v, params), arch, key,
+                              jnp.asarray(-1, jnp.int32), jnp.asarray(True)),
+                      resolve_devices(config.devices))
 
 
 def _step(state: MOState, generations, x0, fitness_args, reference_front, *, fitness_fn, config,
@@ -224,7 +240,7 @@ def _step(state: MOState, generations, x0, fitness_args, reference_front, *, fit
     else:
         asked, asked_state = algo.ask(k_ask, state.algo_state, params), state.algo_state
     x = jnp.where(state.fresh, x0, jnp.clip(asked, 0.0, 1.0))
-    f, v, aux = _evaluate(fitness_fn, x, fitness_args)
+    f, v, aux = _evaluate(fitness_fn, x, fitness_args, config.devices)
     told = algo.tell(k_tell, x, f, v, asked_state, params)
     started = algo.init(k_tell, x, f, v, params)
     algo_state = jax.tree.map(lambda a, b: jnp.where(state.fresh, a, b), started, told)
@@ -243,7 +259,9 @@ def _step(state: MOState, generations, x0, fitness_args, reference_front, *, fit
         distance = igd(archive.f, reference_front, feasible)
     gen = state.generation + 1
     record = MORecord(gen, hv, distance, jnp.sum(archive.mask), jnp.sum(feasible), x, f, v)
-    return MOState(algo_state, archive, key, gen, jnp.asarray(False)), record
+    state = replicated(MOState(algo_state, archive, key, gen, jnp.asarray(False)),
+                       resolve_devices(config.devices))
+    return state, record
 
 
 _STATIC = ("fitness_fn", "config", "n_dims", "n_obj")
@@ -258,22 +276,18 @@ def initial_population(config: MOConfig, n_dims: int, designs=None):
     x0 = np.array(jax.random.uniform(key, (config.population_size, n_dims),
                                      jnp.result_type(float)))
     if designs is not None:
-        d = np.atleast_2d(np.asarray(designs, x0.dtype))
-        if d.shape[1] != n_dims or len(d) > config.population_size:
-            raise ValueError(f"initial designs must have shape (d, {n_dims}) with d <= "
-                             f"{config.population_size}, got {d.shape}")
-        if not np.all(np.isfinite(d)) or d.min() < 0 or d.max() > 1:
-            raise ValueError("initial designs must be finite and lie in [0, 1]")
+        d = initial_designs(designs, n_dims, config.population_size, x0.dtype)
         x0[:len(d)] = d
     return jnp.asarray(x0)
 
 
 def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfig = MOConfig(),
-           callback: Callable[[int, MORecord], Any] | None = None, fitness_args=(),
+           callback: Callable[[int, MORecord, MOState], Any] | None = None, fitness_args=(),
            initial=None, reference_front=None) -> MOResult:
     """Minimise ``fitness_fn``'s k objectives over [0, 1]^n: generation 0 (uniform) plus
-    ``config.generations`` generations, one jitted call each; ``callback(gen, record)`` after
-    every generation (e.g. progress).
+    ``config.generations`` generations, one jitted call each from the driver's loop
+    (:func:`pkmjax.optim.driver.drive`); ``callback(gen, record, state)`` after every
+    generation (e.g. progress).
 
     Args:
         fitness_fn: jittable ``(P, n, *fitness_args) -> ((P, k), (P,), aux)``; the same object
@@ -306,16 +320,9 @@ def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfi
     state = _FRESH[config.xla_fusion](jnp.asarray(config.seed, jnp.uint32), total, fitness_args,
                                       **static)
     x0 = initial_population(config, n_dims, initial)
-    records, times = [], []
-    for gen in range(config.generations + 1):
-        t0 = time.perf_counter()
-        state, rec = _STEP[config.xla_fusion](state, total, x0, fitness_args, reference_front,
+    step = lambda s: _STEP[config.xla_fusion](s, total, x0, fitness_args, reference_front,
                                               **static)
-        jax.block_until_ready(rec)
-        times.append(time.perf_counter() - t0)
-        records.append(rec)
-        if callback is not None:
-            callback(gen, rec)
-    history = jax.tree.map(lambda *xs: jnp.stack(xs), *records)
-    return MOResult(state.archive, history, state, config.population_size * (config.generations + 1),
-                    np.asarray(times), config)
+    # generation 0 runs through the very same compiled step, from the fresh state
+    run_ = drive(lambda: step(state), step, config.generations, callback)
+    return MOResult(run_.state.archive, run_.records, run_.state,
+                    config.population_size * (config.generations + 1), run_.wall_times, config)

@@ -42,6 +42,7 @@ from pkmjax.backend.sharding import (
 from pkmjax.optim.config import (
     OptimiserConfig,
 )
+from pkmjax.optim.driver import drive
 from pkmjax.optim.generation import (
     _SCAN,
     _STEP,
@@ -161,10 +162,6 @@ def compile_generation(fitness_fn: FitnessFn, config: OptimiserConfig, n_dims: i
     return _STEP[config.xla_fusion].lower(state, fitness_args, **static).compile()
 
 
-def _stack(records):
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *records)
-
-
 def _result(state, records: GenerationRecord, config, wall_times, wall_total) -> OptimiserResult:
     return OptimiserResult(
         best_x=state.best_x, best_fitness=state.best_fitness, best_aux=state.best_aux,
@@ -183,8 +180,9 @@ def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserC
         fitness_args=(), initial=None) -> OptimiserResult:
     """Minimise ``fitness_fn`` over [0, 1]^n: generation 0 plus ``config.generations`` steps.
 
-    One jitted call per generation from a Python loop, so ``callback(gen, record, state)`` is
-    called after every generation (gen = 0..G), e.g. :func:`progress_printer`.
+    One jitted call per generation from the driver's loop (:func:`pkmjax.optim.driver.drive`),
+    so ``callback(gen, record, state)`` is called after every generation (gen = 0..G), e.g.
+    :func:`progress_printer`.
 
     Args:
         fitness_fn: jittable ``(P, n) -> (fitness (P,), aux)``.
@@ -207,20 +205,8 @@ def run(fitness_fn: FitnessFn, n_dims: int, config: OptimiserConfig = OptimiserC
     """
     init = make_init(fitness_fn, config, n_dims, fitness_args, initial)
     step = make_generation_step(fitness_fn, config, n_dims, fitness_args)
-    times, records = [], []
-    t_start = time.perf_counter()
-    state, record = None, None
-    for gen in range(config.generations + 1):
-        t0 = time.perf_counter()
-        state, record = init() if gen == 0 else step(state)
-        # block so that the timing measures this generation, not the dispatch
-        jax.block_until_ready((state, record))
-        times.append(time.perf_counter() - t0)
-        records.append(record)
-        if callback is not None:
-            callback(gen, record, state)
-    wall_total = time.perf_counter() - t_start
-    return _result(state, _stack(records), config, np.asarray(times), wall_total)
+    run_ = drive(init, step, config.generations, callback)
+    return _result(run_.state, run_.records, config, run_.wall_times, run_.wall_total)
 
 
 def run_scan(fitness_fn: FitnessFn, n_dims: int,

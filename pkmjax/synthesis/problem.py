@@ -195,11 +195,20 @@ class Problem:
                          callback=callback, fitness_args=(self.task, self.limits),
                          initial=initial)
 
-    def run(self, config: OptimiserConfig = OptimiserConfig(),
-            callback=None, initial=None) -> optimise.OptimiserResult:
-        """Minimise the fitness with :func:`pkmjax.optim.optimise.run` (one jitted call per
-        generation); ``initial``: designs (d, n) in [0, 1]^n to start from (d <= the
-        population size), e.g. the best designs of earlier runs."""
+    def run(self, config: OptimiserConfig | mo.MOConfig = OptimiserConfig(),
+            callback=None, initial=None):
+        """Minimise with the optimiser of ``config``: the fitness with
+        :func:`pkmjax.optim.optimise.run` for an :class:`~pkmjax.optim.config.OptimiserConfig`
+        (PSO, CMA-ES: an :class:`~pkmjax.optim.optimise.OptimiserResult`), the selected
+        objectives jointly with :meth:`run_pareto` for an
+        :class:`~pkmjax.optim.multiobjective.MOConfig` (NSGA-II, MOPSO: an
+        :class:`~pkmjax.optim.multiobjective.MOResult`).  Both run one jitted call per
+        generation in the same driver (:func:`pkmjax.optim.driver.drive`), sharded over the
+        config's ``devices``; ``callback(gen, record, state)`` after every generation;
+        ``initial``: designs (d, n) in [0, 1]^n to start from (d <= the population size),
+        e.g. the best designs of earlier runs."""
+        if isinstance(config, mo.MOConfig):
+            return self.run_pareto(config, callback, initial)
         return optimise.run(self.fitness, self.num_dims, config, callback=callback,
                             fitness_args=(self.task, self.limits), initial=initial)
 

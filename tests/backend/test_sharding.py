@@ -1,6 +1,6 @@
-"""Sharded swarm evaluation (jax.sharding) gives the unsharded results: checked in a
-subprocess with 4 forced host devices, for a swarm size that divides the device count (8)
-and one that needs padding (6)."""
+"""Sharded swarm evaluation (jax.sharding) gives the unsharded results, single- and
+multi-objective: checked in a subprocess with 4 forced host devices, for a swarm size that
+divides the device count (8) and one that needs padding (6)."""
 import json
 import os
 import subprocess
@@ -12,6 +12,7 @@ import pytest
 
 from pkmjax.backend.sharding import swarm_mesh
 from pkmjax.optim.config import OptimiserConfig
+from pkmjax.optim.multiobjective import MOConfig
 
 SCRIPT = Path(__file__).parents[1] / "scripts" / "sharded_generation.py"
 
@@ -50,8 +51,20 @@ def test_compile_generation_builds_the_program_the_run_executes(sharded_results,
     assert sharded_results[P][devices]["same_program"]
 
 
+@pytest.mark.parametrize("P", ["8", "6"])
+def test_sharded_multi_objective_run_equals_unsharded(sharded_results, P):
+    """The multi-objective runs shard their evaluations over the devices too (the one
+    driver): the same fronts, archives and hypervolumes."""
+    ref, sh = sharded_results["mo" + P]["None"], sharded_results["mo" + P]["4"]
+    assert sh["mask"] == ref["mask"] and sh["iterations"] == ref["iterations"]
+    np.testing.assert_allclose(sh["archive_f"], ref["archive_f"], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(sh["hypervolume"], ref["hypervolume"], rtol=1e-12)
+
+
 def test_devices_validation():
     with pytest.raises(ValueError, match="devices must be .auto., None or an int >= 1"):
         OptimiserConfig(devices=0)
+    with pytest.raises(ValueError, match="devices must be .auto., None or an int >= 1"):
+        MOConfig(devices=0)
     with pytest.raises(ValueError, match="only 1 devices are visible.*force_host_platform"):
         swarm_mesh(64)

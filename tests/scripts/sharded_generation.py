@@ -6,7 +6,8 @@ design vector, its full constraint residual at the first cube corner for a desig
 joint guess, and a fixed-point iteration in a while_loop whose trip count differs per design
 (so each device iterating its own block of the swarm is exercised).  Also whether
 ``optimise.compile_generation`` (a study's background compile) builds the program the run
-executes (``same_program``).  Prints one JSON line."""
+executes (``same_program``), and a multi-objective run (NSGA-II) sharded vs unsharded.
+Prints one JSON line."""
 import json
 
 import jax
@@ -64,4 +65,22 @@ for P in (8, 6):
             best=float(state.best_fitness), same_program=same_program,
             sharding=str(getattr(rec1.fitness, "sharding", None)))
     out[str(P)] = res
+
+def two_objectives(pop):
+    """The same kernels as two objectives and a violation (NSGA-II through the driver)."""
+    f, aux = fitness(pop)
+    return jnp.stack([f, jnp.sum((pop - 0.3) ** 2, 1)], 1), jnp.maximum(f - 1.0, 0.0), aux
+
+
+for P in (8, 6):
+    res = {}
+    for devices in (None, 4):
+        cfg = pk.MOConfig("nsga2", population_size=P, generations=2, seed=5, devices=devices,
+                          reference_point=(10.0, 10.0))
+        r = pk.optim.multiobjective.run_mo(two_objectives, len(spec.variables), 2, cfg)
+        res[str(devices)] = dict(
+            hypervolume=np.asarray(r.history.hypervolume).tolist(),
+            archive_f=np.asarray(r.archive.f).tolist(), mask=np.asarray(r.archive.mask).tolist(),
+            iterations=np.asarray(r.archive.aux["iterations"]).tolist())
+    out["mo" + str(P)] = res
 print("RESULT " + json.dumps(out))
