@@ -23,6 +23,7 @@ LAZY_ALLOWED = {
     ("pkmjax.optim.generation", "evosax.algorithms"),  # evosax's algorithms when one is built
     ("pkmjax.viz.robot", "mpl_toolkits.mplot3d.art3d"),  # matplotlib's 3D toolkit
     ("pkmjax.io.mujoco_check", "mujoco"),  # an optional dependency (the mujoco extra)
+    ("pkmjax.viz.mujoco_model", "mujoco"),
 }
 
 

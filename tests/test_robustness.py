@@ -159,7 +159,8 @@ def test_importing_figures_keeps_the_matplotlib_backend():
     import subprocess
     import sys
     code = ("import matplotlib; matplotlib.use('svg'); import pkmjax.viz.tilt_figures, "
-            "pkmjax.viz.pareto_figures, pkmjax.viz.collision_figures, pkmjax.viz.synthesis; "
+            "pkmjax.viz.pareto_figures, pkmjax.viz.collision_figures, pkmjax.viz.synthesis, "
+            "pkmjax.viz.mujoco_model; "
             "b = matplotlib.get_backend(); assert b == 'svg', b")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=str(__import__("pathlib").Path(__file__).resolve().parents[1]))
