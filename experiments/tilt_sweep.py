@@ -50,6 +50,7 @@ from pkmjax.paper.sweep import (
     BackgroundCompiler,
     all_runs,
     design_space,
+    merge_studies,
     one_run,
     refine_run,
     run_key,
@@ -204,69 +205,6 @@ def study_settings(a) -> dict:
     return s
 
 
-# settings in which a sub-study may differ from the study it is part of (--merge-from)
-SUBSET_KEYS = ("robots", "angles", "repetitions")
-
-
-def merge(out: Path, settings: dict, parts=None):
-    """Combine parts into out: every run of the study exactly once.  ``parts`` None: the
-    shards out/shard_I_of_N (same settings); else the given study directories, whose
-    settings may differ from the study's in :data:`SUBSET_KEYS` only (a run's seed depends
-    on its robot, angle and repetition alone, so a run of a sub-study is that run)."""
-    if parts is None:
-        parts = sorted(out.glob("shard_*_of_*"))
-        if not parts:
-            raise ValueError(f"--merge: no parts shard_I_of_N in {out}; run them with --shard I/N first")
-        counts = {int(p.name.split("_of_")[1]) for p in parts}
-        if len(counts) != 1:
-            raise ValueError(f"--merge: parts of different splits in {out}: "
-                             + ", ".join(p.name for p in parts))
-        n = counts.pop()
-        have = {int(p.name.split("_")[1]) for p in parts}
-        if have != set(range(n)):
-            raise ValueError(f"--merge: parts {sorted(set(range(n)) - have)} of {n} are missing in {out}")
-        ignore = ()
-    else:
-        parts = [Path(p) for p in parts]
-        for p in parts:
-            if not (p / "study.json").exists():
-                raise ValueError(f"--merge-from: {p} is not a study directory (no study.json)")
-        ignore = SUBSET_KEYS
-    n = len(parts)
-    rows, source = {}, {}
-    for p in parts:
-        meta = json.loads((p / "study.json").read_text())
-        meta.pop("shard", None)
-        same = lambda d: {k: v for k, v in d.items() if k not in ignore}
-        if same(meta) != same(settings):
-            diff = sorted(k for k in set(meta) | set(settings)
-                          if k not in ignore and meta.get(k) != settings.get(k))
-            raise ValueError(f"--merge: {p} holds a different study than the options given "
-                             f"(differs in {', '.join(diff)})")
-        for r in read_results(p / "results.csv"):
-            key = run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"])
-            if key in rows:
-                raise ValueError(f"--merge: run {key} appears in both {source[key]} and {p}")
-            rows[key], source[key] = r, p
-    keys = [run_key(*r) for r in all_runs(settings)]
-    if ignore:  # sub-studies may hold more runs than this study needs (e.g. more repetitions)
-        rows = {k: v for k, v in rows.items() if k in set(keys)}
-    missing = [k for k in keys if k not in rows]
-    if missing:
-        raise ValueError(f"--merge: {len(missing)} runs not finished yet: {', '.join(missing[:10])}"
-                         + (" ..." if len(missing) > 10 else "") + "; rerun those parts")
-    extra = sorted(set(rows) - set(keys))
-    if extra:
-        raise ValueError(f"--merge: runs that are not part of this study: {', '.join(extra)}")
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    for k in keys:
-        src = source[k] / "runs" / f"{k}.json"
-        atomic_write(out / "runs" / f"{k}.json", src.read_text())
-    check_study(out, settings)
-    write_results(out / "results.csv", [rows[k] for k in keys], FIELDS)
-    print(f"merged {len(keys)} runs from {n} parts into {out}", flush=True)
-    return out
-
 
 def main(argv=None):
     a = parse_args(argv)
@@ -279,7 +217,7 @@ def main(argv=None):
     settings = study_settings(a)
     study_out = Path(a.out)
     if a.merge or a.merge_from:
-        merge(study_out, settings, a.merge_from)
+        merge_studies(study_out, settings, a.merge_from)
         if not a.no_figures:
             from pkmjax.viz import tilt_figures as figures
             paths = figures.make_all(study_out, settings)

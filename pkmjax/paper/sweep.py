@@ -5,15 +5,18 @@ background compiles that overlap a sweep's runs and the runs in worker processes
 ``experiments.refine_study`` call these, so a run is the same wherever it runs."""
 from __future__ import annotations
 
+import json
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import jax
 import numpy as np
 
 from pkmjax import paper
 from pkmjax.io import study as study_io
+from pkmjax.io.study import atomic_write, check_study, read_results, write_results
 from pkmjax.io.workers import interleave_by_robot, run_pool
 from pkmjax.optim import optimise
 from pkmjax.optim.config import OptimiserConfig
@@ -26,7 +29,8 @@ from pkmjax.task.trajectory import max_tilt_deg
 
 __all__ = ["ROBOT_KEYS", "FIELDS", "section_design", "design_space", "run_key",
            "run_seed", "all_runs", "refine_run", "optimiser_config", "BackgroundCompiler",
-           "seed_designs", "one_run", "run_in_workers"]
+           "seed_designs", "one_run", "run_in_workers", "SUBSET_KEYS",
+           "merge_studies"]
 
 ROBOT_KEYS = ("I", "II", "III", "IV")
 # the columns of a study's results.csv, one row per run
@@ -227,3 +231,67 @@ def run_in_workers(todo, jobs: int, settings: dict, cache_dir: str, refine_steps
     in this process as each run finishes (in completion order)."""
     run_pool(interleave_by_robot(todo), jobs, _init_sweep, (settings, refine_steps),
              _run_sweep, lambda item, result: on_result(*item, *result), cache_dir)
+
+
+# settings in which a sub-study may differ from the study it is part of (--merge-from)
+SUBSET_KEYS = ("robots", "angles", "repetitions")
+
+
+def merge_studies(out: Path, settings: dict, parts=None):
+    """Combine parts into out: every run of the study exactly once.  ``parts`` None: the
+    shards out/shard_I_of_N (same settings); else the given study directories, whose
+    settings may differ from the study's in :data:`SUBSET_KEYS` only (a run's seed depends
+    on its robot, angle and repetition alone, so a run of a sub-study is that run)."""
+    if parts is None:
+        parts = sorted(out.glob("shard_*_of_*"))
+        if not parts:
+            raise ValueError(f"--merge: no parts shard_I_of_N in {out}; run them with --shard I/N first")
+        counts = {int(p.name.split("_of_")[1]) for p in parts}
+        if len(counts) != 1:
+            raise ValueError(f"--merge: parts of different splits in {out}: "
+                             + ", ".join(p.name for p in parts))
+        n = counts.pop()
+        have = {int(p.name.split("_")[1]) for p in parts}
+        if have != set(range(n)):
+            raise ValueError(f"--merge: parts {sorted(set(range(n)) - have)} of {n} are missing in {out}")
+        ignore = ()
+    else:
+        parts = [Path(p) for p in parts]
+        for p in parts:
+            if not (p / "study.json").exists():
+                raise ValueError(f"--merge-from: {p} is not a study directory (no study.json)")
+        ignore = SUBSET_KEYS
+    n = len(parts)
+    rows, source = {}, {}
+    for p in parts:
+        meta = json.loads((p / "study.json").read_text())
+        meta.pop("shard", None)
+        same = lambda d: {k: v for k, v in d.items() if k not in ignore}
+        if same(meta) != same(settings):
+            diff = sorted(k for k in set(meta) | set(settings)
+                          if k not in ignore and meta.get(k) != settings.get(k))
+            raise ValueError(f"--merge: {p} holds a different study than the options given "
+                             f"(differs in {', '.join(diff)})")
+        for r in read_results(p / "results.csv"):
+            key = run_key(r["robot"], r["nominal_tilt_deg"], r["repetition"])
+            if key in rows:
+                raise ValueError(f"--merge: run {key} appears in both {source[key]} and {p}")
+            rows[key], source[key] = r, p
+    keys = [run_key(*r) for r in all_runs(settings)]
+    if ignore:  # sub-studies may hold more runs than this study needs (e.g. more repetitions)
+        rows = {k: v for k, v in rows.items() if k in set(keys)}
+    missing = [k for k in keys if k not in rows]
+    if missing:
+        raise ValueError(f"--merge: {len(missing)} runs not finished yet: {', '.join(missing[:10])}"
+                         + (" ..." if len(missing) > 10 else "") + "; rerun those parts")
+    extra = sorted(set(rows) - set(keys))
+    if extra:
+        raise ValueError(f"--merge: runs that are not part of this study: {', '.join(extra)}")
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    for k in keys:
+        src = source[k] / "runs" / f"{k}.json"
+        atomic_write(out / "runs" / f"{k}.json", src.read_text())
+    check_study(out, settings)
+    write_results(out / "results.csv", [rows[k] for k in keys], FIELDS)
+    print(f"merged {len(keys)} runs from {n} parts into {out}", flush=True)
+    return out
