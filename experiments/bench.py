@@ -52,13 +52,13 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
     import jax
 
     from pkmjax.optim import optimise
+    from pkmjax.paper.sweep import design_space
     from pkmjax.synthesis import fitness as F
     task = make_task(tilt, ts=ts)
-    if sections != "fixed":
-        from pkmjax.paper.sweep import design_space
-        robot = design_space(robot, dict(scenario="paper", sections=dict(
-            mode=sections, classes="single", objective="energy")))
-    fit = F.make_fitness(robot, settings=FitnessSettings(trajectory_chunk=trajectory_chunk,
+    sec = None if sections == "fixed" else dict(mode=sections, classes="single",
+                                                 objective="energy")
+    space = design_space(robot, dict(scenario="paper", sections=sec))
+    fit = F.make_fitness(space, settings=FitnessSettings(trajectory_chunk=trajectory_chunk,
                                                          scan_chunk=scan_chunk,
                                                          scan_chunk_wide=scan_chunk_wide))
     cfg = OptimiserConfig(method=method, population_size=particles, generations=n_gen,
