@@ -100,7 +100,7 @@ def time_stages(fit, task, U, repeats=2):
     from pkmjax.model import mass
     from pkmjax.synthesis import fitness as F
     spec, sc, st = fit.space, fit.scenario, fit.settings
-    lim = default_limits(st)
+    lim = default_limits()
     keys = jax.vmap(lambda u: F.design_key(u, st.seed))(U)  # the fitness's keys
     section = mass.tube_section(sc.mass_model)
 

@@ -119,7 +119,7 @@ def test_shard_option_and_refine_steps(tmp_path):
 # the fitness program it shares)
 
 
-_ik_jit = pk.backend.compile.jit(lambda robot, x, q0: pk.kinematics.ik.pose_ik(robot, x, q0, settings=pk.kinematics.ik.IKSettings(max_iter=25)))
+_ik_jit = pk.jit(lambda robot, x, q0: pk.kinematics.ik.pose_ik(robot, x, q0, settings=pk.kinematics.ik.IKSettings(max_iter=25)))
 
 
 @settings(max_examples=8, deadline=None)

@@ -43,7 +43,7 @@ def start_configuration(robot, task, seed=0):
 
     st = FitnessSettings()
     q, _ = corner_ik(robot, task.corners, jax.random.PRNGKey(seed), st,
-                     default_limits(st))
+                     default_limits())
     return q[0]
 
 

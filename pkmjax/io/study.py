@@ -24,10 +24,13 @@ def atomic_write(path: Path, text: str):
 
 
 def check_study(out: Path, settings: dict):
-    """Write ``out/study.json``, or check that the one there holds the same settings."""
+    """Write ``out/study.json``, or check that the one there holds the same settings (as
+    JSON holds them: tuples are lists there, so the settings are compared after a round
+    trip through JSON)."""
     meta = out / "study.json"
     if meta.exists():
         old = json.loads(meta.read_text())
+        settings = json.loads(json.dumps(settings))
         if old != settings:
             diff = {k: (old.get(k), settings.get(k)) for k in set(old) | set(settings)
                     if old.get(k) != settings.get(k)}

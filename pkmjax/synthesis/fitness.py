@@ -149,7 +149,7 @@ def make_fitness(space: DesignSpace, task: Task | None = None,
     ``settings.seed`` and a hash of its vector u, so the fitness is a pure function of
     (u, task, limits), whatever the design's position in the swarm."""
     return Fitness(make_design_evaluator(space, scenario, settings, with_solution=False),
-                   task, default_limits(settings))
+                   task, default_limits())
 
 
 class Fitness:

@@ -97,7 +97,7 @@ class Problem:
         self.scenario = get_scenario(scenario)
         self.space = check_space(space)
         # validates the names, weights and values (ValueError naming the known objectives)
-        self.limits = default_limits(settings, objectives, limits)
+        self.limits = default_limits(objectives, limits)
         self.objective_names = tuple(n for n, w in zip(OBJECTIVES, self.limits.objective_weights)
                                      if w > 0)
         self.limit_names = tuple(n for n, v in zip(OBJECTIVES, self.limits.objective_limits)

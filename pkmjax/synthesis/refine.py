@@ -175,7 +175,7 @@ def _refiner(spec: DesignSpace, sc: Scenario, settings: FitnessSettings,
             raise ValueError("designs contain non-finite values")
         if int(steps) < 0:
             raise ValueError(f"steps must be >= 0, got {steps}")
-        lim = default_limits(settings) if limits is None else limits
+        lim = default_limits() if limits is None else limits
         t0 = time.perf_counter()
         u0 = jnp.clip(u0, 0.0, 1.0)
         diag0, q0 = evaluate(u0, task, lim)

@@ -1,32 +1,34 @@
-"""Settings of the fitness, grouped by lifetime.
+"""Settings of the fitness, grouped by lifetime (the types: :mod:`pkmjax.synthesis.types`).
 
-- :class:`Limits`: the thresholds of the ladder (IK tolerances, flip detection, condition
-  number) and the objective weights and limits on physical values: traced data (changing
-  one recompiles nothing).  The robot's own limits are not here: joint ranges, speed limits
-  and the material belong to the design space (:class:`pkmjax.synthesis.design.DesignSpace`), which
-  writes them into the robot (``range_max``, ``qd_max``) and its mass model;
-- :class:`FitnessSettings`: solver numerics (IK iterations, restarts) and execution (chunk
-  sizes of the batched trajectory stages): static, part of the compiled program.
+- :class:`~pkmjax.synthesis.types.Limits`: the ladder's thresholds (IK tolerances, flip
+  detection, condition number) and the objective's weights and limits on physical values:
+  traced data (changing one recompiles nothing), built here by objective name.  The robot's
+  own limits are not there: joint ranges, speed limits and the material belong to the design
+  space (:class:`pkmjax.synthesis.design.DesignSpace`), which writes them into the robot
+  (``range_max``, ``qd_max``) and its mass model;
+- :class:`~pkmjax.synthesis.types.FitnessSettings`: solver numerics (IK iterations, restarts)
+  and execution (chunk sizes of the batched trajectory stages): static, part of the compiled
+  program.
 """
 from __future__ import annotations
 
 import jax.numpy as jnp
 
 from pkmjax.synthesis.objectives import objective_limits, objective_weights
-from pkmjax.synthesis.types import FitnessSettings, Limits
+from pkmjax.synthesis.types import Limits
 
 __all__ = ["default_limits"]
 
 
+def default_limits(objectives="energy", limits: dict | None = None) -> Limits:
+    """The ladder's default thresholds with the weights of ``objectives`` (a name, names or a
+    dict name -> weight) and the ``limits`` (dict name -> largest physical value) over
+    :data:`pkmjax.synthesis.objectives.OBJECTIVES`.
 
-def default_limits(settings: "FitnessSettings" = None, objectives="energy",
-                   limits: dict | None = None) -> Limits:
-    """The thresholds of ``settings``, the weights of ``objectives`` (a name, names or a dict
-    name -> weight) and the ``limits`` (dict name -> largest physical value) over
-    :data:`pkmjax.synthesis.objectives.OBJECTIVES`."""
-    st = FitnessSettings() if settings is None else settings
+    Example:
+        >>> lim = default_limits(("energy", "mass"), {"mass": 15.0})
+        >>> strict = lim._replace(cond_limit=500.0)  # another threshold: no recompilation
+    """
     f = jnp.result_type(float)
-    return Limits(st.corner_tol_trans, st.corner_tol_rot, st.traj_fail_tol,
-                  st.flip_rel, st.flip_ignore, st.cond_limit,
-                  jnp.asarray(objective_weights(objectives), f),
-                  jnp.asarray(objective_limits(limits), f))
+    return Limits(objective_weights=jnp.asarray(objective_weights(objectives), f),
+                  objective_limits=jnp.asarray(objective_limits(limits), f))

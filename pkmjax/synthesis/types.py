@@ -17,6 +17,9 @@ VALID_BELOW = 1e3
 
 
 class FitnessSettings(NamedTuple):
+    """Numerics of the fitness (IK iterations and restarts, the restarts' seed) and its
+    execution (chunk sizes of the batched trajectory stages): static, part of the compiled
+    program.  The ladder's thresholds are :class:`Limits`."""
     # damping mu = 0.3 |Phi|^2 converges in about half the iterations of mu = 1: 20 of them
     # solve at least as many first-corner legs (BENCHMARKS.md, "Corner IK")
     corner_ik: IKSettings = IKSettings(max_iter=20, tol_trans=1e-9, tol_rot=1e-9, mu=0.3)
@@ -24,13 +27,6 @@ class FitnessSettings(NamedTuple):
     corner_restarts: int = 1  # random starts at the following corners (besides the warm start)
     traj_ik: IKSettings = IKSettings(max_iter=4, tol_trans=1e-9, tol_rot=1e-9)
     seed: int = 0
-    # defaults of the thresholds in :class:`Limits`
-    corner_tol_trans: float = 1e-4
-    corner_tol_rot: float = 1e-3
-    traj_fail_tol: float = 1e-3
-    flip_rel: float = 0.5
-    flip_ignore: float = 0.1
-    cond_limit: float = 1e3
     # designs per batched call of the vectorised trajectory stages (solution pass, kinematic
     # checks, dynamics; see :func:`evaluate_swarm`); None: 1 on the CPU, P elsewhere
     trajectory_chunk: int | None = None
@@ -44,8 +40,10 @@ class FitnessSettings(NamedTuple):
 
 
 class Limits(NamedTuple):
-    """Constraint thresholds of the ladder, passed as traced data (changing one does not
-    recompile).  Build with :func:`default_limits`.
+    """The ladder's thresholds and the objective's weights and limits, passed as traced data
+    (changing one does not recompile); the one place they are set.  Build with
+    :func:`pkmjax.synthesis.settings.default_limits` (weights and limits by objective name),
+    change a threshold with ``_replace``.
 
     Attributes:
         corner_tol_trans, corner_tol_rot: largest constraint residual of a solved corner
@@ -55,15 +53,18 @@ class Limits(NamedTuple):
             of finite-difference from Jacobian joint rates, ignoring rates below
             ``flip_ignore`` times a joint's largest rate.
         cond_limit: largest condition number of J^-1 (stage 9).
+        objective_weights: (K,) weights of the scalar objective over
+            :data:`pkmjax.synthesis.objectives.OBJECTIVES`.
+        objective_limits: (K,) largest physical values (inf: no limit).
     """
-    corner_tol_trans: float
-    corner_tol_rot: float
-    traj_fail_tol: float
-    flip_rel: float
-    flip_ignore: float
-    cond_limit: float
-    objective_weights: jax.Array  # (K,) weights of the scalar objective over OBJECTIVES
-    objective_limits: jax.Array  # (K,) largest physical values (inf: no limit)
+    corner_tol_trans: float = 1e-4
+    corner_tol_rot: float = 1e-3
+    traj_fail_tol: float = 1e-3
+    flip_rel: float = 0.5
+    flip_ignore: float = 0.1
+    cond_limit: float = 1e3
+    objective_weights: jax.Array = None
+    objective_limits: jax.Array = None
 
 
 class RobotLimits(NamedTuple):

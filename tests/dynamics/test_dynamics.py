@@ -85,7 +85,7 @@ def _ups_on_reference(max_angle=10.0, ts=0.01):
     robot = ups_robot().replace(world_pos=jnp.array([0.65, 0.35, -1.2]))
     task = pk.task.tasks.make_task(max_angle, ts=ts)
     q0 = pk.kinematics.ik.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
-    tr = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0, task.dt)
+    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0, task.dt)
     assert int(tr.first_failure) == task.n_samples
     return robot, task, tr
 
@@ -97,7 +97,7 @@ def ups_case():
     return robot, task, tr, dyn
 
 
-_inverse_dynamics = pk.backend.compile.jit(D.inverse_dynamics)
+_inverse_dynamics = pk.jit(D.inverse_dynamics)
 
 
 def power_balance_error(robot, task, tr, dyn):
@@ -176,7 +176,7 @@ def test_statics_coupling_wrenches_carry_the_platform():
 
 def test_implicit_equals_explicit_form(ups_case):
     robot, task, tr, dyn = ups_case
-    f = pk.backend.compile.jit(D.explicit_dynamics)
+    f = pk.jit(D.explicit_dynamics)
     for k in (100, 500, 900):
         M, c, g = f(robot, tr.q[k], tr.qd[k], task.x[k], task.xd[k])
         np.testing.assert_allclose(M @ task.xdd[k] + c + g, dyn.tau_x[k], atol=1e-9)
@@ -193,8 +193,8 @@ def test_energy_integration_against_numpy():
                                np.trapezoid(np.maximum(p, 0), dx=dt) + np.trapezoid(np.maximum(-p, 0), dx=dt))
 
 
-_corner_ik = pk.backend.compile.jit(lambda r, c, k: pk.synthesis.stages.corner_ik(r, c, k, pk.synthesis.types.FitnessSettings(), pk.synthesis.settings.default_limits()))
-_traj_ik = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
+_corner_ik = pk.jit(lambda r, c, k: pk.synthesis.stages.corner_ik(r, c, k, pk.synthesis.types.FitnessSettings(), pk.synthesis.settings.default_limits()))
+_traj_ik = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
 
 
 @pytest.mark.parametrize("name", ["I", "II", "III", "IV"])

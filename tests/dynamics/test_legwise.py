@@ -19,7 +19,7 @@ from pkmjax.task.scenario import get_scenario
 def test_legwise_stages_equal_the_reference_composition(name):
     sc = get_scenario("paper")
     st = pk.synthesis.types.FitnessSettings()
-    lim = pk.synthesis.settings.default_limits(st)
+    lim = pk.synthesis.settings.default_limits()
     task = pk.task.tasks.make_task(15.0, ts=0.04)
     spec = paper.robot_spec(name)
     u = jnp.asarray(paper.EXAMPLE_DESIGNS[name])

@@ -20,7 +20,7 @@ def ups_motion():
     robot = ups_robot().replace(world_pos=jnp.array([0.65, 0.35, -1.2]))
     task = pk.task.tasks.make_task(10.0, ts=0.04)
     q0 = pk.kinematics.ik.pose_ik(robot, task.x[0], UPS_HOME, key=jax.random.PRNGKey(0), n_restarts=4).q
-    tr = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0,
+    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, task.x, task.xd, task.xdd, q0,
                                                                                 task.dt)
     assert int(tr.first_failure) == task.n_samples
     k = np.arange(0, task.n_samples, 7)  # a subset of samples keeps the full regressor small
@@ -41,7 +41,7 @@ def test_regressor_equals_inverse_dynamics(ups_motion, seed):
     regressor is taken at the robot's own parameters and never sees the random ones)."""
     robot, motion = ups_motion
     ms = D.MotionSoA.from_arrays(*motion)
-    Y = pk.backend.compile.jit(RG.inertial_regressor)(robot, ms)
+    Y = pk.jit(RG.inertial_regressor)(robot, ms)
     rng = np.random.default_rng(seed)
     lm, lc, li = random_inertia(rng, 6, 6)
     A = rng.normal(0, 0.3, (3, 3))
@@ -49,7 +49,7 @@ def test_regressor_equals_inverse_dynamics(ups_motion, seed):
                                         A @ A.T + 0.05 * np.eye(3))
     links, plf = RG.robot_parameters(other)
     y = RG.apply_columns(Y, jnp.concatenate([links.reshape(-1), plf]))
-    full = pk.backend.compile.jit(D.inverse_dynamics)(other, *motion)
+    full = pk.jit(D.inverse_dynamics)(other, *motion)
     for got, want in ((y.tau_a, full.tau_a), (y.joint_force, full.joint_force),
                       (y.joint_moment, full.joint_moment), (y.power, full.power)):
         scale = float(jnp.max(jnp.abs(want)))
@@ -78,10 +78,10 @@ def section_case(section_motion):
     """The example's diagnostics, limits, and section models for one tube class and one per
     joint."""
     problem, u, (robot, ms, kin) = section_motion
-    lim = pk.synthesis.settings.default_limits(pk.synthesis.types.FitnessSettings())
+    lim = pk.synthesis.settings.default_limits()
     _, diag = F.make_fitness(pk.paper.design_space("III"))(u[None], problem.task)
     classes = (CS.single_class(robot.n_joints), CS.per_joint_classes(robot.n_joints))
-    models = pk.backend.compile.jit(lambda robot, ms, kin, dt: tuple(
+    models = pk.jit(lambda robot, ms, kin, dt: tuple(
         CS.section_model(robot, ms, kin, c, dt) for c in classes))(robot, ms, kin,
                                                                    problem.task.dt)
     return diag, lim, classes, models

@@ -74,7 +74,7 @@ def test_ups_actuated_joints_equal_closed_form_leg_lengths():
     ang = jax.random.uniform(k2, (n, 3), minval=-0.25, maxval=0.25)
     x = jnp.concatenate([pos, ang], -1)
     q0 = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), (6, 6))
-    res = pk.backend.compile.jit(lambda r, x: pk.kinematics.ik.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
+    res = pk.jit(lambda r, x: pk.kinematics.ik.pose_ik(r, x, q0, key=jax.random.PRNGKey(1), n_restarts=2))(robot, x)
     assert bool(jnp.all(res.success)), f"{int(jnp.sum(~res.success))} legs did not converge"
     Rp = pk.math.rotations.euler_xyz(x[:, 3:])
     length = jnp.linalg.norm(x[:, None, :3] + jnp.einsum("nij,mj->nmi", Rp, robot.plf_pos)
@@ -125,7 +125,7 @@ def test_inverse_jacobian_and_its_time_derivative_match_finite_differences():
     Jt = pk.kinematics.closure.full_inverse_jacobian(robot, q, x[k])
     # J~^-1 = -(dPhi/dq)^-1 dPhi/dx  against FD of the IK solution map x -> q(x)
     tight = pk.kinematics.ik.IKSettings(tol_trans=1e-13, tol_rot=1e-13)
-    solve_j = pk.backend.compile.jit(lambda xx: pk.kinematics.ik.pose_ik(robot, xx, q, settings=tight).q)
+    solve_j = pk.jit(lambda xx: pk.kinematics.ik.pose_ik(robot, xx, q, settings=tight).q)
     solve = lambda xx: np.asarray(solve_j(xx))
     np.testing.assert_allclose(Jt, _central(solve, np.asarray(x[k]), 1e-6), atol=1e-6)
     # time derivative along the motion: d/dt J~^-1(q(t), x(t)) xd against FD in time
@@ -203,7 +203,7 @@ def ups_traj():
     robot = ups_robot()
     x, xd, xdd, dt, _ = _ups_trajectory(T=2.0)
     q0 = pk.kinematics.ik.pose_ik(robot, x[0], UPS_HOME).q
-    tr = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
+    tr = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))(robot, x, xd, xdd, q0, dt)
     return robot, x, xd, xdd, dt, tr
 
 
@@ -226,7 +226,7 @@ def test_batched_designs_equal_one_call_per_design():
     robots = [ups_robot(r_base=rb, r_plf=rp, inertia=False) for rb, rp in [(1.0, 0.5), (1.2, 0.4), (0.9, 0.6)]]
     batch = R.stack_robots(robots)
     x = jnp.array([0.03, -0.02, 1.05, 0.05, 0.1, -0.1])
-    f = pk.backend.compile.jit(lambda r: pk.kinematics.ik.pose_ik(r, x, UPS_HOME))
+    f = pk.jit(lambda r: pk.kinematics.ik.pose_ik(r, x, UPS_HOME))
     out_b = jax.vmap(f)(batch)
     for i, r in enumerate(robots):
         out = f(r)

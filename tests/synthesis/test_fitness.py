@@ -198,7 +198,7 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
     f, fj = fit3
     spec, sc, st = f.space, f.scenario, f.settings
     assert pk.synthesis.swarm.scan_chunk_size(16, st) == 3 and pk.synthesis.swarm.trajectory_chunk_size(16, st) == 1
-    lim = pk.synthesis.settings.default_limits(st)
+    lim = pk.synthesis.settings.default_limits()
     rng = np.random.default_rng(0)
     u0 = np.asarray(paper.EXAMPLE_DESIGNS["III"])
     pop = np.clip(u0 + rng.normal(0, 0.05, (16, u0.size)), 0, 1)
@@ -213,7 +213,7 @@ def test_packed_trajectory_stages_equal_every_design_running_every_stage(fit3, t
                                                       phys["r_base"], phys["r_plf"])
         return jax.vmap(one)(pop, keys)
 
-    dense = pk.backend.compile.jit(every_stage)(pop, keys, task, lim)
+    dense = pk.jit(every_stage)(pop, keys, task, lim)
     _, packed = fj(jnp.asarray(pop), task, lim)
     ran = ~np.isin(np.asarray(dense.stage), [1, 2, 3, 4])
     assert 4 < ran.sum() < 16, f"the swarm should mix surviving and failing designs: {dense.stage}"

@@ -31,7 +31,7 @@ def case():
     q = jnp.asarray(report.q)
     qd = pk.kinematics.closure.joint_velocities(robot, q, task.x, task.xd)
     qdd = pk.kinematics.closure.joint_accelerations(robot, q, task.x, task.xd, task.xdd)
-    dyn = pk.backend.compile.jit(D.inverse_dynamics)(robot, q, qd, qdd, task.x, task.xd, task.xdd)
+    dyn = pk.jit(D.inverse_dynamics)(robot, q, qd, qdd, task.x, task.xd, task.xdd)
     return problem, report, robot, task, q, qd, qdd, dyn
 
 

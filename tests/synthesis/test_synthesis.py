@@ -53,7 +53,7 @@ def test_finds_a_valid_design(synthesis):
         f"{name}: best design fails stage {problem.stage_names[int(d.stage) - 1]}"
 
 
-_traj_ik = pk.backend.compile.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
+_traj_ik = pk.jit(pk.kinematics.ik_trajectory.trajectory_ik, static_argnums=(5,))
 
 
 def test_best_energy_equals_the_energy_balance(synthesis):
@@ -82,7 +82,12 @@ def test_cli_runs_resumes_and_reports(tmp_path):
     assert all(float(r["energy_J"]) >= 0 and r["stage_name"] for r in rows)
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert set(rec["physical"]) >= {"r_base", "r_plf", "a2", "d4"}
-    with pytest.raises(ValueError, match="different study"):
+    # started again with the same file and options it resumes: nothing left to run (the
+    # settings, tuples among them, compare equal to those study.json holds)
+    before = (out / "results.csv").read_text()
+    assert syn.main(args + ["--out", str(out)]) == 0
+    assert (out / "results.csv").read_text() == before
+    with pytest.raises(ValueError, match="different study .differs in optimiser"):
         syn.main(args + ["--out", str(out), "--seed", "5"])
     # the same study with --jobs 2 (two worker processes): the same files and numbers
     out2 = tmp_path / "rus_jobs2"
