@@ -12,7 +12,7 @@ import numpy as np
 from jax.sharding import NamedSharding
 from jax.sharding import PartitionSpec as PS
 
-__all__ = ["FitnessFn", "swarm_mesh", "sharded_fitness", "resolve_devices", "replicated", "replicated_shapes"]
+__all__ = ["FitnessFn", "fitness_on_devices", "swarm_mesh", "sharded_fitness", "resolve_devices", "replicated", "replicated_shapes"]
 
 
 def resolve_devices(devices):
@@ -63,6 +63,13 @@ def sharded_fitness(fitness_fn: FitnessFn, n_devices: int) -> FitnessFn:
         return jax.tree.map(lambda v: v[:P], body(population, args))
 
     return f
+
+
+def fitness_on_devices(fitness_fn: FitnessFn, devices) -> FitnessFn:
+    """``fitness_fn`` sharded over the devices of an optimiser config's ``devices`` value
+    (:func:`resolve_devices`), or ``fitness_fn`` itself for None or one device."""
+    n = resolve_devices(devices)
+    return sharded_fitness(fitness_fn, n) if n is not None and n > 1 else fitness_fn
 
 
 def _replicated_sharding(n_devices):

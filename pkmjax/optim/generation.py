@@ -14,7 +14,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from pkmjax.backend.compile import jit
-from pkmjax.backend.sharding import FitnessFn, replicated, resolve_devices, sharded_fitness
+from pkmjax.backend.sharding import (
+    FitnessFn,
+    fitness_on_devices,
+    replicated,
+    resolve_devices,
+)
 from pkmjax.optim import driver
 from pkmjax.optim.config import FAILED_FITNESS, OptimiserConfig, _is_int
 from pkmjax.optim.pso import AdaptivePSO
@@ -116,10 +121,7 @@ def _make_algorithm(config: OptimiserConfig, n_dims: int):
 
 def _evaluate(fitness_fn: FitnessFn, population: jax.Array, fitness_args=(), devices=None):
     """Evaluate and sanitise: returns (raw (P,), safe (P,), aux)."""
-    devices = resolve_devices(devices)
-    if devices is not None and devices > 1:
-        fitness_fn = sharded_fitness(fitness_fn, devices)
-    out = fitness_fn(population, *fitness_args)
+    out = fitness_on_devices(fitness_fn, devices)(population, *fitness_args)
     if not (isinstance(out, tuple) and len(out) == 2):
         raise TypeError("fitness_fn must return a tuple (fitness (P,), aux)")
     raw, aux = out

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pkmjax.backend.compile import jit
-from pkmjax.backend.sharding import replicated, resolve_devices, sharded_fitness
+from pkmjax.backend.sharding import fitness_on_devices, replicated, resolve_devices
 from pkmjax.optim.driver import drive, initial_designs
 from pkmjax.optim.mopso import MOPSO
 from pkmjax.optim.nsga2 import NSGA2
@@ -199,10 +199,7 @@ def _sanitise(f, v):
 
 
 def _evaluate(fitness_fn, population, fitness_args, devices=None):
-    devices = resolve_devices(devices)
-    if devices is not None and devices > 1:
-        fitness_fn = sharded_fitness(fitness_fn, devices)
-    out = fitness_fn(population, *fitness_args)
+    out = fitness_on_devices(fitness_fn, devices)(population, *fitness_args)
     if not (isinstance(out, tuple) and len(out) == 3):
         raise TypeError("fitness_fn must return (objectives (P, k), violation (P,), aux)")
     f, v, aux = out
