@@ -13,20 +13,20 @@ the TOML/JSON file it was made from)::
   Writes the MJCF
 (:func:`pkmjax.io.mjcf.to_mjcf`, keyframe ``start`` at the trajectory's first sample) and,
 beside it, ``<name>_trajectory.csv``: time (s), platform pose x (m, rad), every joint's value
-in MuJoCo's qpos order (``leg<i>_q<j>``) and the actuator forces (``act<i>``, N or N m) of
-pkmjax's inverse dynamics (the feed-forward a controller in MuJoCo would use); with
+in MuJoCo's qpos order (``leg<i>_q<j>``), the actuated joints' velocities (``leg<i>_qd<j>``)
+and the actuator forces (``act<i>``, N or N m) of pkmjax's inverse dynamics: the model's
+controller input ``ctrl = [act, q_ref, qd_ref]`` (``experiments.simulate`` runs it); with
 ``--render`` a drawing of the model in MuJoCo's start configuration (``<name>.png``).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
 from pkmjax.backend.compile import init_jax
 from pkmjax.io.cli import run_command
-from pkmjax.io.design_export import export_design
+from pkmjax.io.design_export import export_design, load_run
 from pkmjax.viz.mujoco_model import render_start
 
 
@@ -41,41 +41,13 @@ def main(argv=None) -> int:
                         "(<name>.png; needs mujoco)")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"))
     a = p.parse_args(argv)
-    run = Path(a.run)
-    if not run.exists():
-        raise ValueError(f"{run}: no such run file")
     init_jax(a.cache_dir)
-    from pkmjax.task.tasks import make_task
-
-    rec = json.loads(run.read_text())
-    study = run.parent.parent / "study.json"
-    st = json.loads(study.read_text()) if study.exists() else {}
-    if a.space is not None:
-        from pkmjax.io import synthesis_file as syn
-        problem, settings = syn.build_problem(Path(a.space), syn.load_config(Path(a.space)),
-                                              st.get("ts"))
-        if list(problem.space.variables) != rec.get("variables"):
-            raise ValueError(f"{a.space}: its design space's variables "
-                             f"{list(problem.space.variables)} are not the run's "
-                             f"{rec.get('variables')}")
-        space, task = problem.space, problem.task
-        what = f"{space.label}"
-    else:
-        if "robot" not in rec.get("row", {}):
-            raise ValueError(f"{run}: not a tilt sweep's run file; for a synthesis run pass "
-                             f"its file with --space")
-        robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
-        scenario = st.get("scenario", "paper")
-        from pkmjax.paper.sweep import design_space
-        space = design_space(robot, dict(st, scenario=scenario))
-        task = make_task(tilt, scenario, ts=st.get("ts", 0.01))
-        what = f"{space.label}, tilt {tilt:g} deg"
-    out = Path(a.out) if a.out else Path("results/export") / f"{run.stem}.xml"
-    xml, path = export_design(space, task, rec["u"], out, f"{space.label}_{run.stem}",
-                           tubes=rec.get("tubes_m"))
+    d = load_run(Path(a.run), a.space and Path(a.space))
+    out = Path(a.out) if a.out else Path("results/export") / f"{Path(a.run).stem}.xml"
+    xml, path = export_design(d.space, d.task, d.u, out, d.label, tubes=d.tubes)
     print(f"wrote {xml} and {path}")
     if a.render:
-        png = render_start(xml, xml.with_suffix(".png"), f"{what}: MuJoCo, keyframe start")
+        png = render_start(xml, xml.with_suffix(".png"), f"{d.what}: MuJoCo, keyframe start")
         print(f"wrote {png}")
     return 0
 

@@ -7,8 +7,8 @@ of the cube's corners: the welds' largest residual and the end-effector site's p
 (:func:`closure_errors`); the actuator forces and weld forces solved from MuJoCo's mass
 matrix, bias forces and weld Jacobian against pkmjax's (:func:`inverse_dynamics_errors`);
 and the platform's tracking error in MuJoCo's forward simulation of the cube path with
-pkmjax's actuator forces as feed-forward plus a PD loop, and with the PD loop alone
-(:func:`tracking_errors`).  Writes ``mujoco_check.csv``.  ``tests/test_export.py`` asserts
+the export's controller (pkmjax's actuator forces as feed-forward plus the PD loop, at a
+1 ms step; :func:`tracking`).  Writes ``mujoco_check.csv``.  ``tests/test_export.py`` asserts
 the same quantities.
 """
 from __future__ import annotations
@@ -25,32 +25,36 @@ from pkmjax.io.mujoco_check import (
     closure_errors,
     corner_solutions,
     inverse_dynamics_errors,
-    tracking_errors,
+    tracking,
 )
 
 ROBOTS = ("I", "II", "III", "IV", "6-UPS")
 
 
 def example_robot(name: str):
-    """A paper robot's example design, or a 6-UPS hexapod (base joints in pairs)."""
+    """A paper robot's example design, or a 6-UPS hexapod (base joints in pairs), with the
+    default joint housings (:class:`pkmjax.model.mass.MassModel`)."""
     import jax.numpy as jnp
 
     from pkmjax import paper
+    from pkmjax.model import mass
     from pkmjax.synthesis import design
     from pkmjax.task.tasks import placement
     from pkmjax.task.trajectory import cube_corners
     if name != "6-UPS":
-        return paper.robot_from_vector(name, paper.EXAMPLE_DESIGNS[name])
+        space = paper.design_space(name)
+        space = space.replace(mass_model=mass.with_default_housings(space.mass_model))
+        return space.to_robot(jnp.asarray(paper.EXAMPLE_DESIGNS[name]))
     Lref, wp = placement(cube_corners(0.0, (0.5, 0.5, 0.0), 0.3))
     space = design.DesignSpace.create(
         "UPS", base="G6", platform="P1", r_base=(0.3, 1.5), r_plf=(0.1, 0.6),
         base_parameters=[(0.1, 0.8)], p_scale=None, prismatic_limits=(0.3, 4.0),
-        reference_length=Lref, world_pos=tuple(wp))
+        reference_length=Lref, world_pos=tuple(wp), mass_model=mass.MassModel())
     return space.to_robot(jnp.asarray([0.3, 0.2, 0.7]))
 
 
 
-def check(name: str, tracking: bool = True) -> dict:
+def check(name: str, with_tracking: bool = True) -> dict:
     """Every check of one robot (:data:`ROBOTS`) as a dict of the largest errors."""
     import mujoco
 
@@ -68,14 +72,12 @@ def check(name: str, tracking: bool = True) -> dict:
     row = dict(robot=name, corners=len(q), weld_residual=res, site_position_m=pos,
                site_rotation=rot, tau_rel=e_tau, weld_force_rel=e_force,
                weld_moment_rel=e_moment)
-    if tracking:
+    if with_tracking:
         try:
-            (p1, r1), (p0, r0) = tracking_errors(robot)
-            note = ""
+            sim, ref, _ = tracking(robot)
+            row.update(sim.summary(ref), note="")
         except ValueError as e:  # no trajectory to track
-            (p1, r1), (p0, r0), note = (np.nan, np.nan), (np.nan, np.nan), str(e)
-        row.update(track_ff_mm=p1 * 1e3, track_ff_deg=r1, track_pd_mm=p0 * 1e3,
-                   track_pd_deg=r0, note=note)
+            row.update(note=str(e))
     return row
 
 

@@ -314,6 +314,24 @@ def explicit_dynamics(robot: ParallelRobot, q, qd, x, xd):
     return M, c, g
 
 
+def actuator_inertia(robot: ParallelRobot, q, x):
+    """The inertia the actuated joints feel at one pose: M_a (m, m) (kg, kg m^2 or kg m for
+    mixed joints) with tau_a = M_a qdd_a at rest without gravity, i.e. J^-T M_x J (eq. 6, 11)
+    for J^-1 the actuated rows of the inverse Jacobian; its columns are the inverse dynamics
+    (eq. 9-18) of unit actuated accelerations.  q (m, n) closed at x (6,); needs m = 6.  For
+    analysis and controller gains, not for the hot path."""
+    q, x = jnp.asarray(q), jnp.asarray(x)
+    rest = robot.replace(gravity=jnp.zeros_like(robot.gravity))
+    xdd = jnp.linalg.solve(K.inverse_jacobian(rest, q, x), jnp.eye(robot.n_legs, dtype=q.dtype))
+    zero = jnp.zeros_like(x)
+
+    def column(xdd_k):
+        qdd = K.joint_accelerations(rest, q, x, zero, xdd_k)
+        return inverse_dynamics(rest, q, jnp.zeros_like(q), qdd, x, zero, xdd_k).tau_a
+
+    return jax.vmap(column, in_axes=1, out_axes=1)(xdd)
+
+
 def grid_energy(power, dt):
     """E_grid = integral of max(P, 0) dt (eq. 20-21), trapezoidal rule over the last axis."""
     p = jnp.maximum(power, 0.0)

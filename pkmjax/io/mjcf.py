@@ -16,25 +16,53 @@ The model (:func:`to_mjcf`):
   end-effector frame E; the other legs are closed by ``weld`` equality constraints between
   their last body and the platform at the coupling frame B_i (six equations per leg, the
   closure of pkmjax's constraints, eq. 4);
-- a motor on the actuated joint of every leg (``act{i}``, force or torque in N or N m);
+- the controller, three actuators on the actuated joint of every leg: ``act{i}`` a motor
+  (the feed-forward force or torque, N or N m), ``kp{i}`` a position servo and ``kv{i}`` a
+  velocity servo; so ``ctrl = [tau_ff (m), q_ref (m), qd_ref (m)]`` gives each actuated
+  joint ``tau_ff + kp (q_ref - q) + kv (qd_ref - qd)`` (:func:`pd_gains`: gains from the
+  joint's reflected inertia and a bandwidth);
 - the keyframe ``start`` with ``q_start`` (m, n); gravity from the robot (world frame).
 
-MuJoCo needs positive masses and inertias on moving bodies; bodies that pkmjax models
-massless (joints inside a spherical or universal joint, prismatic legs) get ``min_mass``
-and ``min_inertia`` (:func:`exported_robot` gives the robot with the same values, for
-comparisons).  Contacts are off: this is a model of the mechanism, not of its environment.
+Solver settings that keep the loops closed: the implicit-in-velocity integrator
+(``implicitfast``, so the velocity servos are integrated implicitly), Newton's method to a
+tolerance of 1e-12, welds as stiff as MuJoCo allows (time constant two steps, impedance
+0.9999).
+
+Masses: MuJoCo's welds need every moving body to carry a physical mass; with bodies of
+1e-9 kg the mass matrix's condition number reaches 1e13 and the welds' rotation rows turn
+soft.  Joint bodies carry the joint housings of the mass model
+(:func:`pkmjax.model.mass.joint_housings`; the export of a design adds the default housings
+where the synthesis's mass model has none, :mod:`pkmjax.io.design_export`); a body still
+lighter than :data:`MASS_FLOOR` gets that floor (a sphere of :data:`INERTIA_FLOOR`), with a
+warning, and :func:`exported_robot` is pkmjax's robot with the same values, for
+comparisons.  Contacts are off: this is a model of the mechanism, not of its environment.
 """
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
+from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
 import jax.numpy as jnp
 import numpy as np
 
+from pkmjax.dynamics.unified import actuator_inertia
+from pkmjax.kinematics.closure import platform_pose
 from pkmjax.model.robot import ParallelRobot
 
-__all__ = ["exported_robot", "to_mjcf", "write_mjcf", "joint_names", "actuator_names"]
+__all__ = ["MASS_FLOOR", "INERTIA_FLOOR", "BANDWIDTH_HZ", "PDGains", "pd_gains",
+           "exported_robot", "light_bodies", "to_mjcf", "write_mjcf", "joint_names",
+           "actuator_names"]
+
+# the lightest body the export writes (kg) and its inertia (kg m^2: a solid sphere of 50 g
+# and 25 mm radius): with these, the loops of the paper's robots stay closed at a time step
+# of 1 ms
+MASS_FLOOR = 0.05
+INERTIA_FLOOR = 0.4 * MASS_FLOOR * 0.025**2
+# the PD loop's bandwidth (Hz): far below the welds' (1 / (2 dt) = 500 Hz at 1 ms), and the
+# feed-forward carries the motion
+BANDWIDTH_HZ = 10.0
 
 
 def _rotx(a):
@@ -72,19 +100,54 @@ def _f(v):
     return " ".join(f"{float(x):.17g}" for x in np.ravel(v))
 
 
-def exported_robot(robot: ParallelRobot, min_mass: float = 1e-9,
-                   min_inertia: float = 1e-12) -> ParallelRobot:
-    """The robot with the inertia the MJCF carries: link masses at least ``min_mass`` (kg)
-    and inertias at least ``min_inertia`` (kg m^2) on the diagonal where pkmjax has none."""
+def light_bodies(robot: ParallelRobot, mass_floor: float = MASS_FLOOR) -> list[str]:
+    """Names of the leg bodies (``leg{i}_link{j}``) lighter than ``mass_floor`` (kg)."""
     m = np.asarray(robot.link_mass, float)
-    inertia = np.asarray(robot.link_inertia, float).copy()
-    small = m < min_mass
-    mass = np.where(small, min_mass, m)
-    eye = np.eye(3) * min_inertia
-    inertia = np.where(small[..., None, None], eye, inertia)
+    return [f"leg{i + 1}_link{j + 1}" for i, j in np.argwhere(m < mass_floor)]
+
+
+def exported_robot(robot: ParallelRobot, mass_floor: float = MASS_FLOOR,
+                   inertia_floor: float = INERTIA_FLOOR) -> ParallelRobot:
+    """The robot with the inertia the MJCF carries: a link lighter than ``mass_floor`` (kg)
+    gets that mass, its centre of mass at the joint frame's origin and the inertia
+    ``inertia_floor`` (kg m^2) about every axis; the others are pkmjax's."""
+    m = np.asarray(robot.link_mass, float)
+    small = m < mass_floor
+    if not small.any():
+        return robot
+    mass = np.where(small, mass_floor, m)
+    inertia = np.where(small[..., None, None], np.eye(3) * inertia_floor,
+                       np.asarray(robot.link_inertia, float))
     com = np.where(small[..., None], 0.0, np.asarray(robot.link_com, float))
     return robot.replace(link_mass=jnp.asarray(mass), link_inertia=jnp.asarray(inertia),
                          link_com=jnp.asarray(com))
+
+
+class PDGains(NamedTuple):
+    """Gains of the PD loop on the actuated joints: kp (m,) (N m/rad or N/m) and kv (m,)
+    (N m s/rad or N s/m)."""
+    kp: np.ndarray
+    kv: np.ndarray
+
+
+def pd_gains(robot: ParallelRobot, q, x=None, bandwidth_hz: float = BANDWIDTH_HZ,
+             damping: float = 1.0) -> PDGains:
+    """PD gains for the actuated joints from their reflected inertia M_a,ii
+    (:func:`pkmjax.dynamics.unified.actuator_inertia` at q (m, n), platform pose x (6,),
+    default the pose leg 1 places): kp = M_a,ii w^2 and kv = 2 damping M_a,ii w with
+    w = 2 pi ``bandwidth_hz``, so every joint alone is a second-order loop of that
+    bandwidth and damping ratio."""
+    if bandwidth_hz <= 0 or damping <= 0:
+        raise ValueError(f"bandwidth_hz and damping must be positive, got {bandwidth_hz}, "
+                         f"{damping}")
+    q = jnp.asarray(q, jnp.float64)
+    x = platform_pose(robot, q) if x is None else jnp.asarray(x, jnp.float64)
+    Ma = np.abs(np.diag(np.asarray(actuator_inertia(robot, q, x))))
+    if not np.all(np.isfinite(Ma)):
+        raise ValueError("the actuated joints' inertia is not finite at the start "
+                         "configuration (a singular pose?)")
+    w = 2 * np.pi * bandwidth_hz
+    return PDGains(Ma * w**2, 2 * damping * Ma * w)
 
 
 def joint_names(robot: ParallelRobot):
@@ -93,6 +156,7 @@ def joint_names(robot: ParallelRobot):
 
 
 def actuator_names(robot: ParallelRobot):
+    """The feed-forward motors' names (the first m actuators; then ``kp{i}``, ``kv{i}``)."""
     return [f"act{i + 1}" for i in range(robot.n_legs)]
 
 
@@ -105,7 +169,7 @@ def _inertial(mass, com, inertia):
 
 def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
             tube_radius: float | None = 0.01335, timestep: float = 1e-3,
-            min_mass: float = 1e-9, min_inertia: float = 1e-12) -> str:
+            gains: PDGains | None = None) -> str:
     """MJCF (a string) of ``robot`` (unbatched) with the start configuration ``q_start``
     (m, n) as keyframe ``start``; see the module docstring for the model.
 
@@ -115,17 +179,32 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
         tube_radius: capsule radius of the link tubes (m); None: no geoms.
         timestep: MuJoCo's integration time step (s); the welds are stiff (time constant
             two steps, impedance 0.9999), so that the loops stay closed in simulation.
-        min_mass, min_inertia: see :func:`exported_robot`.
+        gains: the PD loop's gains; default :func:`pd_gains` at ``q_start``.
 
     Returns:
-        The MJCF text; ``mujoco.MjModel.from_xml_string`` loads it."""
-    r = exported_robot(robot, min_mass, min_inertia)
-    m, n = r.n_legs, r.n_joints
+        The MJCF text; ``mujoco.MjModel.from_xml_string`` loads it.  Bodies lighter than
+        :data:`MASS_FLOOR` get the floor, with a warning (:func:`exported_robot`)."""
+    m, n = robot.n_legs, robot.n_joints
     q_start = np.asarray(q_start, float)
     if q_start.shape != (m, n):
         raise ValueError(f"q_start must have shape (m, n) = ({m}, {n}), got {q_start.shape}")
     if not np.all(np.isfinite(q_start)):
         raise ValueError("q_start must be finite")
+    if not timestep > 0:
+        raise ValueError(f"timestep must be positive, got {timestep}")
+    light = light_bodies(robot)
+    if light:
+        names = ", ".join(light[:4]) + (", ..." if len(light) > 4 else "")
+        warnings.warn(f"{len(light)} bodies ({names}) are lighter than {MASS_FLOOR} kg in "
+                      f"pkmjax's model; the MJCF gives them {MASS_FLOOR} kg (MuJoCo's loops "
+                      "need physical masses), so its dynamics are those of exported_robot(robot); joint housings in the mass model "
+                      "(pkmjax.model.mass) avoid the difference", stacklevel=2)
+    r = exported_robot(robot)
+    if gains is None:
+        gains = pd_gains(r, q_start)
+    kp, kv = (np.broadcast_to(np.asarray(g, float), (m,)) for g in gains)
+    if not (np.all(kp >= 0) and np.all(kv >= 0) and np.all(np.isfinite(kp + kv))):
+        raise ValueError(f"gains must be finite and non-negative, got kp {kp}, kv {kv}")
     arr = lambda v: np.asarray(v, float)
     al, a, th, d, off = (arr(getattr(r, k)) for k in
                          ("dh_alpha", "dh_a", "dh_theta", "dh_d", "dh_offset"))
@@ -136,7 +215,9 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
     out = [f"<mujoco model={quoteattr(name)}>",
            '  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>',
            f'  <option timestep="{timestep:.17g}" gravity="{_f(r.gravity)}" '
-           'integrator="implicitfast">', '    <flag contact="disable"/>', "  </option>",
+           'integrator="implicitfast" solver="Newton" iterations="100" tolerance="1e-12">',
+           '    <flag contact="disable"/>', "  </option>",
+           '  <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/></visual>',
            "  <worldbody>",
            f'    <body name="base" pos="{_f(r.world_pos)}" quat="{_f(_quat(r.world_rot))}">']
     welds = []
@@ -144,9 +225,13 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
         depth = 0
         for j in range(n):
             s = pris[i, j] > 0
-            dj = d[i, j] + (off[i, j] if s else 0.0)
+            # the body's pose at the start configuration, with the joint's reference value
+            # there (ref = q_start): MuJoCo computes its constraint scaling at qpos0 = ref,
+            # so at a closed configuration, and qpos stays pkmjax's q
+            q0 = q_start[i, j]
+            dj = d[i, j] + (off[i, j] + q0 if s else 0.0)
             pos = np.array([a[i, j], -np.sin(al[i, j]) * dj, np.cos(al[i, j]) * dj])
-            R = _rotx(al[i, j]) @ _rotz(th[i, j] + (0.0 if s else off[i, j]))
+            R = _rotx(al[i, j]) @ _rotz(th[i, j] + (0.0 if s else off[i, j] + q0))
             if j == 0:
                 pos, R = base_pos[i] + base_rot[i] @ pos, base_rot[i] @ R
             ind = "  " * (3 + depth)
@@ -155,8 +240,11 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
             # no joint limits: the synthesis checked the ranges, and limit forces would
             # enter the dynamics
             out.append(f'{ind}  <joint name="leg{i + 1}_q{j + 1}" type='
-                       f'"{"slide" if s else "hinge"}" axis="0 0 1"/>')
+                       f'"{"slide" if s else "hinge"}" axis="0 0 1" ref="{q0:.17g}"/>')
             out.append(f"{ind}  " + _inertial(lm[i, j], lc[i, j], li[i, j]))
+            if tube_radius:  # the joint (geoms are visual: no mass, no contacts)
+                out.append(f'{ind}  <geom type="sphere" size="{1.5 * tube_radius:.17g}" '
+                           'rgba="0.6 0.6 0.6 1"/>')
             if tube_radius and j + 1 < n:
                 nxt = np.array([a[i, j + 1], -np.sin(al[i, j + 1]) * d[i, j + 1],
                                 np.cos(al[i, j + 1]) * d[i, j + 1]])
@@ -171,6 +259,10 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
             pp = -Rp @ plf_pos[0]
             out.append(f'{ind}<body name="platform" pos="{_f(pp)}" quat="{_f(_quat(Rp))}">')
             out.append(f"{ind}  " + _inertial(r.plf_mass, r.plf_com, r.plf_inertia))
+            if tube_radius:
+                rad = float(np.linalg.norm(plf_pos[:, :2], axis=1).max())
+                out.append(f'{ind}  <geom type="cylinder" size="{rad:.17g} {tube_radius:.17g}" '
+                           'rgba="0.8 0.5 0.3 0.8"/>')
             out.append(f'{ind}  <site name="ee" pos="{_f(r.ee_pos)}" '
                        f'quat="{_f(_quat(r.ee_rot))}" size="0.01"/>')
             for k in range(m):
@@ -178,19 +270,30 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
                            f'quat="{_f(_quat(plf_rot[k]))}" size="0.005"/>')
             out.append(f"{ind}</body>")
         else:
-            # the platform (body2) in leg i's frame n (body1): the inverse of B_i in P
+            # the platform's (body2's) orientation in leg i's frame n (body1): the inverse
+            # of B_i's in P; MuJoCo takes relpose's position as the weld point on body1 (its
+            # origin B_i) once an anchor on body2 is given
             Rp = plf_rot[i].T
-            # body1's origin is B_i: the weld's force multipliers are the cut force there
+            # the weld point is B_i (anchor in the platform frame): its force rows are the cut
+            # force there and its moment rows the cut moment about B_i, small where the leg
+            # ends in a spherical joint, so the rotation rows' compliance does not move the
+            # platform by the lever arm B_i - P
             welds.append(f'    <weld name="close{i + 1}" body1="leg{i + 1}_link{n}" '
-                         f'body2="platform" relpose="{_f(-Rp @ plf_pos[i])} '
-                         f'{_f(_quat(Rp))}" solref="{2 * timestep:.17g} 1" '
+                         f'body2="platform" anchor="{_f(plf_pos[i])}" '
+                         f'relpose="0 0 0 '
+                         f'{_f(_quat(Rp))}" solref="{2 * timestep:.17g} 0.5" '
                          'solimp="0.9999 0.9999 0.001 0.5 2"/>')
         for k in range(depth - 1, -1, -1):
             out.append("  " * (3 + k) + "</body>")
     out += ["    </body>", "  </worldbody>", "  <equality>"] + welds + ["  </equality>",
                                                                         "  <actuator>"]
-    for i, j in enumerate(r.actuated):
-        out.append(f'    <motor name="act{i + 1}" joint="leg{i + 1}_q{j + 1}" gear="1"/>')
+    joints = [f"leg{i + 1}_q{j + 1}" for i, j in enumerate(r.actuated)]
+    for i, jn in enumerate(joints):
+        out.append(f'    <motor name="act{i + 1}" joint="{jn}" gear="1"/>')
+    for i, jn in enumerate(joints):
+        out.append(f'    <position name="kp{i + 1}" joint="{jn}" kp="{kp[i]:.17g}"/>')
+    for i, jn in enumerate(joints):
+        out.append(f'    <velocity name="kv{i + 1}" joint="{jn}" kv="{kv[i]:.17g}"/>')
     out += ["  </actuator>", "  <keyframe>",
             f'    <key name="start" qpos="{_f(q_start)}"/>', "  </keyframe>", "</mujoco>"]
     return "\n".join(out) + "\n"

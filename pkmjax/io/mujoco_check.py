@@ -1,10 +1,12 @@
 """MuJoCo's view of an exported design (:mod:`pkmjax.io.mjcf`): loop closure at pkmjax's IK
 solutions (:func:`closure_errors`), inverse dynamics from MuJoCo's mass matrix, bias forces
 and weld Jacobian against pkmjax's (:func:`inverse_dynamics_errors`), and forward tracking of
-the cube path with pkmjax's actuator forces plus a PD loop (:func:`tracking_errors`).
+the cube path with the export's controller (:func:`tracking`).
 ``mujoco`` is an optional dependency (the ``mujoco`` extra), imported where it is used.
 """
 from __future__ import annotations
+
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -12,16 +14,16 @@ import numpy as np
 
 from pkmjax.dynamics import unified as Dy
 from pkmjax.io import mjcf as export
+from pkmjax.io import simulate as SIM
 from pkmjax.kinematics import closure as K
 from pkmjax.kinematics.ik import IKSettings, pose_ik
-from pkmjax.kinematics.ik_trajectory import trajectory_ik
 from pkmjax.synthesis.settings import default_limits
 from pkmjax.synthesis.stages import corner_ik
 from pkmjax.synthesis.types import FitnessSettings
 from pkmjax.task.tasks import make_task
 
 __all__ = ["corner_solutions", "start_configuration", "rot_xyz", "closure_errors",
-           "full_mass_matrix", "inverse_dynamics_errors", "GAINS", "tracking_errors"]
+           "full_mass_matrix", "inverse_dynamics_errors", "tracking"]
 
 
 def corner_solutions(robot, corners, tol=1e-10, seed=0):
@@ -93,9 +95,9 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
     largest |coupling force|, the same for the weld moments).
 
     The weld moments are compared as generalised forces: a weld's rotational rows act on
-    the joints as (J_r,1 - J_r,2)^T m, with m the cut moment about the weld's anchor (the
-    platform origin P), m_P = m_B + (B_i - P) x f, and J_r the bodies' rotational Jacobians;
-    this avoids MuJoCo's quaternion parametrisation of the rotational residual."""
+    the joints as (J_r,1 - J_r,2)^T m, with m the cut moment about the weld point (the
+    coupling point B_i) and J_r the bodies' rotational Jacobians; this avoids MuJoCo's
+    quaternion parametrisation of the rotational residual."""
     import mujoco
 
     D = mujoco.MjData(M)
@@ -122,72 +124,38 @@ def inverse_dynamics_errors(M, robot_e, x, q, xd, xdd):
         force, moment = wB[k, 1:, :3] @ R0.T, wB[k, 1:, 3:] @ R0.T  # frame 0 -> world
         e_tau = max(e_tau, np.abs(sol[:m] - tau[k]).max() / np.abs(tau[k]).max())
         e_force = max(e_force, np.abs(lam[:, :3] - force).max() / np.abs(force).max())
-        P = D.body("platform").xpos
         g_mj, g_pk = [], []
         for i in range(1, m):
-            m_P = moment[i - 1] + np.cross(D.site(f"B{i + 1}").xpos - P, force[i - 1])
+            m_B = moment[i - 1]
             mujoco.mj_jacBody(M, D, None, jr1, M.body(f"leg{i + 1}_link{n}").id)
             mujoco.mj_jacBody(M, D, None, jr2, M.body("platform").id)
-            g_pk.append((jr1 - jr2).T @ m_P)
+            g_pk.append((jr1 - jr2).T @ m_B)
             g_mj.append(J.reshape(m - 1, 6, nv)[i - 1, 3:].T @ lam[i - 1, 3:])
         g_pk = np.asarray(g_pk)
         e_moment = max(e_moment, np.abs(np.asarray(g_mj) - g_pk).max() / np.abs(g_pk).max())
     return e_tau, e_force, e_moment
 
 
-# PD gains of the tracking check on the actuated joints: revolute (N m/rad, N m s/rad) and
-# prismatic (N/m, N s/m); weak next to the joints' force scales (a 1 mm or 1 mrad error
-# gives 2-50 N or N m), so the feed-forward carries the motion
-GAINS = {"revolute": (2000.0, 60.0), "prismatic": (5e4, 1500.0)}
-
-
-def tracking_errors(robot, ts=0.005, dt=1e-4, gains=GAINS, min_mass=0.1, min_inertia=1e-4):
-    """The cube path (tilt 0, sampled at ``ts``) simulated in MuJoCo (time step ``dt``):
-    ((position error m, rotation error deg) with pkmjax's actuator forces as feed-forward
-    plus the PD loop ``gains`` (:data:`GAINS`) on the actuated joints, (the same) with the
-    PD loop alone).  Bodies pkmjax models massless carry ``min_mass`` in both models."""
+def tracking(robot, dt: float = 1e-3, tilt_deg: float = 0.0, scenario="paper",
+             feed_forward: bool = True):
+    """The task's trajectory (nominal tilt ``tilt_deg``, sampled at MuJoCo's step ``dt``)
+    simulated in the export of ``robot`` (:func:`pkmjax.io.mjcf.to_mjcf`: its feed-forward
+    motors and PD loop, :mod:`pkmjax.io.simulate`) from the fitness's start configuration
+    (other random starts until the trajectory IK runs through): (simulation, reference,
+    MuJoCo model)."""
     import mujoco
 
-    robot_e = export.exported_robot(robot, min_mass, min_inertia)
-    task = make_task(0.0, ts=ts)
-    x, xd, xdd = (np.asarray(v) for v in (task.x, task.xd, task.xdd))
-    for seed in range(8):  # other random starts until one runs through
-        tr = trajectory_ik(robot_e, x, xd, xdd, start_configuration(robot_e, task, seed),
-                           float(task.dt))
-        if int(tr.first_failure) == len(x):
+    robot_e = export.exported_robot(robot)
+    task = make_task(tilt_deg, scenario, ts=dt)
+    for seed in range(8):
+        try:
+            ref = SIM.reference(robot_e, task, start_configuration(robot_e, task, seed))
             break
+        except ValueError as e:
+            err = e
     else:
-        raise ValueError("the trajectory IK fails from every start configuration tried")
-    T = len(x)
-    q, qd = np.asarray(tr.q).reshape(T, -1), np.asarray(tr.qd).reshape(T, -1)
-    tau = np.asarray(Dy.inverse_dynamics(robot_e, tr.q, tr.qd, tr.qdd, x, xd, xdd).tau_a)
-    M = mujoco.MjModel.from_xml_string(export.to_mjcf(
-        robot, q[0].reshape(robot.n_legs, robot.n_joints), timestep=dt, min_mass=min_mass,
-        min_inertia=min_inertia))
-    act = [M.jnt_dofadr[M.actuator(i).trnid[0]] for i in range(M.nu)]
-    slide = np.array([M.jnt_type[M.actuator(i).trnid[0]] == mujoco.mjtJoint.mjJNT_SLIDE
-                      for i in range(M.nu)])
-    kp = np.where(slide, gains["prismatic"][0], gains["revolute"][0])
-    kd = np.where(slide, gains["prismatic"][1], gains["revolute"][1])
-    steps = int(round((T - 1) * ts / dt))
-    lerp = lambda v, s: (1 - (s - min(int(s), T - 2))) * v[min(int(s), T - 2)] + \
-        (s - min(int(s), T - 2)) * v[min(int(s), T - 2) + 1]
-
-    def simulate(feed_forward):
-        D = mujoco.MjData(M)
-        D.qpos[:], D.qvel[:] = q[0], qd[0]
-        e_pos = e_rot = 0.0
-        for k in range(steps):
-            s = k * dt / ts
-            ff = lerp(tau, s) if feed_forward else 0.0
-            D.ctrl[:] = (ff + kp * (lerp(q, s)[act] - D.qpos[act])
-                         + kd * (lerp(qd, s)[act] - D.qvel[act]))
-            mujoco.mj_step(M, D)
-            if (k + 1) % 10 == 0:
-                xr = lerp(x, (k + 1) * dt / ts)
-                e_pos = max(e_pos, np.linalg.norm(D.site("ee").xpos - xr[:3]))
-                R = rot_xyz(xr[3:]).T @ D.site("ee").xmat.reshape(3, 3)
-                e_rot = max(e_rot, np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
-        return e_pos, e_rot
-
-    return simulate(True), simulate(False)
+        raise ValueError(f"the trajectory IK fails from every start configuration tried ({err})")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # light bodies: the caller compares with robot_e
+        M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, ref.q[0], timestep=dt))
+    return SIM.simulate(M, ref, feed_forward), ref, M

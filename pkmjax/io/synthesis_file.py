@@ -45,7 +45,7 @@ ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", 
               "range_revolute_active", "range_revolute_passive", "base_below"}
 
 
-CHAIN_KEYS = {"name", "joints", "alpha", "a", "theta", "d", "offset"}
+CHAIN_KEYS = {"name", "joints", "alpha", "a", "theta", "d", "offset", "kinds"}
 
 
 TASK_KEYS = {"scenario", "tilt_deg", "ts", "corners"}
@@ -136,7 +136,8 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         chain = wrap("[robot.chain]", lambda: R.LegChain(
             chain.get("name", "custom"), tuple(joints), *(tuple(map(float, cols[k]))
                                                           for k in ("alpha", "a", "theta", "d")),
-            tuple(map(float, chain["offset"])) if "offset" in chain else None))
+            tuple(map(float, chain["offset"])) if "offset" in chain else None,
+            chain.get("kinds")))
     mm = sc.mass_model
     if "mass" in rob:
         m_cfg = rob["mass"]

@@ -29,11 +29,13 @@ from pkmjax.kinematics.legs import (
     _q_soa,
     geometric_jacobian_soa,
     joint_kind_mix,
+    leg_forward_kinematics,
     leg_frames_soa,
     leg_params,
 )
 from pkmjax.math import linalg
 from pkmjax.math import soa as S
+from pkmjax.math.rotations import euler_xyz_angles
 from pkmjax.model.robot import ParallelRobot
 
 
@@ -310,3 +312,19 @@ def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd):
 def inverse_jacobian_dot_xd(robot: ParallelRobot, q, x, xd):
     """(d/dt J~^-1) xd along (qd = J~^-1 xd, xd): (..., m, n); the second term of eq. (7)."""
     return joint_accelerations(robot, q, x, xd, jnp.zeros_like(jnp.asarray(xd)))
+
+
+def platform_pose(robot: ParallelRobot, q, leg: int = 0):
+    """The platform pose x (..., 6) (end-effector frame E in the world: position m, XYZ
+    Euler angles rad) that leg ``leg``'s joint values q (..., m, n) place: its end frame is
+    the coupling frame B_leg (forward kinematics of one leg; at a closed configuration every
+    leg gives the same pose)."""
+    rot, pos = leg_forward_kinematics(robot, q)
+    R_B, p_B = rot[..., leg, -1, :, :], pos[..., leg, -1, :]
+    R_P = R_B @ jnp.swapaxes(robot.plf_rot[..., leg, :, :], -1, -2)
+    p_P = p_B - jnp.einsum("...ij,...j->...i", R_P, robot.plf_pos[..., leg, :])
+    R0, p0 = robot.world_rot, robot.world_pos
+    R_E = R0 @ R_P @ robot.ee_rot
+    p_E = p0 + jnp.einsum("...ij,...j->...i", R0, p_P
+                          + jnp.einsum("...ij,...j->...i", R_P, robot.ee_pos))
+    return jnp.concatenate([p_E, euler_xyz_angles(R_E)], -1)

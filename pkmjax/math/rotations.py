@@ -31,3 +31,13 @@ def euler_xyz(phi):
     """Rotation matrix Rx(a) Ry(b) Rz(c), phi (..., 3) -> (..., 3, 3)."""
     phi = jnp.asarray(phi)
     return rotx(phi[..., 0]) @ roty(phi[..., 1]) @ rotz(phi[..., 2])
+
+
+def euler_xyz_angles(R):
+    """The XYZ Euler angles (a, b, c) of rotation matrices R (..., 3, 3) -> (..., 3), b in
+    [-pi/2, pi/2] (the inverse of :func:`euler_xyz` away from b = +-pi/2)."""
+    R = jnp.asarray(R)
+    a = jnp.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    b = jnp.arcsin(jnp.clip(R[..., 0, 2], -1.0, 1.0))
+    c = jnp.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return jnp.stack([a, b, c], -1)

@@ -1,12 +1,26 @@
-"""Mass model of the paper's robots (SCENARIO "Mass model"): thin-walled tubes, platform disk,
-spherical payload.  Pure functions of the robot's DH parameters, so they run inside ``jit``
-and follow the design through the optimisation.
+"""Mass model of the robots: thin-walled tubes, joint housings, platform disk, spherical
+payload (the paper's, SCENARIO "Mass model", has no joint housings).  Pure functions of the
+robot's DH parameters, so they run inside ``jit`` and follow the design through the
+optimisation.
+
+Joint housings (:func:`joint_housings`): every joint body carries the housing of the joint
+that moves it, a solid sphere of radius ``joint_radius`` centred at the joint frame's origin
+(on the joint axis): a revolute joint's housing on its body, a universal joint's split over
+its two bodies, a spherical joint's over its three (the last one rigid with the platform),
+a prismatic joint's carriage on its body.  The defaults of :class:`MassModel` are rounded
+masses of catalogue parts for the paper's robot size (tubes of 26.7 mm, a 3 kg payload):
+a revolute joint of two deep-groove ball bearings (bore 20 mm) in an aluminium housing
+0.3 kg, a universal joint and a spherical joint (ball joint or spherical plain bearing with
+its housing) 0.3 kg each, the carriage of a size-20 profile rail guide with its slider plate
+1.0 kg.  They are assumptions to be replaced by the parts a builder chooses
+(``[robot.mass]`` in a synthesis file).
 """
 from __future__ import annotations
 
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from pkmjax.model.robot import ParallelRobot
 
@@ -15,7 +29,9 @@ class MassModel(NamedTuple):
     """Material and geometry constants (SI units).
 
     ``plf_radius_factor``: disk radius / coupling radius (0.5 in the published runs: the code
-    used the coupling radius as a diameter; 1.0 in the paper's text)."""
+    used the coupling radius as a diameter; 1.0 in the paper's text).
+    ``*_joint_mass`` (kg) and ``joint_radius`` (m): the joint housings (module docstring);
+    zero in the paper's models (:data:`PUBLISHED`, :data:`PAPER_TEXT`)."""
     density: float = 2700.0
     yield_strength: float = 300e6
     youngs_modulus: float = 72e9
@@ -26,10 +42,30 @@ class MassModel(NamedTuple):
     plf_radius_factor: float = 0.5
     payload_mass: float = 3.0
     payload_radius: float = 0.06
+    revolute_joint_mass: float = 0.3
+    universal_joint_mass: float = 0.3
+    spherical_joint_mass: float = 0.3
+    prismatic_joint_mass: float = 1.0
+    joint_radius: float = 0.025
 
 
-PUBLISHED = MassModel()
-PAPER_TEXT = MassModel(tube_diameter=13e-3, tube_wall=0.8e-3, plf_radius_factor=1.0)
+HOUSING_FIELDS = ("revolute_joint_mass", "universal_joint_mass", "spherical_joint_mass",
+                  "prismatic_joint_mass")
+NO_HOUSINGS = dict.fromkeys(HOUSING_FIELDS, 0.0)
+PUBLISHED = MassModel(**NO_HOUSINGS)
+PAPER_TEXT = MassModel(tube_diameter=13e-3, tube_wall=0.8e-3, plf_radius_factor=1.0,
+                       **NO_HOUSINGS)
+
+
+def has_housings(mm: MassModel) -> bool:
+    return any(getattr(mm, f) > 0 for f in HOUSING_FIELDS)
+
+
+def with_default_housings(mm: MassModel) -> MassModel:
+    """``mm`` with the default joint housings of :class:`MassModel` where it has none."""
+    if has_housings(mm):
+        return mm
+    return mm._replace(**{f: getattr(MassModel(), f) for f in HOUSING_FIELDS + ("joint_radius",)})
 
 
 def tube_section(mm: MassModel, diameter=None, wall=None):
@@ -83,6 +119,40 @@ def tube_inertia(robot: ParallelRobot, mm: MassModel = PUBLISHED, diameter=None,
     return mass, off / 2, inertia
 
 
+def joint_housings(robot: ParallelRobot, mm: MassModel) -> np.ndarray:
+    """(m, n) housing mass on each joint body (kg), from the static joint kinds
+    (:attr:`ParallelRobot.kinds`): a revolute joint's whole, half a universal joint's, a
+    third of a spherical joint's, a prismatic carriage's whole."""
+    share = {"R": mm.revolute_joint_mass, "U": mm.universal_joint_mass / 2,
+             "S": mm.spherical_joint_mass / 3, "P": mm.prismatic_joint_mass}
+    return np.array([[share[k] for k in leg] for leg in robot.kinds], dtype=float)
+
+
+def _shift(mass, d):
+    """Parallel-axis term m (|d|^2 E - d d^T), (..., 3, 3)."""
+    eye = jnp.eye(3, dtype=d.dtype)
+    return mass[..., None, None] * (jnp.sum(d * d, -1)[..., None, None] * eye
+                                    - d[..., :, None] * d[..., None, :])
+
+
+def link_inertia(robot: ParallelRobot, mm: MassModel = PUBLISHED, diameter=None, wall=None):
+    """Inertial parameters of the leg links, tubes (:func:`tube_inertia`) plus joint housings
+    (:func:`joint_housings`, solid spheres of radius ``joint_radius`` at the joint frames'
+    origins): mass (..., m, n), centre of mass (..., m, n, 3) in the joint frame, inertia
+    about the centre of mass (..., m, n, 3, 3)."""
+    lm, lc, li = tube_inertia(robot, mm, diameter, wall)
+    hm_np = joint_housings(robot, mm)
+    if not hm_np.any():
+        return lm, lc, li
+    hm = jnp.asarray(hm_np, lm.dtype)
+    total = lm + hm
+    # the housing sits at the frame origin, so the centre of mass moves towards it
+    com = lc * jnp.where(total > 0, lm / jnp.where(total > 0, total, 1), 0)[..., None]
+    sphere = (0.4 * hm * mm.joint_radius**2)[..., None, None] * jnp.eye(3, dtype=lm.dtype)
+    inertia = li + _shift(lm, lc - com) + sphere + _shift(hm + 0 * lm, -com)
+    return total, com, inertia
+
+
 def platform_inertia(r_plf, mm: MassModel = PUBLISHED):
     """Platform disk (radius plf_radius_factor * r_plf, centred at P) plus solid-sphere payload
     at P: (mass, com (3,), inertia (3, 3)) in P."""
@@ -96,8 +166,9 @@ def platform_inertia(r_plf, mm: MassModel = PUBLISHED):
 
 
 def with_mass_model(robot: ParallelRobot, r_plf, mm: MassModel = PUBLISHED) -> ParallelRobot:
-    """Robot with tube links and disk platform + payload (``r_plf``: platform coupling radius)."""
-    lm, lc, li = tube_inertia(robot, mm)
+    """Robot with tube links and joint housings (:func:`link_inertia`) and disk platform +
+    payload (``r_plf``: platform coupling radius)."""
+    lm, lc, li = link_inertia(robot, mm)
     pm, pc, pi_ = platform_inertia(r_plf, mm)
     return robot.replace(link_mass=lm, link_com=lc, link_inertia=li,
                          plf_mass=pm, plf_com=pc, plf_inertia=pi_)

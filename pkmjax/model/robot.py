@@ -25,6 +25,10 @@ import numpy as np
 from pkmjax.math.rotations import euler_xyz
 
 JOINT_TYPES = ("R", "P")
+# what a joint is part of: a revolute joint alone (R), a prismatic joint (P), one of the two
+# revolute joints of a universal joint (U) or of the three of a spherical joint (S)
+JOINT_KINDS = ("R", "P", "U", "S")
+_GROUP_SIZE = {"U": 2, "S": 3}
 
 
 def _static(**kw):
@@ -33,7 +37,13 @@ def _static(**kw):
 
 @dataclass(frozen=True)
 class LegChain:
-    """One serial leg chain: joint types and default modified-DH values (all length n)."""
+    """One serial leg chain: joint types and default modified-DH values (all length n).
+
+    ``kinds`` (a string of n letters, :data:`JOINT_KINDS`) says which revolute joints form
+    universal (``UU``) and spherical (``SSS``) joints, e.g. ``"RUUSSS"`` for a 6-RUS leg; the
+    mass model puts a joint housing on each joint's body by its kind
+    (:func:`pkmjax.model.mass.joint_housings`).  Default: the joint types (every revolute
+    joint on its own)."""
 
     name: str
     joint_types: tuple[str, ...]
@@ -42,6 +52,7 @@ class LegChain:
     theta: tuple[float, ...]
     d: tuple[float, ...]
     offset: tuple[float, ...] | None = None
+    kinds: str | None = None
 
     def __post_init__(self):
         n = len(self.joint_types)
@@ -60,6 +71,9 @@ class LegChain:
                     f"chain has {n} joints ({''.join(self.joint_types)}); give one value per joint")
         if self.offset is None:
             object.__setattr__(self, "offset", (0.0,) * n)
+        if self.kinds is None:
+            object.__setattr__(self, "kinds", "".join(self.joint_types))
+        _check_kinds(self.name, self.joint_types, self.kinds)
 
     @property
     def n_joints(self) -> int:
@@ -71,6 +85,24 @@ class LegChain:
 
     def replace(self, **kw) -> "LegChain":
         return dataclasses.replace(self, **kw)
+
+
+def _check_kinds(name, types, kinds):
+    """Joint kinds: one letter per joint, P exactly on prismatic joints, U and S in complete
+    groups of two and three consecutive revolute joints."""
+    if len(kinds) != len(types) or any(k not in JOINT_KINDS for k in kinds):
+        raise ValueError(f"leg chain {name!r}: kinds {kinds!r} must have one letter per joint "
+                         f"({len(types)}) out of {', '.join(JOINT_KINDS)}")
+    if any((k == "P") != (t == "P") for k, t in zip(kinds, types)):
+        raise ValueError(f"leg chain {name!r}: kinds {kinds!r} must mark exactly the "
+                         f"prismatic joints of {''.join(types)} with P")
+    j = 0
+    while j < len(kinds):
+        size = _GROUP_SIZE.get(kinds[j], 1)
+        if kinds[j:j + size] != kinds[j] * size:
+            raise ValueError(f"leg chain {name!r}: kinds {kinds!r}: a universal joint is two "
+                             "consecutive revolute joints (UU), a spherical one three (SSS)")
+        j += size
 
 
 @jax.tree_util.register_dataclass
@@ -90,6 +122,7 @@ class ParallelRobot:
         attached to joint frame j (centre of mass and inertia about it, in that frame)
     plf_mass (), plf_com (3,), plf_inertia (3, 3): platform + payload, in P
     gravity (3,): in the world frame
+    joint_kinds (static): per leg a string of :data:`JOINT_KINDS` (:class:`LegChain`)
     """
 
     joint_types: tuple[tuple[str, ...], ...] = _static()
@@ -118,6 +151,7 @@ class ParallelRobot:
     plf_com: jax.Array = None
     plf_inertia: jax.Array = None
     gravity: jax.Array = None
+    joint_kinds: tuple[str, ...] | None = _static(default=None)
 
     @property
     def n_legs(self) -> int:
@@ -131,6 +165,11 @@ class ParallelRobot:
     def prismatic(self) -> np.ndarray:
         """(m, n) float mask, 1 for prismatic joints (a constant of the static structure)."""
         return np.array([[t == "P" for t in leg] for leg in self.joint_types], dtype=float)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """Per leg the joint kinds (:data:`JOINT_KINDS`); the joint types where none are set."""
+        return self.joint_kinds or tuple("".join(t) for t in self.joint_types)
 
     @property
     def actuated_mask(self) -> np.ndarray:
@@ -164,11 +203,11 @@ def frames_from_list(positions, rotations=None):
 
 # ----------------------------------------------------------------------------- leg chains
 
-def _chain(name, types, alpha=None, a=None, theta=None, d=None):
+def _chain(name, types, alpha=None, a=None, theta=None, d=None, kinds=None):
     n = len(types)
     z = (0.0,) * n
     return LegChain(name, tuple(types), tuple(alpha or z), tuple(a or z), tuple(theta or z),
-                    tuple(d or z))
+                    tuple(d or z), kinds=kinds)
 
 
 def leg_S6PRRRRR6(theta1=0.0, alpha=(0, 0, 0, 0), a=(0, 0, 0, 0, 0), d=(0, 0, 0, 0)):
@@ -184,7 +223,7 @@ def leg_S6PRRRRR6(theta1=0.0, alpha=(0, 0, 0, 0), a=(0, 0, 0, 0, 0), d=(0, 0, 0,
 def leg_S6PRRRRR6V2(theta1=0.0, alpha=(0, 0, 0), a=(0, 0, 0), d=(0, 0, 0)):
     """Robot I leg (6-PRRS): as S6PRRRRR6 with a5 = d5 = a6 = d6 = 0 (joints 4-6 spherical)."""
     c = leg_S6PRRRRR6(theta1, tuple(alpha) + (0,), tuple(a) + (0, 0), tuple(d) + (0,))
-    return c.replace(name="S6PRRRRR6V2")
+    return c.replace(name="S6PRRRRR6V2", kinds="PRRSSS")
 
 
 def leg_S6RRRRRR10(alpha=(0, 0, 0), a=(0, 0, 0, 0, 0), d=(0, 0, 0, 0)):
@@ -198,7 +237,7 @@ def leg_S6RRRRRR10(alpha=(0, 0, 0), a=(0, 0, 0, 0, 0), d=(0, 0, 0, 0)):
 def leg_S6RRRRRR10V3(alpha=(0, 0, 0), a=(0, 0, 0), d=(0, 0, 0)):
     """Robot III leg (6-RRRS): as S6RRRRRR10 with a5 = d5 = a6 = d6 = 0."""
     c = leg_S6RRRRRR10(alpha, tuple(a) + (0, 0), tuple(d) + (0,))
-    return c.replace(name="S6RRRRRR10V3")
+    return c.replace(name="S6RRRRRR10V3", kinds="RRRSSS")
 
 
 def leg_UPS():
@@ -208,7 +247,7 @@ def leg_UPS():
     universal-joint centre to the spherical-joint centre."""
     al = (0.0, np.pi / 2, np.pi / 2, 0.0, np.pi / 2, np.pi / 2)
     th = (0.0, np.pi / 2, 0.0, 0.0, np.pi / 2, np.pi / 2)
-    return _chain("UPS", "RRPRRR", al, None, th, None)
+    return _chain("UPS", "RRPRRR", al, None, th, None, kinds="UUPSSS")
 
 
 LEG_CHAINS = {
@@ -328,6 +367,7 @@ def make_robot(
         link_inertia=jnp.zeros((m, n, 3, 3)),
         plf_mass=jnp.zeros(()), plf_com=jnp.zeros(3), plf_inertia=jnp.zeros((3, 3)),
         gravity=jnp.asarray(gravity, dtype=float),
+        joint_kinds=tuple(l.kinds for l in legs),
     )
     if dtype is not None:
         robot = astype(robot, dtype)

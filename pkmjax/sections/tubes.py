@@ -132,7 +132,8 @@ def tube_directions(robot: ParallelRobot, space: SectionSpace, mm: M.MassModel =
 class SectionModel(NamedTuple):
     """(*) for one design along its motion: ``offset`` the platform's share and ``columns``
     (2 C, ...) the tubes' (:class:`~pkmjax.dynamics.regressor.LinearDynamics`); ``lengths`` (m, n)
-    the tube lengths [m], ``plf_mass`` [kg], ``dt`` [s] the sample time."""
+    the tube lengths [m], ``plf_mass`` [kg] the moving mass that the tubes do not change
+    (platform, payload, joint housings), ``dt`` [s] the sample time."""
     offset: RG.LinearDynamics
     columns: RG.LinearDynamics
     lengths: jax.Array
@@ -146,11 +147,17 @@ def section_model(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFa
     factors ``kin`` of that motion."""
     space.validate(robot.n_joints)
     links, plf = RG.robot_parameters(robot)
-    offset = RG.linear_dynamics(robot, motion, kin, jnp.zeros_like(links), plf)
+    housing = M.joint_housings(robot, mm)
+    # the housings (spheres at the joint frames' origins) do not depend on the tubes
+    h_links = RG.origin_parameters(
+        jnp.asarray(housing, plf.dtype), jnp.zeros(links.shape[:-1] + (3,), plf.dtype),
+        jnp.asarray(0.4 * housing * mm.joint_radius**2, plf.dtype)[..., None, None]
+        * jnp.eye(3, dtype=plf.dtype))
+    offset = RG.linear_dynamics(robot, motion, kin, h_links, plf)
     dirs = tube_directions(robot, space, mm)
     cols = RG.dynamics_columns(robot, motion, kin, dirs, jnp.zeros(dirs.shape[:1] + plf.shape,
                                                                    plf.dtype))
-    return SectionModel(offset, cols, M.tube_lengths(robot), robot.plf_mass,
+    return SectionModel(offset, cols, M.tube_lengths(robot), robot.plf_mass + housing.sum(),
                         jnp.asarray(dt, plf.dtype))
 
 
@@ -383,8 +390,9 @@ def joint_tubes(space: SectionSpace, tubes):
 
 def with_tubes(robot: ParallelRobot, space: SectionSpace, tubes,
                mm: M.MassModel = M.PUBLISHED) -> ParallelRobot:
-    """``robot`` with its links' inertia those of the tubes (C, 2) of their classes."""
-    lm, lc, li = M.tube_inertia(robot, mm, *joint_tubes(space, tubes))
+    """``robot`` with its links' inertia those of the tubes (C, 2) of their classes (and the
+    mass model's joint housings, :func:`pkmjax.model.mass.link_inertia`)."""
+    lm, lc, li = M.link_inertia(robot, mm, *joint_tubes(space, tubes))
     return robot.replace(link_mass=lm, link_com=lc, link_inertia=li)
 
 

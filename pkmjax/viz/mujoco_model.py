@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["render_start"]
+__all__ = ["render_start", "plot_simulation", "render_video"]
 
 
 def render_start(xml: Path, png: Path, title: str = ""):
@@ -45,3 +45,57 @@ def render_start(xml: Path, png: Path, title: str = ""):
     fig.savefig(png, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return png
+
+
+def plot_simulation(sim, ref, png: Path, title: str = ""):
+    """The simulation of :func:`pkmjax.io.simulate.simulate` over time: the platform's
+    position and rotation error, the loops' residual, and MuJoCo's actuator forces (feed-
+    forward plus PD, solid) over pkmjax's (dashed)."""
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    ax[0].plot(sim.t, 1e3 * sim.position_error)
+    ax[0].set_ylabel("position error [mm]")
+    ax[1].plot(sim.t, sim.rotation_error, color="C1")
+    ax[1].set_ylabel("rotation error [deg]")
+    ax[2].semilogy(sim.t, np.maximum(sim.loop_residual, 1e-16), color="C2")
+    ax[2].set_ylabel("loop residual [m, rad]")
+    for i in range(ref.tau.shape[1]):
+        ax[3].plot(sim.t, sim.tau[:, i], color=f"C{i}", lw=1)
+        ax[3].plot(sim.t, ref.tau[:, i], color=f"C{i}", lw=1, ls="--")
+    ax[3].set_ylabel("actuator force [N, N m]")
+    ax[3].set_xlabel("t [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(title or "MuJoCo simulation with the exported controller", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
+def render_video(M, qpos, dt: float, gif: Path, fps: int = 25, size=(360, 480)):
+    """A GIF of the configurations ``qpos`` (T, nq) at step ``dt`` (s), ``fps`` frames per
+    second, rendered by MuJoCo's offscreen renderer (needs an OpenGL context, e.g.
+    ``MUJOCO_GL=egl``; a RuntimeError or mujoco.FatalError where there is none); the camera
+    looks at the platform from a fixed distance."""
+    import mujoco
+    from PIL import Image
+
+    D = mujoco.MjData(M)
+    renderer = mujoco.Renderer(M, *size)
+    cam = mujoco.MjvCamera()
+    every = max(1, int(round(1 / (fps * dt))))
+    frames = []
+    for k in range(0, len(qpos), every):
+        if not np.isfinite(qpos[k]).all():
+            break
+        D.qpos[:] = qpos[k]
+        mujoco.mj_forward(M, D)
+        if not frames:
+            cam.lookat[:] = D.body("platform").xpos
+            cam.distance = 1.6 * max(float(np.ptp(D.xpos[1:], 0).max()), 0.2)
+            cam.azimuth, cam.elevation = 135.0, -20.0
+        renderer.update_scene(D, cam)
+        frames.append(Image.fromarray(renderer.render()))
+    renderer.close()
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=1000 // fps, loop=0)
+    return gif
