@@ -28,12 +28,28 @@ from pkmjax.io.mujoco_check import (
     tracking,
 )
 
-ROBOTS = ("I", "II", "III", "IV", "6-UPS")
+ROBOTS = ("I", "II", "III", "IV", "6-UPS", "6-RUS", "6-PUS")
+# designs of the synthesis files in examples/ (the synthesis studies' best runs,
+# studies/synthesis/<name>/runs/rep_0.json); "6-PUS-cond592": the 6-PUS without a condition
+# limit, condition number 592 (studies/synthesis/6-PUS_no_condition_limit)
+SYNTHESISED = {
+    "6-RUS": ("examples/6-RUS.toml", [
+        1.0, 0.458132039405, 0.0, 1.0, 0.175638956796, 0.508806333145, 0.243599628135,
+        0.338214548619, 0.66587145544]),
+    "6-PUS": ("examples/6-PUS.toml", [
+        0.916728763564, 0.852012236119, 0.091604573406, 0.377490090295, 0.699849896817,
+        0.361271502343, 0.89854662423, 0.419570889465, 0.516584488848, 1.0, 0.801952822364,
+        0.657975263896]),
+    "6-PUS-cond592": ("examples/6-PUS.toml", [
+        0.91020609996, 1.0, 0.0, 0.369407719884, 0.718111793599, 1.0, 0.722638495676,
+        0.531202567252, 0.49533772593, 0.865618265138, 0.85828351262, 0.547048197365]),
+}
 
 
 def example_robot(name: str):
-    """A paper robot's example design, or a 6-UPS hexapod (base joints in pairs), with the
-    default joint housings (:class:`pkmjax.model.mass.MassModel`)."""
+    """A paper robot's example design, a 6-UPS hexapod (base joints in pairs) or a design of
+    :data:`SYNTHESISED`, with joint housings (the default ones of
+    :class:`pkmjax.model.mass.MassModel` where the mass model has none)."""
     import jax.numpy as jnp
 
     from pkmjax import paper
@@ -41,6 +57,13 @@ def example_robot(name: str):
     from pkmjax.synthesis import design
     from pkmjax.task.tasks import placement
     from pkmjax.task.trajectory import cube_corners
+    if name in SYNTHESISED:
+        from pkmjax.io import synthesis_file as syn
+        path, u = SYNTHESISED[name]
+        path = Path(__file__).resolve().parent.parent / path
+        space = syn.build_problem(path, syn.load_config(path))[0].space
+        space = space.replace(mass_model=mass.with_default_housings(space.mass_model))
+        return space.to_robot(jnp.asarray(u))
     if name != "6-UPS":
         space = paper.design_space(name)
         space = space.replace(mass_model=mass.with_default_housings(space.mass_model))
@@ -55,7 +78,8 @@ def example_robot(name: str):
 
 
 def check(name: str, with_tracking: bool = True) -> dict:
-    """Every check of one robot (:data:`ROBOTS`) as a dict of the largest errors."""
+    """Every check of one robot (:data:`ROBOTS`) as a dict of the largest errors, with the
+    simulation's wall time and the condition number along the path."""
     import mujoco
 
     from pkmjax.io import mjcf as export
@@ -74,8 +98,15 @@ def check(name: str, with_tracking: bool = True) -> dict:
                weld_moment_rel=e_moment)
     if with_tracking:
         try:
+            import jax.numpy as jnp
+
+            from pkmjax.dynamics.unified import condition_number
+            from pkmjax.kinematics.closure import inverse_jacobian
             sim, ref, _ = tracking(robot)
-            row.update(sim.summary(ref), note="")
+            cond = condition_number(inverse_jacobian(export.exported_robot(robot),
+                                                     jnp.asarray(ref.q), jnp.asarray(ref.x)))
+            row.update(sim.summary(ref), condition=float(np.max(cond)), dt=ref.dt,
+                       note="" if sim.within() else "not within the tolerances")
         except ValueError as e:  # no trajectory to track
             row.update(note=str(e))
     return row
@@ -83,7 +114,8 @@ def check(name: str, with_tracking: bool = True) -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
+    p.add_argument("--robots", nargs="+", default=list(ROBOTS),
+                   choices=list(ROBOTS) + [k for k in SYNTHESISED if k not in ROBOTS])
     p.add_argument("--no-tracking", action="store_true")
     p.add_argument("--out", default="results/mujoco_check")
     p.add_argument("--cache-dir", default="")

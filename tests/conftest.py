@@ -1,6 +1,10 @@
 """Shared fixtures: random leg chains, robots, and independent oracles (Pinocchio, energy)."""
 import os
 
+# MuJoCo's offscreen renderer (the simulation's video) without a display; read when mujoco
+# is imported
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import pkmjax
 
 pkmjax.cap_cpu_isa()  # before any computation: XLA reads XLA_FLAGS then (pkmjax.backend.compile)

@@ -100,6 +100,27 @@ def test_sections_of_the_paper_tube_reproduce_the_fitness(section_case):
             np.testing.assert_allclose(float(got), float(want), rtol=1e-10)
 
 
+def test_sections_with_joint_housings_reproduce_the_housed_robot(section_motion):
+    """With joint housings in the mass model, (*) at a tube other than the scenario's gives
+    the energy and moving mass of the robot with those tubes and housings from the
+    full inverse dynamics (the housings belong to the tube-independent share y_0)."""
+    problem, u, (robot, ms, kin) = section_motion
+    mm = M.MassModel()  # the default housings
+    housed = robot.replace(**dict(zip(("link_mass", "link_com", "link_inertia"),
+                                      M.link_inertia(robot, mm))))
+    space = CS.single_class(robot.n_joints)
+    tube = jnp.asarray([[18e-3, 1.2e-3]])
+    model = CS.section_model(housed, ms, kin, space, problem.task.dt, mm)
+    v = CS.section_values(model, space, tube, YIELD, mm)
+    tubed = CS.with_tubes(housed, space, tube, mm)
+    d, _ = D.inverse_dynamics_soa(D.dynamics_model(tubed), ms)
+    np.testing.assert_allclose(float(v.energy), float(D.grid_energy(d.power, problem.task.dt)),
+                               rtol=1e-9)
+    np.testing.assert_allclose(float(v.mass), float(M.total_moving_mass(tubed)), rtol=1e-12)
+    assert float(M.total_moving_mass(tubed)) > float(M.total_moving_mass(
+        CS.with_tubes(robot, space, tube))) + 7.0  # 6 legs x 1.2 kg of housings
+
+
 def _grid_best(model, space, lim, objective, n=121):
     g = jnp.stack(jnp.meshgrid(jnp.linspace(0, 1, n), jnp.linspace(0, 1, n), indexing="ij"),
                   -1).reshape(-1, 1, 2)

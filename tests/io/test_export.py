@@ -1,6 +1,7 @@
 """MJCF export checked in MuJoCo: loop closure and platform pose at pkmjax's IK solutions,
 actuator forces and cut forces from MuJoCo's own mass matrix, bias forces and equality
-constraint Jacobian, forward tracking with pkmjax's forces as feed-forward.  The MuJoCo
+constraint Jacobian, the actuators' reflected inertia, the mass floor (forward simulation:
+test_simulate.py).  The MuJoCo
 side of each check is in experiments/mujoco_check.py (which reports the same numbers)."""
 import numpy as np
 import pytest
@@ -63,22 +64,60 @@ def test_export_rejects_bad_start(case):
         export.to_mjcf(robot, np.full(q[0].shape, np.nan))
 
 
-@pytest.mark.parametrize("name", [pytest.param(r, marks=() if r == "III" else pytest.mark.slow)
-                                  for r in mc.ROBOTS])
-def test_forward_tracking_with_feed_forward(name):
-    """The cube path in MuJoCo's forward simulation: pkmjax's actuator forces as
-    feed-forward plus a PD loop on the actuated joints (``mujoco_check.GAINS``: 2000 N m/rad
-    and 60 N m s/rad, 5e4 N/m and 1500 N s/m; time step 1e-4 s, welds with a time constant
-    of two steps) track the platform pose within 1 mm and 0.1 deg; the same PD loop
-    without the feed-forward does measurably worse.  Bodies pkmjax models massless carry
-    100 g here, in both models (lighter ones make the loops numerically stiff at this time
-    step).  The start configuration is the fitness's corner sweep (legs in one assembly
-    mode).  Robot III in ``make test``, the others in ``make test-slow`` (a minute each)."""
-    (p_ff, r_ff), (p_pd, _) = mj.tracking_errors(mc.example_robot(name))
-    print(f"tracking error with feed-forward {p_ff * 1e3:.3f} mm, {r_ff:.4f} deg; "
-          f"PD only {p_pd * 1e3:.3f} mm")
-    assert p_ff < 1e-3 and r_ff < 0.1
-    assert p_pd > 3 * p_ff
+def test_actuator_inertia_is_mujocos_reduced_mass_matrix(case):
+    """pkmjax's actuator-space inertia (the PD gains' basis) equals G^T M G from MuJoCo's
+    mass matrix, with G (nv, m) the joint velocities of unit actuated velocities solved from
+    MuJoCo's weld Jacobian (an independent route: no pkmjax dynamics)."""
+    import jax.numpy as jnp
+
+    from pkmjax.dynamics.unified import actuator_inertia
+    _, robot, x, q = case
+    M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))
+    D = mujoco.MjData(M)
+    D.qpos[:] = q[0].ravel()
+    mujoco.mj_forward(M, D)
+    J = D.efc_J.reshape(-1, M.nv)[D.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
+    act = np.array([M.jnt_dofadr[M.actuator(i).trnid[0]] for i in range(robot.n_legs)])
+    pas = np.setdiff1d(np.arange(M.nv), act)
+    G = np.zeros((M.nv, len(act)))
+    G[act] = np.eye(len(act))
+    G[pas] = np.linalg.solve(J[:, pas], -J[:, act])
+    Ma = np.asarray(actuator_inertia(export.exported_robot(robot), jnp.asarray(q[0]),
+                                     jnp.asarray(x[0])))
+    want = G.T @ mj.full_mass_matrix(M, D) @ G
+    np.testing.assert_allclose(Ma, want, rtol=1e-8, atol=1e-10 * np.abs(want).max())
+
+
+def test_platform_pose_of_every_leg_is_the_ik_pose(case):
+    """Forward kinematics of any one leg at pkmjax's IK solutions gives the pose they were
+    solved for (the pose :func:`pkmjax.io.mjcf.pd_gains` uses by default)."""
+    import jax.numpy as jnp
+
+    from pkmjax.kinematics.closure import platform_pose
+    _, robot, x, q = case
+    for leg in (0, robot.n_legs - 1):
+        np.testing.assert_allclose(np.asarray(platform_pose(robot, jnp.asarray(q), leg)), x,
+                                   atol=1e-9)
+
+
+def test_light_bodies_get_the_floor_with_a_warning():
+    """A robot without joint housings: the export warns and writes MASS_FLOOR on every body
+    pkmjax models lighter, and exported_robot carries the same masses."""
+    robot = paper.robot_from_vector("III", paper.EXAMPLE_DESIGNS["III"])
+    light = export.light_bodies(robot)
+    assert len(light) == 2 * robot.n_legs + robot.n_legs  # S-joint bodies 4, 5, and body 6
+    x, q = mj.corner_solutions(robot, make_task(0.0).corners[:1])
+    with pytest.warns(UserWarning, match="lighter than"):
+        M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))
+    ids = [mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, b) for b in light]
+    np.testing.assert_allclose(M.body_mass[ids], export.MASS_FLOOR)
+    np.testing.assert_allclose(np.asarray(export.exported_robot(robot).link_mass).min(),
+                               export.MASS_FLOOR)
+    assert M.body_mass[1:].min() >= export.MASS_FLOOR - 1e-15
+    with pytest.raises(ValueError, match="timestep"):
+        export.to_mjcf(robot, q[0], timestep=0.0)
+    with pytest.raises(ValueError, match="gains"):
+        export.to_mjcf(robot, q[0], gains=export.PDGains(-np.ones(6), np.ones(6)))
 
 
 def test_export_cli_writes_mjcf_trajectory_and_rendering(tmp_path):
@@ -100,7 +139,11 @@ def test_export_cli_writes_mjcf_trajectory_and_rendering(tmp_path):
     M = mujoco.MjModel.from_xml_path(str(out))
     rows = list(csv.reader(open(tmp_path / "iii_trajectory.csv")))
     assert rows[0][:7] == ["t", "x", "y", "z", "rx", "ry", "rz"]
-    assert len(rows[0]) == 1 + 6 + M.nq + M.nu
+    m = M.nu // 3  # a feed-forward motor, a position and a velocity servo per leg
+    assert len(rows[0]) == 1 + 6 + M.nq + 2 * m
+    assert [M.actuator(i).name for i in range(M.nu)] == (
+        [f"act{i + 1}" for i in range(m)] + [f"kp{i + 1}" for i in range(m)]
+        + [f"kv{i + 1}" for i in range(m)])
     task = make_task(0.0, ts=0.04)
     assert len(rows) - 1 == task.n_samples
     np.testing.assert_allclose(np.asarray(rows[1][7:7 + M.nq], float), M.key_qpos[0])
@@ -140,12 +183,13 @@ def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
     robot = paper.design_space("III").to_robot(jnp.asarray(u))
     A0, _ = Ms.tube_section(Ms.PUBLISHED, D, t)
     L = np.asarray(Ms.tube_lengths(robot))
+    # the export adds the default joint housings (the paper's mass model has none)
+    housing = Ms.joint_housings(robot, Ms.MassModel())
     for i in range(robot.n_legs):
         for j in range(robot.n_joints):
-            if L[i, j] > 0:
-                b = mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, f"leg{i + 1}_link{j + 1}")
-                np.testing.assert_allclose(M.body_mass[b], Ms.PUBLISHED.density * float(A0)
-                                           * L[i, j], rtol=1e-12)
+            b = mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, f"leg{i + 1}_link{j + 1}")
+            np.testing.assert_allclose(M.body_mass[b], Ms.PUBLISHED.density * float(A0)
+                                       * L[i, j] + housing[i, j], rtol=1e-12)
     caps = M.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
     np.testing.assert_allclose(M.geom_size[caps, 0], D / 2, rtol=1e-12)
     rows = list(csv.reader(open(tmp_path / "nested_trajectory.csv")))
@@ -153,10 +197,14 @@ def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
     q = np.asarray(rows[1 + k][7:7 + nq], float).reshape(robot.n_legs, robot.n_joints)
     task = make_task(0.0, ts=0.04)
     from pkmjax.sections.tubes import single_class, with_tubes
-    tubed = with_tubes(robot, single_class(robot.n_joints), jnp.asarray([[D, t]]))
+    tubed = with_tubes(robot, single_class(robot.n_joints), jnp.asarray([[D, t]]),
+                       Ms.MassModel())  # the paper's tube material with the default housings
     x, xd, xdd = task.x[k], task.xd[k], task.xdd[k]
     qd = K.joint_velocities(tubed, q, x, xd)
     tau = Dy.inverse_dynamics(tubed, q, qd, K.joint_accelerations(tubed, q, x, xd, xdd),
                               x, xd, xdd).tau_a
-    np.testing.assert_allclose(np.asarray(rows[1 + k][7 + nq:], float), np.asarray(tau),
+    m = robot.n_legs
+    np.testing.assert_allclose(np.asarray(rows[1 + k][7 + nq + m:], float), np.asarray(tau),
                                rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(rows[1 + k][7 + nq:7 + nq + m], float),
+                               np.asarray(qd)[np.arange(m), list(robot.actuated)], rtol=1e-9)

@@ -158,7 +158,7 @@ FILE_KEYS = {
         "base_below": ("1.0", lambda p, s, o: p.space.world_pos),
     },
     "robot.mass": {k: (repr(float(v) * 1.5), (lambda k: lambda p, s, o: getattr(
-        p.space.mass_model, k))(k)) for k, v in mass.PUBLISHED._asdict().items()},
+        p.space.mass_model, k))(k)) for k, v in mass.MassModel()._asdict().items()},
     "task": {
         "tilt_deg": ("20", lambda p, s, o: np.asarray(p.task.corners).tolist()),
         "ts": ("0.05", lambda p, s, o: p.task.dt),
@@ -206,6 +206,34 @@ def test_every_robot_key_of_the_synthesis_file_is_covered():
     assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass", "n_legs"}) == sorted(FILE_KEYS["robot"])
     assert sorted(synthesise.TASK_KEYS) == sorted(FILE_KEYS["task"])
     assert sorted(synthesise.OPTIMISER_KEYS) == sorted(FILE_KEYS["optimiser"])
+
+
+def test_a_chain_table_declares_its_joint_kinds_and_housings_follow(tmp_path):
+    """[robot.chain] kinds marks the universal and spherical joints; with housings in
+    [robot.mass] each joint body carries its share (a U's half, an S's third)."""
+    path = tmp_path / "chain.toml"
+    path.write_text(textwrap.dedent("""\
+        [robot]
+        base = "G1"
+        platform = "P1"
+        free = ["a2", "d2", "a4"]
+        [robot.chain]
+        joints = "RRRRRR"
+        alpha = [0.0, 0.0, 1.5707963267948966, 0.0, 1.5707963267948966, 1.5707963267948966]
+        kinds = "RUUSSS"
+        [robot.mass]
+        revolute_joint_mass = 0.5
+        universal_joint_mass = 0.4
+        spherical_joint_mass = 0.9
+        """))
+    problem, _ = synthesise.build_problem(path, synthesise.load_config(path))
+    robot = problem.space.to_robot(np.full(problem.space.n_dims, 0.5))
+    assert robot.kinds == ("RUUSSS",) * 6
+    np.testing.assert_allclose(mass.joint_housings(robot, problem.space.mass_model)[0],
+                               [0.5, 0.2, 0.2, 0.3, 0.3, 0.3])
+    path.write_text(path.read_text().replace('kinds = "RUUSSS"', 'kinds = "RUSSSS"'))
+    with pytest.raises(synthesise.ConfigError, match="universal joint is two"):
+        synthesise.build_problem(path, synthesise.load_config(path))
 
 
 def test_a_file_without_a_chain_is_an_error_and_defaults_are_listed(tmp_path):
