@@ -99,7 +99,7 @@ def report(row: dict) -> str:
              f"MuJoCo's inverse dynamics = pkmjax's to {row['force_agreement']:.1g} (relative)",
              f"  condition number {row['condition']:.4g} (limit {row['cond_limit']:.4g})"]
     if not row["within_tolerances"]:
-        lines.append(f"  NOT within the tolerances (1 mm, 0.2 deg, residual 1e-6): the "
+        lines.append(f"  NOT within the tolerances (1 mm, 0.2 deg, residual 1e-4): the "
                      f"design's condition number is {row['condition']:.4g}, "
                      f"{row['condition'] / row['cond_limit']:.0%} of the limit"
                      + (" (near a singularity)" if row["condition"] > 0.1 * row["cond_limit"]

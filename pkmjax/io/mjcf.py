@@ -197,7 +197,8 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
         names = ", ".join(light[:4]) + (", ..." if len(light) > 4 else "")
         warnings.warn(f"{len(light)} bodies ({names}) are lighter than {MASS_FLOOR} kg in "
                       f"pkmjax's model; the MJCF gives them {MASS_FLOOR} kg (MuJoCo's loops "
-                      "need physical masses), so its dynamics are those of exported_robot(robot); joint housings in the mass model "
+                      "need physical masses), so its dynamics are those of "
+                      "exported_robot(robot); joint housings in the mass model "
                       "(pkmjax.model.mass) avoid the difference", stacklevel=2)
     r = exported_robot(robot)
     if gains is None:

@@ -24,8 +24,10 @@ from pkmjax.math.rotations import euler_xyz
 __all__ = ["Reference", "reference", "Simulation", "simulate", "TOLERANCES"]
 
 # the tracking a simulation of a well-conditioned design meets at a 1 ms step: platform
-# position (m) and rotation (deg) error, weld residual (m, rad)
-TOLERANCES = dict(position_m=1e-3, rotation_deg=0.2, loop_residual=1e-6)
+# position (m) and rotation (deg) error, weld residual (m, rad).  MuJoCo's soft welds drift
+# with the speed, at 1 ms by 1e-5 to 5e-5 along the paper's path, falling with about dt^3
+# (2e-7 at 0.25 ms): the residual's tolerance is a tenth of the position's
+TOLERANCES = dict(position_m=1e-3, rotation_deg=0.2, loop_residual=1e-4)
 
 
 class Reference(NamedTuple):

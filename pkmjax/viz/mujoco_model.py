@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["render_start", "plot_simulation", "render_video"]
+__all__ = ["render_start", "plot_simulation", "render_video", "plot_tracking_vs_condition"]
 
 
 def render_start(xml: Path, png: Path, title: str = ""):
@@ -99,3 +99,24 @@ def render_video(M, qpos, dt: float, gif: Path, fps: int = 25, size=(360, 480)):
     renderer.close()
     frames[0].save(gif, save_all=True, append_images=frames[1:], duration=1000 // fps, loop=0)
     return gif
+
+
+def plot_tracking_vs_condition(rows, png: Path, tolerance_mm: float = 1.0):
+    """The simulated platform position error over the condition number of designs (rows
+    of ``experiments.simulation_study``: robot, condition, position_mm), one colour per
+    robot, the tracking tolerance as a line."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for k, rob in enumerate(sorted({r["robot"] for r in rows})):
+        sel = [r for r in rows if r["robot"] == rob]
+        ax.loglog([float(r["condition"]) for r in sel],
+                  [max(float(r["position_mm"]), 1e-4) for r in sel], "o", color=f"C{k}",
+                  label=rob, alpha=0.8)
+    ax.axhline(tolerance_mm, color="k", ls="--", lw=1, label=f"{tolerance_mm:g} mm")
+    ax.set_xlabel("condition number of J^-1 along the path")
+    ax.set_ylabel("largest platform position error in MuJoCo [mm]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return png

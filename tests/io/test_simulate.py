@@ -19,14 +19,14 @@ from pkmjax.io import mujoco_check as mj  # noqa: E402
 def test_tracking_at_one_millisecond(name):
     """At MuJoCo's step of 1 ms, the export's controller (pkmjax's forces as feed-forward,
     the PD loop of pd_gains) tracks the cube path within 1 mm and 0.2 deg; the loops stay
-    closed to 5e-5 (m, rad: MuJoCo's soft welds drift with the speed, at 1 ms by about
-    1e-5); the PD loop alone does at least five times worse.  Robot III in ``make test``,
+    closed to 1e-4 (m, rad: MuJoCo's soft welds drift with the speed, at 1 ms by 1e-5 to
+    5e-5); the PD loop alone does at least five times worse.  Robot III in ``make test``,
     the others in ``make test-slow``."""
     sim, ref, M = mj.tracking(mc.example_robot(name), dt=1e-3)
     s = sim.summary(ref)
     print(name, s)
     assert s["position_mm"] < 1.0 and s["rotation_deg"] < 0.2
-    assert s["loop_residual"] < 5e-5
+    assert s["loop_residual"] < 1e-4 and sim.within()
     pd_only = SIM.simulate(M, ref, feed_forward=False)
     assert pd_only.position_error.max() > 5 * sim.position_error.max()
 
