@@ -26,7 +26,8 @@ from pathlib import Path
 
 from pkmjax.backend.compile import init_jax
 from pkmjax.io.cli import run_command
-from pkmjax.io.design_export import export_design, load_run
+from pkmjax.io.design_export import export_design
+from pkmjax.paper.run_files import load_run
 from pkmjax.viz.mujoco_model import render_start
 
 

@@ -41,8 +41,9 @@ def simulate_run(run: Path, space_file=None, dt: float = 1e-3, out: Path = Path(
 
     from pkmjax.dynamics import unified as Dy
     from pkmjax.io import mjcf, mujoco_check, simulate
-    from pkmjax.io.design_export import export_design, exported_design, load_run
+    from pkmjax.io.design_export import export_design, exported_design
     from pkmjax.kinematics import closure as K
+    from pkmjax.paper.run_files import load_run
     from pkmjax.viz import mujoco_model
 
     t0 = time.perf_counter()

@@ -53,8 +53,9 @@ def simulate_design(run: Path, dt: float) -> dict:
     from pkmjax.dynamics.unified import condition_number
     from pkmjax.io import mjcf, mujoco_check
     from pkmjax.io import simulate as SIM
-    from pkmjax.io.design_export import exported_design, load_run
+    from pkmjax.io.design_export import exported_design
     from pkmjax.kinematics.closure import inverse_jacobian
+    from pkmjax.paper.run_files import load_run
 
     d = load_run(run, ts=dt)
     robot = mjcf.exported_robot(exported_design(d.space, d.u)[0])
@@ -93,7 +94,8 @@ def main(argv=None) -> int:
         if key in done:
             continue
         t0 = time.perf_counter()
-        run = study / "runs" / f"{r['robot']}_{int(float(r['nominal_tilt_deg']))}_{r['repetition']}.json"
+        tilt = int(float(r["nominal_tilt_deg"]))
+        run = study / "runs" / f"{r['robot']}_{tilt}_{r['repetition']}.json"
         res = simulate_design(run, a.dt)
         row = dict(robot=r["robot"], nominal_tilt_deg=key[1], repetition=r["repetition"],
                    selected=sel, energy_J=r["energy_J"], max_cond=r["max_cond"], **res)

@@ -23,7 +23,9 @@ LAZY_ALLOWED = {
     ("pkmjax.optim.generation", "evosax.algorithms"),  # evosax's algorithms when one is built
     ("pkmjax.viz.robot", "mpl_toolkits.mplot3d.art3d"),  # matplotlib's 3D toolkit
     ("pkmjax.io.mujoco_check", "mujoco"),  # an optional dependency (the mujoco extra)
+    ("pkmjax.io.simulate", "mujoco"),
     ("pkmjax.viz.mujoco_model", "mujoco"),
+    ("pkmjax.viz.mujoco_model", "PIL"),  # Pillow (matplotlib's dependency) writes the GIF
 }
 
 

@@ -1,13 +1,10 @@
 """A synthesised design as MuJoCo files: its MJCF model (:mod:`pkmjax.io.mjcf`) and its
-trajectory with pkmjax's actuator forces as CSV (``experiments.export``); the run files of
-the command lines read back (:func:`load_run`)."""
+trajectory with pkmjax's actuator forces as CSV (``experiments.export``)."""
 from __future__ import annotations
 
 import csv
-import json
 import sys
 from pathlib import Path
-from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -19,60 +16,8 @@ from pkmjax.model import mass as Ms
 from pkmjax.sections.tubes import with_tubes
 from pkmjax.synthesis.ladder import STAGE_NAMES
 from pkmjax.synthesis.problem import Problem
-from pkmjax.synthesis.settings import default_limits
 
-__all__ = ["RunDesign", "load_run", "exported_design", "export_design"]
-
-
-class RunDesign(NamedTuple):
-    """A run file's design: its space, task, design vector u (n,), the tubes a nested
-    cross-section design chose (C, 2) or None, a label, a description and the problem's
-    :class:`~pkmjax.synthesis.types.Limits`."""
-    space: object
-    task: object
-    u: list
-    tubes: list | None
-    label: str
-    what: str
-    limits: object
-
-
-def load_run(run: Path, space_file: Path | None = None, ts: float | None = None) -> RunDesign:
-    """The design of a tilt sweep's run file (``row.robot``, ``row.nominal_tilt_deg``,
-    ``u``; the ``study.json`` beside ``runs/`` gives the scenario and the sample time) or,
-    with ``space_file``, of a synthesis run's (``experiments.synthesise``); the task sampled
-    at ``ts`` (s; default the study's)."""
-    from pkmjax.task.tasks import make_task
-
-    run = Path(run)
-    if not run.exists():
-        raise ValueError(f"{run}: no such run file")
-    rec = json.loads(run.read_text())
-    study = run.parent.parent / "study.json"
-    st = json.loads(study.read_text()) if study.exists() else {}
-    if space_file is not None:
-        from pkmjax.io import synthesis_file as syn
-        problem, _ = syn.build_problem(Path(space_file), syn.load_config(Path(space_file)),
-                                       ts if ts is not None else st.get("ts"))
-        if list(problem.space.variables) != rec.get("variables"):
-            raise ValueError(f"{space_file}: its design space's variables "
-                             f"{list(problem.space.variables)} are not the run's "
-                             f"{rec.get('variables')}")
-        space, task, what = problem.space, problem.task, problem.space.label
-        limits = problem.limits
-    else:
-        if "robot" not in rec.get("row", {}):
-            raise ValueError(f"{run}: not a tilt sweep's run file; for a synthesis run pass "
-                             f"its file with --space")
-        robot, tilt = rec["row"]["robot"], float(rec["row"]["nominal_tilt_deg"])
-        scenario = st.get("scenario", "paper")
-        from pkmjax.paper.sweep import design_space
-        space = design_space(robot, dict(st, scenario=scenario))
-        task = make_task(tilt, scenario, ts=ts if ts is not None else st.get("ts", 0.01))
-        what = f"{space.label}, tilt {tilt:g} deg"
-        limits = default_limits()
-    return RunDesign(space, task, rec["u"], rec.get("tubes_m"), f"{space.label}_{run.stem}",
-                     what, limits)
+__all__ = ["exported_design", "export_design"]
 
 
 def exported_design(space, u, tubes=None):

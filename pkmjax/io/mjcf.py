@@ -9,8 +9,10 @@ The model (:func:`to_mjcf`):
   A_i), i.e. position (a_j, -sin(alpha_j) d_j, cos(alpha_j) d_j) and orientation
   Rx(alpha_j) Rz(theta_j) (plus the joint's offset), with joint ``leg{i}_q{j}`` (hinge or
   slide) along its z axis; so MuJoCo's qpos of every joint equals pkmjax's q;
-- body j's inertia is pkmjax's link j (mass, centre of mass and inertia in frame j); the
-  links' tubes as capsules from the frame origin along the constant offset to frame j + 1;
+- body j's inertia is pkmjax's link j (mass, centre of mass and inertia in frame j), the
+  last bodies of legs 2..m each with a share of the platform's (:func:`exported_robot`);
+  the links' tubes as capsules from the frame origin along the constant offset to frame
+  j + 1;
 - the platform ``platform`` as a child of leg 1's last body (frame n of leg 1 is the coupling
   frame B_1), with the platform's and payload's inertia and a site ``ee`` at the
   end-effector frame E; the other legs are closed by ``weld`` equality constraints between
@@ -106,21 +108,47 @@ def light_bodies(robot: ParallelRobot, mass_floor: float = MASS_FLOOR) -> list[s
     return [f"leg{i + 1}_link{j + 1}" for i, j in np.argwhere(m < mass_floor)]
 
 
+def _combine(m1, c1, I1, m2, c2, I2):
+    """Two rigid parts as one body: mass, centre of mass, inertia about it (one frame)."""
+    m = m1 + m2
+    c = (m1 * c1 + m2 * c2) / m
+
+    def shift(mk, d):
+        return mk * (d @ d * np.eye(3) - np.outer(d, d))
+
+    return m, c, I1 + shift(m1, c1 - c) + I2 + shift(m2, c2 - c)
+
+
 def exported_robot(robot: ParallelRobot, mass_floor: float = MASS_FLOOR,
                    inertia_floor: float = INERTIA_FLOOR) -> ParallelRobot:
-    """The robot with the inertia the MJCF carries: a link lighter than ``mass_floor`` (kg)
-    gets that mass, its centre of mass at the joint frame's origin and the inertia
-    ``inertia_floor`` (kg m^2) about every axis; the others are pkmjax's."""
-    m = np.asarray(robot.link_mass, float)
-    small = m < mass_floor
-    if not small.any():
-        return robot
-    mass = np.where(small, mass_floor, m)
-    inertia = np.where(small[..., None, None], np.eye(3) * inertia_floor,
-                       np.asarray(robot.link_inertia, float))
-    com = np.where(small[..., None], 0.0, np.asarray(robot.link_com, float))
-    return robot.replace(link_mass=jnp.asarray(mass), link_inertia=jnp.asarray(inertia),
-                         link_com=jnp.asarray(com))
+    """The robot with the inertia the MJCF carries, the same rigid mechanism as pkmjax's:
+
+    - a link lighter than ``mass_floor`` (kg) gets that mass, its centre of mass at the joint
+      frame's origin and the inertia ``inertia_floor`` (kg m^2) about every axis;
+    - the platform's inertia (with the payload) is shared equally by the platform and the
+      last bodies of legs 2..m, which the welds hold rigidly to it: pkmjax's actuator forces
+      are unchanged, the welds' multipliers are this robot's cut wrenches, and no weld pulls
+      on a body lighter than a share of the platform (a light body there makes the weld's
+      rotation rows compliant: MuJoCo scales a constraint's softness with the inverse
+      inertia of its bodies)."""
+    lm = np.array(robot.link_mass, float)
+    lc = np.array(robot.link_com, float)
+    li = np.array(robot.link_inertia, float)
+    small = lm < mass_floor
+    lm = np.where(small, mass_floor, lm)
+    li = np.where(small[..., None, None], np.eye(3) * inertia_floor, li)
+    lc = np.where(small[..., None], 0.0, lc)
+    m = robot.n_legs
+    share = float(robot.plf_mass) / m
+    c_P, I_P = np.asarray(robot.plf_com, float), np.asarray(robot.plf_inertia, float) / m
+    plf_pos, plf_rot = np.asarray(robot.plf_pos, float), np.asarray(robot.plf_rot, float)
+    for i in range(1, m):
+        R = plf_rot[i]  # B_i in P
+        lm[i, -1], lc[i, -1], li[i, -1] = _combine(
+            lm[i, -1], lc[i, -1], li[i, -1], share, R.T @ (c_P - plf_pos[i]), R.T @ I_P @ R)
+    return robot.replace(link_mass=jnp.asarray(lm), link_inertia=jnp.asarray(li),
+                         link_com=jnp.asarray(lc), plf_mass=jnp.asarray(share),
+                         plf_inertia=jnp.asarray(I_P))
 
 
 class PDGains(NamedTuple):

@@ -56,6 +56,26 @@ def test_inverse_dynamics_from_mujoco_quantities(case):
     assert e_tau < 1e-8 and e_force < 1e-8 and e_moment < 1e-8
 
 
+def test_platform_shares_on_the_welded_bodies_leave_the_forces_unchanged(case):
+    """The export's robot shares the platform's inertia with the bodies the welds hold
+    rigidly to it: the same rigid mechanism, so pkmjax's actuator forces are those of the
+    robot as synthesised (random twists and accelerations at the corners)."""
+    from pkmjax.dynamics import unified as Dy
+    from pkmjax.kinematics import closure as K
+    _, robot, x, q = case
+    assert not export.light_bodies(robot)  # housed: no floor applies
+    shared = export.exported_robot(robot)
+    rng = np.random.default_rng(1)
+    xd = rng.normal(size=x.shape) * 0.3
+    xdd = rng.normal(size=x.shape) * 2.0
+    qd = K.joint_velocities(robot, q, x, xd)
+    qdd = K.joint_accelerations(robot, q, x, xd, xdd)
+    want = np.asarray(Dy.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd).tau_a)
+    got = np.asarray(Dy.inverse_dynamics(shared, q, qd, qdd, x, xd, xdd).tau_a)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+    assert float(shared.plf_mass) == pytest.approx(float(robot.plf_mass) / robot.n_legs)
+
+
 def test_export_rejects_bad_start(case):
     _, robot, _, q = case
     with pytest.raises(ValueError, match="shape"):
@@ -185,11 +205,16 @@ def test_export_cli_carries_a_nested_runs_tubes(tmp_path):
     L = np.asarray(Ms.tube_lengths(robot))
     # the export adds the default joint housings (the paper's mass model has none)
     housing = Ms.joint_housings(robot, Ms.MassModel())
+    # the last bodies of legs 2..m carry a share of the platform (as the platform body does)
+    share = float(robot.plf_mass) / robot.n_legs
+    assert M.body_mass[mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, "platform")] == \
+        pytest.approx(share, rel=1e-12)
     for i in range(robot.n_legs):
         for j in range(robot.n_joints):
             b = mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, f"leg{i + 1}_link{j + 1}")
+            extra = share if (i > 0 and j == robot.n_joints - 1) else 0.0
             np.testing.assert_allclose(M.body_mass[b], Ms.PUBLISHED.density * float(A0)
-                                       * L[i, j] + housing[i, j], rtol=1e-12)
+                                       * L[i, j] + housing[i, j] + extra, rtol=1e-12)
     caps = M.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
     np.testing.assert_allclose(M.geom_size[caps, 0], D / 2, rtol=1e-12)
     rows = list(csv.reader(open(tmp_path / "nested_trajectory.csv")))
