@@ -77,7 +77,7 @@ def example_robot(name: str):
 
 
 
-def check(name: str, with_tracking: bool = True) -> dict:
+def check(name: str, with_tracking: bool = True, dt: float = 1e-3) -> dict:
     """Every check of one robot (:data:`ROBOTS`) as a dict of the largest errors, with the
     simulation's wall time and the condition number along the path."""
     import mujoco
@@ -102,7 +102,7 @@ def check(name: str, with_tracking: bool = True) -> dict:
 
             from pkmjax.dynamics.unified import condition_number
             from pkmjax.kinematics.closure import inverse_jacobian
-            sim, ref, _ = tracking(robot)
+            sim, ref, _ = tracking(robot, dt=dt)
             cond = condition_number(inverse_jacobian(export.exported_robot(robot),
                                                      jnp.asarray(ref.q), jnp.asarray(ref.x)))
             row.update(sim.summary(ref), condition=float(np.max(cond)), dt=ref.dt,
@@ -117,22 +117,24 @@ def main(argv=None) -> int:
     p.add_argument("--robots", nargs="+", default=list(ROBOTS),
                    choices=list(ROBOTS) + [k for k in SYNTHESISED if k not in ROBOTS])
     p.add_argument("--no-tracking", action="store_true")
+    p.add_argument("--dt", type=float, default=1e-3, help="MuJoCo's step of the tracking (s)")
     p.add_argument("--out", default="results/mujoco_check")
     p.add_argument("--cache-dir", default="")
     a = p.parse_args(argv)
     init_jax(a.cache_dir)
     rows = []
     for name in a.robots:
-        rows.append(check(name, not a.no_tracking))
+        rows.append(check(name, not a.no_tracking, a.dt))
         print(", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
                         for k, v in rows[-1].items()), flush=True)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "mujoco_check.csv", "w", newline="") as f:
+    name = "mujoco_check.csv" if a.dt == 1e-3 else f"mujoco_check_dt{a.dt:g}.csv"
+    with open(out / name, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    print(f"wrote {out / 'mujoco_check.csv'}")
+    print(f"wrote {out / name}")
     return 0
 
 

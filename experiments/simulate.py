@@ -6,7 +6,8 @@
         --space examples/6-RUS.toml --video
 
 Exports the design as ``experiments.export`` does (MJCF with feed-forward motors and a PD
-loop, :mod:`pkmjax.io.mjcf`; trajectory CSV), then steps MuJoCo at ``--dt`` from the
+loop, :mod:`pkmjax.io.mjcf`; trajectory CSV), then steps MuJoCo at ``--dt`` (default the
+export's 0.25 ms; at 1 ms the tracking holds, the loops drift to about 1e-5) from the
 model's keyframe along the trajectory resampled at that step (pkmjax's trajectory IK and
 inverse dynamics: the feed-forward of every step, :mod:`pkmjax.io.simulate`).  Reports the
 largest platform position and orientation error, the loops' largest residual, how much the
@@ -33,7 +34,8 @@ from pkmjax.backend.compile import init_jax
 from pkmjax.io.cli import run_command
 
 
-def simulate_run(run: Path, space_file=None, dt: float = 1e-3, out: Path = Path("results/simulate"),
+def simulate_run(run: Path, space_file=None, dt: float = 2.5e-4,
+                 out: Path = Path("results/simulate"),
                  video: bool = False, bandwidth_hz: float | None = None) -> dict:
     """Export, simulate and report one run file; returns the summary (also written)."""
     import jax.numpy as jnp
@@ -68,6 +70,7 @@ def simulate_run(run: Path, space_file=None, dt: float = 1e-3, out: Path = Path(
     row["condition"] = float(cond.max())
     row["cond_limit"] = float(d.limits.cond_limit)
     row["within_tolerances"] = bool(sim.within())
+    row["residual_tolerance"] = simulate.tolerances(dt)["loop_residual"]
     row["total_s"] = time.perf_counter() - t0
     base = out / f"{d.label}_simulation"
     with open(base.with_suffix(".csv"), "w", newline="") as f:
@@ -100,7 +103,8 @@ def report(row: dict) -> str:
              f"MuJoCo's inverse dynamics = pkmjax's to {row['force_agreement']:.1g} (relative)",
              f"  condition number {row['condition']:.4g} (limit {row['cond_limit']:.4g})"]
     if not row["within_tolerances"]:
-        lines.append(f"  NOT within the tolerances (1 mm, 0.2 deg, residual 1e-4): the "
+        lines.append(f"  NOT within the tolerances (1 mm, 0.2 deg, residual "
+                     f"{row.get('residual_tolerance', 1e-6):.0e}): the "
                      f"design's condition number is {row['condition']:.4g}, "
                      f"{row['condition'] / row['cond_limit']:.0%} of the limit"
                      + (" (near a singularity)" if row["condition"] > 0.1 * row["cond_limit"]
@@ -115,13 +119,17 @@ def main(argv=None) -> int:
     p.add_argument("run", help="a run file (runs/*.json) of a tilt sweep or a synthesis")
     p.add_argument("--space", default=None, metavar="FILE",
                    help="the synthesis file (TOML/JSON) of a synthesis run file")
-    p.add_argument("--dt", type=float, default=1e-3, help="MuJoCo's time step in s")
+    p.add_argument("--dt", type=float, default=None,
+                   help="MuJoCo's time step in s (default pkmjax.io.mjcf.TIMESTEP, 0.25 ms)")
     p.add_argument("--bandwidth", type=float, default=None,
                    help="the PD loop's bandwidth in Hz (default pkmjax.io.mjcf.BANDWIDTH_HZ)")
     p.add_argument("--out", default="results/simulate")
     p.add_argument("--video", action="store_true", help="also render a GIF (MuJoCo, EGL)")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"))
     a = p.parse_args(argv)
+    if a.dt is None:
+        from pkmjax.io.mjcf import TIMESTEP
+        a.dt = TIMESTEP
     if not a.dt > 0:
         raise ValueError(f"--dt must be positive, got {a.dt}")
     if a.video:

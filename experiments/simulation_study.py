@@ -30,10 +30,11 @@ FIELDS = ["robot", "nominal_tilt_deg", "repetition", "selected", "energy_J", "ma
           "within_tolerances", "dt", "wall_s", "note"]
 
 
-def select(study: Path) -> list[tuple[str, dict]]:
+def select(study: Path, tilts=None) -> list[tuple[str, dict]]:
     """(selection, results row) of the best and the worst-conditioned valid run of every
-    robot and tilt."""
-    rows = [r for r in csv.DictReader(open(study / "results.csv")) if r["valid"] == "True"]
+    robot and tilt (of ``tilts``, deg, default all)."""
+    rows = [r for r in csv.DictReader(open(study / "results.csv")) if r["valid"] == "True"
+            and (tilts is None or float(r["nominal_tilt_deg"]) in tilts)]
     out = []
     for key in sorted({(r["robot"], float(r["nominal_tilt_deg"])) for r in rows}):
         cell = [r for r in rows if (r["robot"], float(r["nominal_tilt_deg"])) == key]
@@ -80,6 +81,7 @@ def main(argv=None) -> int:
     p.add_argument("study", help="a merged tilt sweep (results.csv, runs/, study.json)")
     p.add_argument("--out", default="results/simulation_study")
     p.add_argument("--dt", type=float, default=1e-3)
+    p.add_argument("--tilts", type=float, nargs="+", default=None, help="default: all")
     p.add_argument("--cache-dir", default=os.environ.get("PKMJAX_CACHE", "~/.cache/pkmjax/jax"))
     a = p.parse_args(argv)
     init_jax(a.cache_dir)
@@ -88,7 +90,7 @@ def main(argv=None) -> int:
     path = out / "simulation.csv"
     done = ({(r["robot"], r["nominal_tilt_deg"], r["repetition"])
              for r in csv.DictReader(open(path))} if path.exists() else set())
-    todo = select(study)
+    todo = select(study, a.tilts)
     for k, (sel, r) in enumerate(todo):
         key = (r["robot"], str(float(r["nominal_tilt_deg"])), r["repetition"])
         if key in done:

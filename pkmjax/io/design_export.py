@@ -43,7 +43,8 @@ def exported_design(space, u, tubes=None):
     return robot, note
 
 
-def export_design(space, task, u, out: Path, name: str, tubes=None, timestep: float = 1e-3,
+def export_design(space, task, u, out: Path, name: str, tubes=None,
+                  timestep: float = export.TIMESTEP,
                   bandwidth_hz: float | None = None):
     """MJCF and trajectory CSV of design u (n,) of ``space`` on ``task``; returns
     (xml path, csv path).  ``tubes`` (C, 2) [m]: the link tubes a nested cross-section

@@ -27,8 +27,9 @@ The model (:func:`to_mjcf`):
 
 Solver settings that keep the loops closed: the implicit-in-velocity integrator
 (``implicitfast``, so the velocity servos are integrated implicitly), Newton's method to a
-tolerance of 1e-12, welds as stiff as MuJoCo allows (time constant two steps, impedance
-0.9999).
+tolerance of 1e-12, stiff welds (time constant two steps, the least MuJoCo allows; damping
+ratio 0.7, stiffer than critical damping yet stable at the step: 0.5, the step's deadbeat
+limit, diverges for robot IV; impedance 0.9999).
 
 Masses: MuJoCo's welds need every moving body to carry a physical mass; with bodies of
 1e-9 kg the mass matrix's condition number reaches 1e13 and the welds' rotation rows turn
@@ -53,7 +54,7 @@ from pkmjax.dynamics.unified import actuator_inertia
 from pkmjax.kinematics.closure import platform_pose
 from pkmjax.model.robot import ParallelRobot
 
-__all__ = ["MASS_FLOOR", "INERTIA_FLOOR", "BANDWIDTH_HZ", "PDGains", "pd_gains",
+__all__ = ["MASS_FLOOR", "INERTIA_FLOOR", "TIMESTEP", "BANDWIDTH_HZ", "PDGains", "pd_gains",
            "exported_robot", "light_bodies", "to_mjcf", "write_mjcf", "joint_names",
            "actuator_names"]
 
@@ -62,8 +63,12 @@ __all__ = ["MASS_FLOOR", "INERTIA_FLOOR", "BANDWIDTH_HZ", "PDGains", "pd_gains",
 # of 1 ms
 MASS_FLOOR = 0.05
 INERTIA_FLOOR = 0.4 * MASS_FLOOR * 0.025**2
+# MuJoCo's time step (s): its soft welds drift with the speed, by about dt^3 (along the
+# paper's cube path 2e-7 at 0.25 ms, 1e-5 to 5e-5 at 1 ms, where the tracking is still
+# within 0.5 mm); at this step the loops stay closed to 1e-6
+TIMESTEP = 2.5e-4
 # the PD loop's bandwidth (Hz): far below the welds' (1 / (2 dt) = 500 Hz at 1 ms), and the
-# feed-forward carries the motion
+# feed-forward carries the motion (20 Hz destabilises robot III at 1 ms)
 BANDWIDTH_HZ = 10.0
 
 
@@ -196,7 +201,7 @@ def _inertial(mass, com, inertia):
 
 
 def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
-            tube_radius: float | None = 0.01335, timestep: float = 1e-3,
+            tube_radius: float | None = 0.01335, timestep: float = TIMESTEP,
             gains: PDGains | None = None) -> str:
     """MJCF (a string) of ``robot`` (unbatched) with the start configuration ``q_start``
     (m, n) as keyframe ``start``; see the module docstring for the model.
@@ -310,7 +315,7 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
             welds.append(f'    <weld name="close{i + 1}" body1="leg{i + 1}_link{n}" '
                          f'body2="platform" anchor="{_f(plf_pos[i])}" '
                          f'relpose="0 0 0 '
-                         f'{_f(_quat(Rp))}" solref="{2 * timestep:.17g} 0.5" '
+                         f'{_f(_quat(Rp))}" solref="{2 * timestep:.17g} 0.7" '
                          'solimp="0.9999 0.9999 0.001 0.5 2"/>')
         for k in range(depth - 1, -1, -1):
             out.append("  " * (3 + k) + "</body>")

@@ -18,16 +18,25 @@ import jax.numpy as jnp
 import numpy as np
 
 from pkmjax.dynamics import unified as Dy
+from pkmjax.io.mjcf import TIMESTEP
 from pkmjax.kinematics.ik_trajectory import trajectory_ik
 from pkmjax.math.rotations import euler_xyz
 
-__all__ = ["Reference", "reference", "Simulation", "simulate", "TOLERANCES"]
+__all__ = ["Reference", "reference", "Simulation", "simulate", "TOLERANCES", "tolerances"]
 
-# the tracking a simulation of a well-conditioned design meets at a 1 ms step: platform
-# position (m) and rotation (deg) error, weld residual (m, rad).  MuJoCo's soft welds drift
-# with the speed, at 1 ms by 1e-5 to 5e-5 along the paper's path, falling with about dt^3
-# (2e-7 at 0.25 ms): the residual's tolerance is a tenth of the position's
-TOLERANCES = dict(position_m=1e-3, rotation_deg=0.2, loop_residual=1e-4)
+# the tracking a simulation of a well-conditioned design meets at the export's step (and,
+# but for the residual, at 1 ms): platform position (m) and rotation (deg) error, weld
+# residual (m, rad; pkmjax.io.mjcf.TIMESTEP)
+TOLERANCES = dict(position_m=1e-3, rotation_deg=0.2, loop_residual=1e-6)
+# at longer steps the welds' residual may reach a tenth of the position tolerance
+LONG_STEP_RESIDUAL = 1e-4
+
+
+def tolerances(dt: float) -> dict:
+    """:data:`TOLERANCES` at MuJoCo's step ``dt`` (s): the residual's is
+    :data:`LONG_STEP_RESIDUAL` for steps longer than the export's."""
+    return dict(TOLERANCES, loop_residual=TOLERANCES["loop_residual"] if dt <= TIMESTEP
+                * (1 + 1e-9) else LONG_STEP_RESIDUAL)
 
 
 class Reference(NamedTuple):
@@ -82,10 +91,13 @@ class Simulation(NamedTuple):
                     force_deviation=float((np.abs(self.tau - ref.tau) / scale).max()),
                     wall_s=self.wall_s)
 
-    def within(self, tolerances: dict = TOLERANCES) -> bool:
-        return (self.position_error.max() <= tolerances["position_m"]
-                and self.rotation_error.max() <= tolerances["rotation_deg"]
-                and self.loop_residual.max() <= tolerances["loop_residual"])
+    def within(self, limits: dict | None = None) -> bool:
+        """Whether the largest errors are within ``limits`` (default :func:`tolerances`
+        at the simulation's step)."""
+        lim = tolerances(float(self.t[1] - self.t[0])) if limits is None else limits
+        return bool(self.position_error.max() <= lim["position_m"]
+                    and self.rotation_error.max() <= lim["rotation_deg"]
+                    and self.loop_residual.max() <= lim["loop_residual"])
 
 
 def _actuated_dofs(M):

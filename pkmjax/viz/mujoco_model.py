@@ -30,7 +30,8 @@ def render_start(xml: Path, png: Path, title: str = ""):
             ax.plot(*seg.T, "-", color="C0", lw=3, solid_capstyle="round")
     pts = D.xpos[1:]
     ax.plot(*pts.T, "o", color="k", ms=2)
-    sites = np.asarray([D.site(f"B{k + 1}").xpos for k in range(M.nu)])
+    sites = np.asarray([D.site(k).xpos for k in range(M.nsite)
+                        if M.site(k).name.startswith("B")])
     ring = np.vstack([sites, sites[:1]])
     ax.plot(*ring.T, "-", color="C1", lw=1.5)
     ax.plot(*D.site("ee").xpos, "*", color="C3", ms=10)

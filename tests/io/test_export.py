@@ -30,7 +30,7 @@ def test_exported_model_loads_and_closes_at_pkmjax_ik(case):
     M = mujoco.MjModel.from_xml_string(xml)
     D = mujoco.MjData(M)
     m, n = robot.n_legs, robot.n_joints
-    assert (M.nq, M.nv, M.nu, M.neq) == (m * n, m * n, m, m - 1)
+    assert (M.nq, M.nv, M.nu, M.neq) == (m * n, m * n, 3 * m, m - 1)
     assert [M.joint(k).name for k in range(M.njnt)] == export.joint_names(robot)
     mujoco.mj_resetDataKeyframe(M, D, 0)
     np.testing.assert_allclose(D.qpos, q[0].ravel(), atol=0)
@@ -129,11 +129,16 @@ def test_light_bodies_get_the_floor_with_a_warning():
     x, q = mj.corner_solutions(robot, make_task(0.0).corners[:1])
     with pytest.warns(UserWarning, match="lighter than"):
         M = mujoco.MjModel.from_xml_string(export.to_mjcf(robot, q[0]))
-    ids = [mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, b) for b in light]
+    # the last bodies of legs 2..m also carry a share of the platform
+    n = robot.n_joints
+    inner = [b for b in light if not (b.endswith(f"_link{n}") and not b.startswith("leg1_"))]
+    ids = [mujoco.mj_name2id(M, mujoco.mjtObj.mjOBJ_BODY, b) for b in inner]
+    assert len(ids) == 2 * robot.n_legs + 1
     np.testing.assert_allclose(M.body_mass[ids], export.MASS_FLOOR)
     np.testing.assert_allclose(np.asarray(export.exported_robot(robot).link_mass).min(),
                                export.MASS_FLOOR)
-    assert M.body_mass[1:].min() >= export.MASS_FLOOR - 1e-15
+    moving = [b for b in range(M.nbody) if M.body(b).name.startswith(("leg", "platform"))]
+    assert M.body_mass[moving].min() >= export.MASS_FLOOR - 1e-15
     with pytest.raises(ValueError, match="timestep"):
         export.to_mjcf(robot, q[0], timestep=0.0)
     with pytest.raises(ValueError, match="gains"):

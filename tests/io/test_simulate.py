@@ -33,12 +33,14 @@ def test_tracking_at_one_millisecond(name):
 
 @pytest.mark.slow
 def test_loop_residual_below_1e_6_at_a_quarter_millisecond():
-    """The welds' residual falls with the step (about dt^3): at 0.25 ms below 1e-6 along
-    the whole path, tracking within 0.1 mm."""
-    sim, ref, _ = mj.tracking(mc.example_robot("III"), dt=2.5e-4)
+    """At the export's step (0.25 ms) the welds' residual stays below 1e-6 along the whole
+    path (it falls with about dt^3), tracking within 0.1 mm."""
+    from pkmjax.io.mjcf import TIMESTEP
+    assert TIMESTEP == 2.5e-4
+    sim, ref, _ = mj.tracking(mc.example_robot("III"), dt=TIMESTEP)
     s = sim.summary(ref)
     print(s)
-    assert s["loop_residual"] < 1e-6 and s["position_mm"] < 0.1
+    assert s["loop_residual"] < 1e-6 and s["position_mm"] < 0.1 and sim.within()
 
 
 @pytest.mark.slow
@@ -66,7 +68,8 @@ def test_near_singular_design_is_reported():
 
 def test_simulate_cli_writes_report_csv_plot_and_video(tmp_path, capsys):
     """The command line on a tilt sweep's run file (robot III's example design, the study
-    sampled at 40 ms): the simulation at 1 ms meets the tracking tolerances; the JSON holds
+    sampled at 40 ms): the simulation at the export's step (0.25 ms) tracks within 1 mm and
+    0.2 deg with the loops closed to 1e-6; the JSON holds
     the numbers the CSV gives; MuJoCo's inverse dynamics equal pkmjax's along the path;
     the plot, and the GIF where MuJoCo's offscreen renderer has an OpenGL context."""
     import csv
@@ -84,7 +87,8 @@ def test_simulate_cli_writes_report_csv_plot_and_video(tmp_path, capsys):
     assert "platform error" in printed and "condition number" in printed
     row = json.loads((out / "6-RRRS_III_0_0_simulation.json").read_text())
     assert row["position_mm"] < 1.0 and row["rotation_deg"] < 0.2
-    assert row["force_agreement"] < 1e-6 and row["samples"] > 10_000
+    assert row["loop_residual"] < 1e-6 and row["within_tolerances"]
+    assert row["force_agreement"] < 1e-6 and row["samples"] > 40_000
     rows = list(csv.reader(open(out / "6-RRRS_III_0_0_simulation.csv")))
     assert len(rows) - 1 == row["samples"]
     np.testing.assert_allclose(max(float(r[1]) for r in rows[1:]) * 1e3, row["position_mm"],
