@@ -105,13 +105,19 @@ def render_video(M, qpos, dt: float, gif: Path, fps: int = 25, size=(360, 480)):
 def plot_tracking_vs_condition(rows, png: Path, tolerance_mm: float = 1.0):
     """The simulated platform position error over the condition number of designs (rows
     of ``experiments.simulation_study``: robot, condition, position_mm), one colour per
-    robot, the tracking tolerance as a line."""
+    robot, the tracking tolerance as a line; a simulation that diverged as a cross at the
+    top."""
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    top = 1e4
     for k, rob in enumerate(sorted({r["robot"] for r in rows})):
         sel = [r for r in rows if r["robot"] == rob]
-        ax.loglog([float(r["condition"]) for r in sel],
-                  [max(float(r["position_mm"]), 1e-4) for r in sel], "o", color=f"C{k}",
-                  label=rob, alpha=0.8)
+        cond = np.array([float(r["condition"]) for r in sel])
+        err = np.array([float(r["position_mm"]) for r in sel])
+        ok = np.isfinite(err)
+        ax.loglog(cond[ok], np.maximum(err[ok], 1e-4), "o", color=f"C{k}", label=rob,
+                  alpha=0.8)
+        ax.loglog(cond[~ok], np.full((~ok).sum(), top), "x", color=f"C{k}", ms=9, mew=2)
+    ax.text(0.02, 0.97, "x: diverged", transform=ax.transAxes, va="top", fontsize=8)
     ax.axhline(tolerance_mm, color="k", ls="--", lw=1, label=f"{tolerance_mm:g} mm")
     ax.set_xlabel("condition number of J^-1 along the path")
     ax.set_ylabel("largest platform position error in MuJoCo [mm]")
