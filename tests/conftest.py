@@ -219,3 +219,18 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+def paper_run_file(tmp_path, robot="III", ts=0.04, **study):
+    """A tilt sweep's run file of a paper robot's example design at tilt 0 (``runs/`` with
+    the ``study.json`` beside it: scenario "paper", sample time ``ts``, ``study`` entries)."""
+    import json
+
+    from pkmjax import paper
+    root = tmp_path / "study"
+    (root / "runs").mkdir(parents=True)
+    (root / "study.json").write_text(json.dumps(dict(scenario="paper", ts=ts, **study)))
+    run = root / "runs" / f"{robot}_0_0.json"
+    run.write_text(json.dumps(dict(row=dict(robot=robot, nominal_tilt_deg=0.0),
+                                   u=list(paper.EXAMPLE_DESIGNS[robot]))))
+    return run

@@ -5,6 +5,7 @@ test_simulate.py).  The MuJoCo
 side of each check is in experiments/mujoco_check.py (which reports the same numbers)."""
 import numpy as np
 import pytest
+from conftest import paper_run_file
 
 from pkmjax import paper
 from pkmjax.io import mjcf as export
@@ -153,12 +154,8 @@ def test_export_cli_writes_mjcf_trajectory_and_rendering(tmp_path):
     import json
 
     from experiments import export as ex
-    study = tmp_path / "study"
-    (study / "runs").mkdir(parents=True)
-    (study / "study.json").write_text(json.dumps(dict(scenario="paper", ts=0.04)))
-    run = study / "runs" / "III_0_0.json"
-    run.write_text(json.dumps(dict(row=dict(robot="III", nominal_tilt_deg=0.0),
-                                   u=list(paper.EXAMPLE_DESIGNS["III"]))))
+    run = paper_run_file(tmp_path)
+    study = run.parent.parent
     out = tmp_path / "iii.xml"
     assert ex.main([str(run), "--out", str(out), "--render", "--cache-dir", ""]) == 0
     M = mujoco.MjModel.from_xml_path(str(out))

@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 import pytest
+from conftest import paper_run_file
 
-from pkmjax import paper
 from pkmjax.io import simulate as SIM
 
 mujoco = pytest.importorskip("mujoco")
@@ -75,12 +75,7 @@ def test_simulate_cli_writes_report_csv_plot_and_video(tmp_path, capsys):
     import csv
 
     from experiments import simulate as ex
-    study = tmp_path / "study"
-    (study / "runs").mkdir(parents=True)
-    (study / "study.json").write_text(json.dumps(dict(scenario="paper", ts=0.04)))
-    run = study / "runs" / "III_0_0.json"
-    run.write_text(json.dumps(dict(row=dict(robot="III", nominal_tilt_deg=0.0),
-                                   u=list(paper.EXAMPLE_DESIGNS["III"]))))
+    run = paper_run_file(tmp_path)
     out = tmp_path / "sim"
     assert ex.main([str(run), "--out", str(out), "--video", "--cache-dir", ""]) == 0
     printed = capsys.readouterr().out
