@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -119,13 +120,18 @@ def tube_inertia(robot: ParallelRobot, mm: MassModel = PUBLISHED, diameter=None,
     return mass, off / 2, inertia
 
 
-def joint_housings(robot: ParallelRobot, mm: MassModel) -> np.ndarray:
+def joint_housings(robot: ParallelRobot, mm: MassModel):
     """(m, n) housing mass on each joint body (kg), from the static joint kinds
     (:attr:`ParallelRobot.kinds`): a revolute joint's whole, half a universal joint's, a
-    third of a spherical joint's, a prismatic carriage's whole."""
+    third of a spherical joint's, a prismatic carriage's whole.  A numpy array for a mass
+    model of numbers, a jax array where its values are traced (a mass model passed to
+    ``jit`` as an argument)."""
     share = {"R": mm.revolute_joint_mass, "U": mm.universal_joint_mass / 2,
              "S": mm.spherical_joint_mass / 3, "P": mm.prismatic_joint_mass}
-    return np.array([[share[k] for k in leg] for leg in robot.kinds], dtype=float)
+    rows = [[share[k] for k in leg] for leg in robot.kinds]
+    if any(isinstance(v, jax.core.Tracer) for v in share.values()):
+        return jnp.stack([jnp.stack([jnp.asarray(v) for v in row]) for row in rows])
+    return np.array(rows, dtype=float)
 
 
 def _shift(mass, d):
@@ -141,10 +147,10 @@ def link_inertia(robot: ParallelRobot, mm: MassModel = PUBLISHED, diameter=None,
     origins): mass (..., m, n), centre of mass (..., m, n, 3) in the joint frame, inertia
     about the centre of mass (..., m, n, 3, 3)."""
     lm, lc, li = tube_inertia(robot, mm, diameter, wall)
-    hm_np = joint_housings(robot, mm)
-    if not hm_np.any():
-        return lm, lc, li
-    hm = jnp.asarray(hm_np, lm.dtype)
+    housing = joint_housings(robot, mm)
+    if isinstance(housing, np.ndarray) and not housing.any():
+        return lm, lc, li  # the paper's models: the tubes' operations only
+    hm = jnp.asarray(housing, lm.dtype)
     total = lm + hm
     # the housing sits at the frame origin, so the centre of mass moves towards it
     com = lc * jnp.where(total > 0, lm / jnp.where(total > 0, total, 1), 0)[..., None]

@@ -149,10 +149,10 @@ def section_model(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFa
     links, plf = RG.robot_parameters(robot)
     housing = M.joint_housings(robot, mm)
     # the housings (spheres at the joint frames' origins) do not depend on the tubes
+    housing = jnp.asarray(housing, plf.dtype)
     h_links = RG.origin_parameters(
-        jnp.asarray(housing, plf.dtype), jnp.zeros(links.shape[:-1] + (3,), plf.dtype),
-        jnp.asarray(0.4 * housing * mm.joint_radius**2, plf.dtype)[..., None, None]
-        * jnp.eye(3, dtype=plf.dtype))
+        housing, jnp.zeros(links.shape[:-1] + (3,), plf.dtype),
+        (0.4 * housing * mm.joint_radius**2)[..., None, None] * jnp.eye(3, dtype=plf.dtype))
     offset = RG.linear_dynamics(robot, motion, kin, h_links, plf)
     dirs = tube_directions(robot, space, mm)
     cols = RG.dynamics_columns(robot, motion, kin, dirs, jnp.zeros(dirs.shape[:1] + plf.shape,
