@@ -4,7 +4,11 @@
     python -m experiments.pareto --space examples/6-UPS.toml --objectives energy actuator_force
     python -m experiments.pareto --robots III --particles 40 --generations 5 --ts 0.04 --out /tmp/p
 
-Each (robot, tilt) is one run of :meth:`pkmjax.synthesis.problem.Problem.run_pareto`: the selected
+Each (robot, tilt) is one run of :meth:`pkmjax.synthesis.problem.Problem.run_pareto`, by
+default anchored (:mod:`pkmjax.optim.anchored`: a PSO on the first objective spends a share
+of the budget of ``--particles`` x (``--generations`` + 1) evaluations, the multi-objective
+optimiser the rest, starting from the designs the PSO found); ``--strategy plain`` runs the
+multi-objective optimiser alone from uniform designs.  The selected
 objectives' normalised values f_norm(value / scale) are minimised jointly (designs order as by
 their physical values), invalid designs are ranked by their hierarchical stage (constrained
 domination), and the hypervolume of the valid archive (reference point 1 per objective) is
@@ -45,6 +49,14 @@ def parse_args(argv=None):
     p.add_argument("--tilts", nargs="+", type=float, default=[0.0, 30.0],
                    help="nominal tilts in deg (paper robots; a file's own task otherwise)")
     p.add_argument("--optimiser", default="nsga2", help="nsga2 (default) or mopso")
+    p.add_argument("--strategy", default="anchored", choices=["anchored", "plain"],
+                   help="anchored (default): a PSO on the first objective spends "
+                        "--anchor-share of the budget, the multi-objective phase starts from "
+                        "what it found (pkmjax.optim.anchored); plain: the multi-objective "
+                        "optimiser alone from uniform designs")
+    p.add_argument("--anchor-share", type=float, default=None,
+                   help="share of the budget of the anchored strategy's PSO phase "
+                        "(default pkmjax.optim.anchored.AnchoredConfig's)")
     p.add_argument("--particles", type=int, default=100)
     p.add_argument("--generations", type=int, default=30)
     p.add_argument("--archive", type=int, default=None, help="archive slots (default: particles)")
@@ -75,6 +87,18 @@ def parse_args(argv=None):
                 f"--space FILE")
     from pkmjax.optim.multiobjective import MO_METHODS
     from pkmjax.synthesis.objectives import OBJECTIVES
+    if a.anchor_share is not None and (a.strategy != "anchored" or not 0 < a.anchor_share < 1):
+        p.error(f"--anchor-share needs --strategy anchored and a value in (0, 1), got "
+                f"{a.anchor_share}")
+    if a.strategy == "anchored":
+        from pkmjax.optim.anchored import AnchoredConfig, anchor_budget
+        from pkmjax.optim.multiobjective import MOConfig
+        share = AnchoredConfig().anchor_share if a.anchor_share is None else a.anchor_share
+        try:
+            anchor_budget(AnchoredConfig(MOConfig(generations=max(a.generations, 1)), share),
+                          len(a.objectives))
+        except ValueError as e:
+            p.error(f"{e}: pass more --generations or --strategy plain")
     if a.optimiser not in MO_METHODS:
         p.error(f"--optimiser must be one of {', '.join(MO_METHODS)}, got {a.optimiser!r}")
     unknown = [o for o in a.objectives if o not in OBJECTIVES]
@@ -127,6 +151,10 @@ def main(argv=None):
         settings["truncation"] = a.truncation
     if a.mopso_weights is not None:
         settings["mopso_weights"] = list(a.mopso_weights)
+    if a.strategy != "plain":
+        from pkmjax.optim.anchored import AnchoredConfig
+        share = AnchoredConfig().anchor_share if a.anchor_share is None else a.anchor_share
+        settings.update(strategy=a.strategy, anchor_share=share)
     check_study(out, settings)
     todo = problems(a)
     print(f"pareto: {len(todo)} run(s), objectives {a.objectives}, {a.optimiser} "
@@ -140,12 +168,24 @@ def main(argv=None):
         extra = {} if a.mopso_weights is None else dict(mopso_weights=tuple(a.mopso_weights))
         cfg = MOConfig(a.optimiser, a.particles, a.generations, seed=a.seed + i,
                        archive_size=a.archive, truncation=a.truncation, **extra)
+        if a.strategy == "anchored":
+            from pkmjax.optim.anchored import AnchoredConfig, anchor_budget
+            cfg = AnchoredConfig(cfg, settings["anchor_share"])
+            g_a, g_mo = anchor_budget(cfg, len(a.objectives))
+            print(f"  anchored: PSO on {a.objectives[0]} {a.particles} x {g_a}, then "
+                  f"{a.optimiser} {a.particles} x {g_mo}", flush=True)
         t0 = time.perf_counter()
-        every = max(1, a.generations // 5)
 
-        def progress(gen, rec, state, t0=t0, every=every):
-            if gen % every == 0 or gen == a.generations:
-                print(f"  gen {gen}/{a.generations}  hypervolume {float(rec.hypervolume):.4f}  "
+        def progress(*args, t0=t0):
+            *phase, gen, rec, _ = args
+            phase = phase[0] if phase else "pareto"
+            if phase != "pareto":
+                if gen % 5 == 0:
+                    print(f"  PSO ({a.objectives[phase]}) gen {gen}  best fitness "
+                          f"{float(rec.best_fitness):.5g}  {time.perf_counter() - t0:.1f} s",
+                          flush=True)
+            elif gen % 5 == 0:
+                print(f"  {a.optimiser} gen {gen}  hypervolume {float(rec.hypervolume):.4f}  "
                       f"valid front {int(rec.feasible_count)}  {time.perf_counter() - t0:.1f} s",
                       flush=True)
 
@@ -171,6 +211,12 @@ def main(argv=None):
                       front=rows, history=hist, q_start=q_start,
                       wall_s=round(time.perf_counter() - t0, 3),
                       evaluations=int(res.n_evaluations))
+        if a.strategy == "anchored":
+            record["anchors"] = [dict(objective=a.objectives[i], generations=g_a,
+                                      best_fitness=float(r.best_fitness),
+                                      wall_s=round(float(np.sum(r.wall_times)), 3))
+                                 for i, r in res.anchors.items()]
+            record["seeds"] = int(len(res.seeds))
         atomic_write(path, json.dumps(record))
         print(f"[{i + 1}/{len(todo)}] {key}: {len(rows)} valid front points, hypervolume "
               f"{hist[-1]['hypervolume']:.4f}, {record['wall_s']:.1f} s", flush=True)

@@ -49,6 +49,7 @@ from pkmjax import (  # noqa: E402
 from pkmjax.collision.capsules import CollisionModel  # noqa: E402
 from pkmjax.io.mjcf import to_mjcf, write_mjcf  # noqa: E402
 from pkmjax.model.robot import LegChain, ParallelRobot, make_robot  # noqa: E402
+from pkmjax.optim.anchored import AnchoredConfig  # noqa: E402
 from pkmjax.optim.config import OptimiserConfig  # noqa: E402
 from pkmjax.optim.multiobjective import MOConfig  # noqa: E402
 from pkmjax.synthesis.design import DesignSpace  # noqa: E402
@@ -67,5 +68,6 @@ __all__ = [
     # the workflow
     "LegChain", "ParallelRobot", "make_robot", "CollisionModel", "Task", "make_task",
     "FitnessSettings", "DesignSpace", "Problem", "Report", "OptimiserConfig", "MOConfig",
+    "AnchoredConfig",
     "to_mjcf", "write_mjcf",
 ]

@@ -27,8 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from pkmjax.backend.compile import jit
+from pkmjax.optim import anchored, optimise
 from pkmjax.optim import multiobjective as mo
-from pkmjax.optim import optimise
 from pkmjax.optim.config import OptimiserConfig
 from pkmjax.sections import catalogue as TC
 from pkmjax.sections import tubes as CS
@@ -180,20 +180,31 @@ class Problem:
         return self._mo_fitness
 
     def run_pareto(self, config, callback=None, initial=None):
-        """Minimise the selected objectives jointly with :func:`pkmjax.optim.multiobjective.run_mo`
-        (:class:`~pkmjax.optim.multiobjective.MOConfig`; a reference point of 1 per objective by
-        default, the supremum of the normalised values).  The front is
+        """Minimise the selected objectives jointly: with an
+        :class:`~pkmjax.optim.anchored.AnchoredConfig` (what ``experiments.pareto`` uses by
+        default) a PSO per anchored objective and then the multi-objective phase from the
+        designs they found (:func:`pkmjax.optim.anchored.run_anchored`: an
+        :class:`~pkmjax.optim.anchored.AnchoredResult`); with an
+        :class:`~pkmjax.optim.multiobjective.MOConfig` NSGA-II or MOPSO alone from uniform
+        designs (:func:`pkmjax.optim.multiobjective.run_mo`: an MOResult).  A reference point
+        of 1 per objective by default, the supremum of the normalised values.  The front is
         ``result.archive.x[result.archive.mask]``, each member's Diagnostics in
-        ``result.archive.aux``; ``initial``: designs (d, n) to start from."""
+        ``result.archive.aux``; ``initial``: designs (d, n) to start from (every phase's
+        generation 0).  ``callback(gen, record, state)`` after every generation (an anchored
+        run: ``callback(phase, gen, record, state)``, phase the objective's index or
+        ``"pareto"``)."""
         k = len(self.objective_names)
         if k < 2:
             raise ValueError("a Pareto search needs at least two objectives, got "
                              f"{self.objective_names}; pass e.g. objectives=('energy', 'mass')")
-        if config.reference_point is None:
-            config = dataclasses.replace(config, reference_point=(1.0,) * k)
-        return mo.run_mo(self.multi_objective_fitness, self.num_dims, k, config,
-                         callback=callback, fitness_args=(self.task, self.limits),
-                         initial=initial)
+        m = config.mo if isinstance(config, anchored.AnchoredConfig) else config
+        if m.reference_point is None:
+            m = dataclasses.replace(m, reference_point=(1.0,) * k)
+        args = dict(callback=callback, fitness_args=(self.task, self.limits), initial=initial)
+        if isinstance(config, anchored.AnchoredConfig):
+            return anchored.run_anchored(self.multi_objective_fitness, self.num_dims, k,
+                                         dataclasses.replace(config, mo=m), **args)
+        return mo.run_mo(self.multi_objective_fitness, self.num_dims, k, m, **args)
 
     def run(self, config: OptimiserConfig | mo.MOConfig = OptimiserConfig(),
             callback=None, initial=None):
@@ -202,12 +213,13 @@ class Problem:
         (PSO, CMA-ES: an :class:`~pkmjax.optim.optimise.OptimiserResult`), the selected
         objectives jointly with :meth:`run_pareto` for an
         :class:`~pkmjax.optim.multiobjective.MOConfig` (NSGA-II, MOPSO: an
-        :class:`~pkmjax.optim.multiobjective.MOResult`).  Both run one jitted call per
+        :class:`~pkmjax.optim.multiobjective.MOResult`) or an
+        :class:`~pkmjax.optim.anchored.AnchoredConfig`.  Both run one jitted call per
         generation in the same driver (:func:`pkmjax.optim.driver.drive`), sharded over the
         config's ``devices``; ``callback(gen, record, state)`` after every generation;
         ``initial``: designs (d, n) in [0, 1]^n to start from (d <= the population size),
         e.g. the best designs of earlier runs."""
-        if isinstance(config, mo.MOConfig):
+        if isinstance(config, (mo.MOConfig, anchored.AnchoredConfig)):
             return self.run_pareto(config, callback, initial)
         return optimise.run(self.fitness, self.num_dims, config, callback=callback,
                             fitness_args=(self.task, self.limits), initial=initial)

@@ -47,12 +47,40 @@ def test_robot_front_is_valid_non_dominated_and_reproducible(problem):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
+def test_anchored_front_reaches_a_pso_run_of_the_same_budget(problem):
+    """The default strategy (a PSO on the energy for 80 % of the budget, then NSGA-II from
+    its designs): with 100 x 9 evaluations from the example design, the front's energy end
+    is no worse than a PSO run on the energy alone of the same 1000 evaluations and seed,
+    the front is valid, and all phases together evaluate 1000 designs."""
+    from pkmjax.optim import anchored as A
+    from pkmjax.optim import optimise
+    from pkmjax.optim.config import OptimiserConfig
+
+    cfg = A.AnchoredConfig(MOConfig("nsga2", 100, 9, seed=0))
+    res = problem.run_pareto(cfg, initial=U[None])
+    assert res.n_evaluations == 1000 and A.anchor_budget(cfg, 2) == (7, 1)
+    arch = jax.tree.map(np.asarray, res.archive)
+    front = arch.mask & (arch.v <= 0)
+    assert front.sum() >= 1 and np.all(arch.aux.stage[front] == 0)
+    e_front = arch.aux.energy[front].min()
+    fit = A._scalarised_cached(problem.multi_objective_fitness, 0, 1e3)
+    pso = optimise.run(fit, problem.num_dims, OptimiserConfig("pso", 100, 9, seed=0),
+                       fitness_args=(problem.task, problem.limits), initial=U[None])
+    e_pso = float(pso.best_aux[2].energy)
+    print("anchored front's energy end", e_front, "PSO", e_pso)
+    assert e_front <= e_pso
+
+
 def test_pareto_cli_writes_front_history_figures_and_resumes(tmp_path, capsys):
     from experiments import pareto
     out = tmp_path / "p"
     argv = ["--robots", "III", "--tilts", "0", "--particles", "100", "--generations", "2",
+            "--strategy", "plain",
             "--ts", str(TS), "--seed-example", "--out", str(out), "--cache-dir",
             jax.config.jax_compilation_cache_dir or ""]
+    with pytest.raises(SystemExit):   # the default anchored strategy needs 10 generations
+        pareto.main([a for a in argv if a not in ("--strategy", "plain")])
+    assert "too few" in capsys.readouterr().err
     assert pareto.main(argv) == 0
     rows = list(__import__("csv").DictReader(open(out / "pareto.csv")))
     assert rows and all(r["robot"] == "III" and r["stage"] == "0" for r in rows)
