@@ -51,9 +51,13 @@ def parse_args(argv=None):
     p.add_argument("--truncation", default="auto", choices=["auto", "crowding", "spread"],
                    help="how a full archive drops points (auto: crowding distance for two "
                         "objectives, SPEA2's nearest-neighbour truncation for three)")
+    p.add_argument("--mopso-variant", default="smpso", choices=["smpso", "coello"],
+                   help="MOPSO's variant (pkmjax.optim.mopso): smpso (default) or coello "
+                        "(the reference toolbox's MOPSO)")
     p.add_argument("--mopso-weights", nargs=3, type=float, default=None,
                    metavar=("INERTIA", "C1", "C2"),
-                   help="MOPSO's velocity weights (default the reference's 0.4 2 2)")
+                   help="MOPSO's velocity weights (default the variant's: SMPSO's inertia "
+                        "0.1 with c1, c2 drawn in [1.5, 2.5], Coello's 0.4 2 2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--seed-example", action="store_true",
                    help="start generation 0 from the paper robot's example design "
@@ -127,6 +131,8 @@ def main(argv=None):
         settings["truncation"] = a.truncation
     if a.mopso_weights is not None:
         settings["mopso_weights"] = list(a.mopso_weights)
+    if a.optimiser == "mopso":
+        settings["mopso_variant"] = a.mopso_variant
     check_study(out, settings)
     todo = problems(a)
     print(f"pareto: {len(todo)} run(s), objectives {a.objectives}, {a.optimiser} "
@@ -139,7 +145,8 @@ def main(argv=None):
             continue
         extra = {} if a.mopso_weights is None else dict(mopso_weights=tuple(a.mopso_weights))
         cfg = MOConfig(a.optimiser, a.particles, a.generations, seed=a.seed + i,
-                       archive_size=a.archive, truncation=a.truncation, **extra)
+                       archive_size=a.archive, truncation=a.truncation,
+                       mopso_variant=a.mopso_variant, **extra)
         t0 = time.perf_counter()
         every = max(1, a.generations // 5)
 

@@ -33,7 +33,7 @@ import numpy as np
 from pkmjax.backend.compile import jit
 from pkmjax.backend.sharding import fitness_on_devices, replicated, resolve_devices
 from pkmjax.optim.driver import drive, initial_designs
-from pkmjax.optim.mopso import MOPSO
+from pkmjax.optim.mopso import MOPSO, VARIANTS
 from pkmjax.optim.nsga2 import NSGA2
 from pkmjax.optim.pareto import TRUNCATIONS, Archive, archive_init, archive_update, hypervolume, igd
 
@@ -58,12 +58,19 @@ class MOConfig:
         reference_point: (k,) hypervolume reference point, or None for no hypervolume
             history (exact for k = 2 and 3).
         divisions: MOPSO's grid cells per objective (20).
-        mopso_weights: MOPSO's (inertia, c1, c2); default the reference toolbox's
-            (0.4, 2.0, 2.0).  Those weights sit at the edge of the swarm's stability region
-            (c1 + c2 = 4): the oscillation helps where the optimum lies on a bound (ZDT1, ZDT2:
-            97-98 % of the true front's hypervolume at 100 x 200) but keeps the swarm off an
-            interior one (DTLZ2, 500 archive slots: 75-78 %, against 96 % with (0.4, 1.0, 1.0),
-            which in turn reach only 80 % on ZDT1).
+        mopso_variant: ``"smpso"`` (default; Nebro et al. 2009) or ``"coello"`` (Coello
+            Coello et al. 2004 with the reference toolbox's settings), see
+            :mod:`pkmjax.optim.mopso`.  SMPSO converges on multimodal problems where
+            Coello's ends on a local front (ZDT4: 99.1 % of the true front's hypervolume
+            against 0, DTLZ1: 93.6 % against 0; median of 3 seeds at 100 x 200) and matches
+            or beats it on ZDT1, ZDT2, ZDT6 and DTLZ2.
+        mopso_weights: MOPSO's (inertia, c1, c2), each of c1 and c2 a number or a (low, high)
+            range drawn per particle and generation; None (default) the variant's: SMPSO's
+            (0.1, (1.5, 2.5), (1.5, 2.5)), Coello's (0.4, 2.0, 2.0).  Coello's weights sit
+            at the edge of the swarm's stability region (c1 + c2 = 4): the oscillation helps
+            where the optimum lies on a bound (ZDT1, ZDT2: 97-98 % of the true front's
+            hypervolume at 100 x 200) but keeps the swarm off an interior one (DTLZ2, 500
+            archive slots: 75-78 %, against 96 % with (0.4, 1.0, 1.0)).
         truncation: how a full archive drops points: ``"crowding"`` (crowding distance),
             ``"spread"`` (SPEA2's nearest-neighbour truncation) or ``"auto"`` (default:
             crowding for two objectives, spread for three, where the crowding distance leaves
@@ -87,7 +94,8 @@ class MOConfig:
     archive_size: int | None = None
     reference_point: tuple | None = None
     divisions: int = 20
-    mopso_weights: tuple = (0.4, 2.0, 2.0)
+    mopso_variant: str = "smpso"
+    mopso_weights: tuple | None = None
     truncation: str = "auto"
     xla_fusion: bool = False
     devices: int | str | None = "auto"
@@ -112,12 +120,11 @@ class MOConfig:
                 raise ValueError("reference_point must be 2 or 3 finite numbers, got "
                                  f"{self.reference_point!r}")
             object.__setattr__(self, "reference_point", ref)
-        w = tuple(self.mopso_weights) if isinstance(self.mopso_weights, (tuple, list)) else ()
-        if len(w) != 3 or not all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                  and math.isfinite(c) and c >= 0 for c in w):
-            raise ValueError("mopso_weights must be three finite numbers >= 0 (inertia, c1, "
-                             f"c2), got {self.mopso_weights!r}")
-        object.__setattr__(self, "mopso_weights", tuple(float(c) for c in w))
+        if self.mopso_variant not in VARIANTS:
+            raise ValueError(f"unknown MOPSO variant {self.mopso_variant!r} (choose one of "
+                             f"{', '.join(map(repr, VARIANTS))})")
+        if self.mopso_weights is not None:
+            object.__setattr__(self, "mopso_weights", _weights(self.mopso_weights))
         if self.truncation not in ("auto",) + TRUNCATIONS:
             raise ValueError(f"unknown truncation {self.truncation!r} (choose one of 'auto', "
                              f"{', '.join(map(repr, TRUNCATIONS))})")
@@ -128,6 +135,25 @@ class MOConfig:
                     and self.devices >= 1)):
             raise ValueError(f"devices must be 'auto', None or an int >= 1, got "
                              f"{self.devices!r}")
+
+
+def _weights(w):
+    """(inertia, (c1_min, c1_max), (c2_min, c2_max)) from the config's mopso_weights."""
+    def number(c):
+        return (isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                and c >= 0)
+    def weight(c):
+        if number(c):
+            return (float(c), float(c))
+        if isinstance(c, (tuple, list)) and len(c) == 2 and all(map(number, c)) and c[0] <= c[1]:
+            return (float(c[0]), float(c[1]))
+        return None
+    w = tuple(w) if isinstance(w, (tuple, list)) else ()
+    c = [weight(c) for c in w[1:]]
+    if len(w) != 3 or not number(w[0]) or None in c:
+        raise ValueError("mopso_weights must be three finite numbers >= 0 (inertia, c1, c2), "
+                         f"c1 and c2 optionally (low, high) ranges, got {w!r}")
+    return (float(w[0]), *c)
 
 
 class MOState(NamedTuple):
@@ -186,10 +212,13 @@ def _algorithm(config: MOConfig, n_dims: int, n_obj: int, generations):
         algo = NSGA2(config.population_size, n_dims)
         return algo, algo.default_params
     algo = MOPSO(config.population_size, n_dims, config.archive_size, config.divisions,
-                 truncation_of(config, n_obj))
+                 truncation_of(config, n_obj), config.mopso_variant)
     params = algo.default_params(generations)
-    inertia, c1, c2 = (jnp.asarray(c, params.inertia.dtype) for c in config.mopso_weights)
-    return algo, params._replace(inertia=inertia, c1=c1, c2=c2)
+    if config.mopso_weights is None:
+        return algo, params
+    w, c1, c2 = (jnp.asarray(c, params.inertia.dtype) for c in config.mopso_weights)
+    return algo, params._replace(inertia=w, c1_min=c1[0], c1_max=c1[1], c2_min=c2[0],
+                                 c2_max=c2[1])
 
 
 def _sanitise(f, v):
@@ -308,7 +337,8 @@ def run_mo(fitness_fn: Callable, n_dims: int, n_objectives: int, config: MOConfi
     if reference_front is not None:
         reference_front = jnp.asarray(reference_front, jnp.result_type(float))
         if (reference_front.ndim != 2 or reference_front.shape[1] != n_objectives
-                or reference_front.shape[0] < 1 or not bool(jnp.all(jnp.isfinite(reference_front)))):
+                or reference_front.shape[0] < 1
+                or not bool(jnp.all(jnp.isfinite(reference_front)))):
             raise ValueError(f"reference_front must be finite with shape (R, {n_objectives}), "
                              f"got {reference_front.shape}")
     static = dict(fitness_fn=fitness_fn, n_dims=int(n_dims), n_obj=int(n_objectives),
