@@ -10,7 +10,8 @@ reference point (1.1 x the true nadir point), over seeds 0, 1, 2 at the same bud
 points: our archive has P slots, pymoo's front is its final population's first front
 (``res.opt``).  Writes ``results.csv`` (one row per run) and ``summary.md`` (per problem and
 method the median hypervolume, its share of the true front's and of pymoo's median, and the
-median wall time; ours include compilation, which the first seed pays).
+median wall time: ours compile in the first seed's run, so their median is a compiled
+run's).  ``--from-csv`` rewrites ``summary.md`` from an existing ``results.csv``.
 """
 from __future__ import annotations
 
@@ -86,10 +87,12 @@ def markdown(summary):
     lines = ["| problem | method | median HV | of true front | of pymoo NSGA-II | worst HV "
              "| median wall [s] |", "|---|---|---:|---:|---:|---:|---:|"]
     for s in summary:
+        # pymoo's median hypervolume may be 0 (no point inside the reference box)
+        share = (f"{100 * s['of_pymoo']:.1f} %" if np.isfinite(s["of_pymoo"])
+                 else "n/a (pymoo's is 0)")
         lines.append(f"| {s['problem'].upper()} | {LABELS.get(s['method'], s['method'])} "
-                     f"| {s['hv_median']:.4f} | {100 * s['of_true']:.1f} % "
-                     f"| {100 * s['of_pymoo']:.1f} % | {s['hv_min']:.4f} "
-                     f"| {s['wall_s_median']:.1f} |")
+                     f"| {s['hv_median']:.4f} | {100 * s['of_true']:.1f} % | {share} "
+                     f"| {s['hv_min']:.4f} | {s['wall_s_median']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -101,7 +104,18 @@ def main(argv=None):
                     default=["zdt1", "zdt2", "zdt4", "zdt6", "dtlz1", "dtlz2"])
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--from-csv", action="store_true",
+                    help="only rewrite summary.md from OUT/results.csv")
     a = ap.parse_args(argv)
+    out = Path(a.out)
+    if a.from_csv:
+        with open(out / "results.csv") as f:
+            rows = [{k: (v if k in ("problem", "method") else float(v)) for k, v in r.items()}
+                    for r in csv.DictReader(f)]
+        problems = list(dict.fromkeys(r["problem"] for r in rows))
+        methods = list(dict.fromkeys(r["method"] for r in rows))
+        (out / "summary.md").write_text(markdown(summarise(rows, problems, methods)))
+        return
 
     import pkmjax
 
@@ -111,7 +125,6 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     from pkmjax.optim.mo_problems import PROBLEMS
 
-    out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for name in a.problems:
