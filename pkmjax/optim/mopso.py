@@ -13,10 +13,12 @@ objectives better SPEA2's nearest-neighbour truncation, ``truncation="spread"``)
 
 SMPSO ("speed-constrained"):
 
-- c1, c2 drawn per particle and generation in [1.5, 2.5], r1, r2 in [0, 1], inertia 0.1,
-  and Clerc's constriction factor chi = 2 / |2 - phi - sqrt(phi^2 - 4 phi)| for
-  phi = c1 + c2 > 4 (1 otherwise); |v| <= half the box's width per variable; a particle
-  reaching a bound turns back (``bound_velocity`` -1).
+- c1, c2 drawn per particle and generation in [1.5, 2.5], r1, r2 in [0, 1] per particle,
+  inertia 0.1, and the paper's constriction factor chi = 2 / (2 - phi - sqrt(phi^2 - 4 phi))
+  for phi = c1 + c2 > 4 (1 otherwise; :func:`constriction`): negative there, so about half
+  the particles step away from their personal best and leader, which keeps the swarm from
+  settling on a local front; |v| <= half the box's width per variable; a particle reaching
+  a bound turns back (``bound_velocity`` -1).
 - The leader of each particle is the member of larger crowding distance of two drawn from
   the archive (binary tournament).
 - A sixth of the particles (drawn anew every generation) are mutated, for the whole run.
