@@ -121,6 +121,8 @@ class AnchoredResult(NamedTuple):
 
 
 _SCALARISED: dict = {}
+# one jitted archive update for every run (a wrapper per call would trace it again)
+_archive_update = jax.jit(archive_update, static_argnames="truncation")
 
 
 def _scalarised_cached(mo_fitness, index, scale):
@@ -163,7 +165,6 @@ def run_anchored(fitness_fn: Callable, n_dims: int, n_objectives: int,
     g_a, g_mo = anchor_budget(config, n_objectives)
     P = m.population_size
     arch = archive_init(P, n_dims, n_objectives, jnp.result_type(float))
-    update = jax.jit(archive_update, static_argnames="truncation")
     trunc = mo.truncation_of(m, n_objectives)
     anchors = {}
     for i in config.anchor_indices(n_objectives):
@@ -174,7 +175,7 @@ def run_anchored(fitness_fn: Callable, n_dims: int, n_objectives: int,
                            pso, callback=cb, fitness_args=fitness_args, initial=initial)
         f, v = res.aux[0], res.aux[1]
         for g in range(res.populations.shape[0]):
-            arch = update(arch, res.populations[g], f[g], v[g], truncation=trunc)
+            arch = _archive_update(arch, res.populations[g], f[g], v[g], truncation=trunc)
         anchors[i] = res
     seeds = _seeds(np.asarray(arch.x)[np.asarray(arch.mask)], anchors.values(), P)
     mo_config = dataclasses.replace(m, generations=g_mo)
