@@ -9,7 +9,9 @@ Default case: robot III (6-RRRS), nominal tilt 30 deg, the full reference trajec
 generation 0 (compilation included); ``generation_s`` the median of further generations
 (ask + batched fitness + tell, one jitted call each); ``run_s`` the sum of 30 generations of
 the same swarm (a paper run of 100 x 30 without its compilation), with the mean and the last
-generation's time (a converging swarm sends more designs to the trajectory stages).  ``peak_rss_mb`` is the peak resident
+generation's time (a converging swarm sends more designs to the trajectory stages).
+``first_generation_s`` is what a user waits for on a new design space: from ``Problem(...)``
+of a 6-RUS space to the end of generation 1 (tracing and compiling both programs, no cache).  ``peak_rss_mb`` is the peak resident
 memory of the whole process; every row after the main one starts with JAX's caches cleared
 (``jax.clear_caches``), so it is the largest single case's peak, not the sum of all programs.
 """
@@ -80,6 +82,24 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
           f"(trajectory stages skipped), stage counts 0..10: {stages.tolist()}",
           file=sys.stderr, flush=True)
     return compile_s, statistics.median(times), int(task.n_samples), fit, task, state, times
+
+
+def first_generation(tilt, ts, particles, devices="auto"):
+    """Wall time (s) of a user's first run on a design space not compiled before: from
+    ``Problem(...)`` of a 6-RUS space (the README's example; no program of it in memory and
+    no persistent cache) until generation 1 is done (generation 0 and one step, both
+    programs compiled)."""
+    import jax
+
+    import pkmjax as pk
+    t0 = time.perf_counter()
+    space = pk.DesignSpace.create("RUS", base="G1", platform="P1", reference_length=0.52,
+                                  world_pos=(0.65, 0.35, -0.514))
+    problem = pk.Problem(space, make_task(tilt, ts=ts), objectives="energy")
+    result = problem.run(OptimiserConfig(population_size=particles, generations=1, seed=0,
+                                         devices=devices))
+    jax.block_until_ready(result.best_x)
+    return time.perf_counter() - t0
 
 
 def time_stages(fit, task, U, repeats=2):
@@ -215,9 +235,16 @@ def main(argv=None):
                    help="cross-section design of the main row (pkmjax.sections.tubes, one tube "
                         "class); the other rows, which time the fixed tubes, are skipped")
     p.add_argument("--skip", nargs="*", default=[],
-                   help="rows to skip: run stages robots scaling_particles scaling_samples "
-                        "baseline")
+                   help="rows to skip: run stages first_generation robots scaling_particles "
+                        "scaling_samples baseline")
+    p.add_argument("--device", choices=("cpu", "gpu"), default="cpu",
+                   help="gpu: the main row and its stages on the first GPU (JAX_PLATFORMS="
+                        "cuda, no CPU devices forced; the other rows are skipped); an error "
+                        "where none is present")
     a = p.parse_args(argv)
+    if a.device == "gpu":
+        a.skip = sorted(set(a.skip) | {"robots", "scaling_particles", "scaling_samples",
+                                       "baseline"})
     if a.sections != "fixed":  # the stage breakdown and the other rows time the fixed tubes
         a.skip = sorted(set(a.skip) | {"stages", "robots", "scaling_particles",
                                        "scaling_samples", "baseline"})
@@ -225,14 +252,24 @@ def main(argv=None):
 
     import pkmjax
     from pkmjax.backend.compile import use_cpu_cores
-    pkmjax.backend.compile.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS then
-    if a.devices is None:  # the default path: one CPU device per core, sharded ("auto")
-        use_cpu_cores()
-    elif a.devices > 1 and "device_count" not in os.environ.get("XLA_FLAGS", ""):
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_"
-                                   f"platform_device_count={a.devices}").strip()
+    if a.device == "gpu":
+        os.environ["JAX_PLATFORMS"] = "cuda"  # before JAX starts a backend
+        a.devices = a.devices or 1
+    else:
+        pkmjax.backend.compile.cap_cpu_isa()  # before the first computation: XLA reads XLA_FLAGS
+        if a.devices is None:  # the default path: one CPU device per core, sharded ("auto")
+            use_cpu_cores()
+        elif a.devices > 1 and "device_count" not in os.environ.get("XLA_FLAGS", ""):
+            os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_"
+                                       f"platform_device_count={a.devices}").strip()
     import jax
-    jax.config.update("jax_enable_x64", True)
+    pkmjax.backend.precision.apply_default()  # float64 unless PKMJAX_PRECISION=float32
+    if a.device == "gpu":
+        try:
+            jax.devices("gpu")
+        except RuntimeError as e:
+            raise SystemExit(f"bench --device gpu: no GPU is visible to JAX ({e}); install "
+                             "jax[cuda12] on a machine with an NVIDIA GPU") from None
     import jax.numpy as jnp
 
     from pkmjax.backend.compile import compiler_options
@@ -285,6 +322,12 @@ def main(argv=None):
     res["stages"] = {} if "stages" in a.skip else time_stages(fit, task, U)
     say(f"  stages {res['stages']}")
     res["robots"] = {a.robot: gen_s}
+    res["first_generation_s"] = None
+    if "first_generation" not in a.skip:
+        jax.clear_caches()
+        gc.collect()
+        res["first_generation_s"] = first_generation(a.tilt, ts, P, a.devices or "auto")
+        say(f"  first generation of a new design space (6-RUS): {res['first_generation_s']:.1f} s")
 
     def row(*args):
         # each further row is its own case: drop the compiled programs of the earlier ones
@@ -316,7 +359,8 @@ def main(argv=None):
                                        else baseline_one_at_a_time(fit, task, np.asarray(U)))
     say(f"  baseline one at a time: {res['baseline_one_at_a_time_s']}")
     res["peak_rss_mb"] = _peak_rss_mb()
-    keys = ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s", "generation_s", "evals_per_s",
+    keys = ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s",
+            "first_generation_s", "generation_s", "evals_per_s",
             "run", "peak_rss_mb", "stages", "robots", "scaling_particles", "scaling_samples",
             "baseline_one_at_a_time_s"]
     res = {k: res[k] for k in keys}
@@ -371,6 +415,8 @@ def markdown(res: dict, a) -> str:
              "| figure | value |", "|---|---|",
              f"| generation_s (median) | {res['generation_s']:.3f} s |",
              f"| compile_s (generation 0) | {res['compile_s']:.1f} s |",
+             f"| first_generation_s (new 6-RUS space, Problem to generation 1) | "
+             f"{res['first_generation_s'] or float('nan'):.1f} s |",
              f"| evaluations per second | {res['evals_per_s']:.1f} |",
              f"| peak_rss_mb | {res['peak_rss_mb']:.0f} |"]
     if res.get("run"):

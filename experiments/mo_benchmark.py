@@ -122,7 +122,7 @@ def main(argv=None):
     pkmjax.cap_cpu_isa()
     import jax
 
-    jax.config.update("jax_enable_x64", True)
+    pkmjax.backend.precision.apply_default()  # float64 unless PKMJAX_PRECISION=float32
     from pkmjax.optim.mo_problems import PROBLEMS
 
     out.mkdir(parents=True, exist_ok=True)

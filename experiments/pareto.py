@@ -137,6 +137,7 @@ def main(argv=None):
     a = parse_args(argv)
     import pkmjax
     pkmjax.backend.compile.cap_cpu_isa()
+    pkmjax.backend.precision.apply_default()  # float64 unless PKMJAX_PRECISION=float32
     import jax
     import numpy as np
     if a.cache_dir:

@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     import pkmjax
     pkmjax.backend.compile.cap_cpu_isa()
     import jax
-    jax.config.update("jax_enable_x64", True)
+    pkmjax.backend.precision.apply_default()  # float64 unless PKMJAX_PRECISION=float32
     from pkmjax import paper
     from pkmjax.synthesis.refine import make_refiner
 

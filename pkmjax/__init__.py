@@ -1,8 +1,11 @@
 """pkmjax: dimensional synthesis of parallel robots in JAX.
 
-Importing pkmjax enables float64 (``jax_enable_x64``), the default of every entry point; the
-kernels are dtype-generic, so a robot cast with :func:`pkmjax.model.robot.astype` to float32
-runs in float32 (e.g. on accelerators).  It changes no environment variable.  On AVX-512
+Importing pkmjax changes no JAX setting and no environment variable.  Float64 is the default
+of every entry point: building a robot, design space, task or :class:`Problem`, and the
+command-line tools, switch ``jax_enable_x64`` on unless ``PKMJAX_PRECISION=float32``
+(:mod:`pkmjax.backend.precision`; :func:`enable_float64` switches it on explicitly).  The
+kernels are dtype-generic, so with ``PKMJAX_PRECISION=float32`` everything runs in float32
+(e.g. on accelerators).  On AVX-512
 hosts, call :func:`pkmjax.cap_cpu_isa` before the first JAX computation (the command-line
 tools do): it caps XLA's CPU instruction set at AVX2, where XLA's AVX-512 elementwise loops
 run about 2x slower.
@@ -26,12 +29,6 @@ The subpackages follow the layers, each importing only those below it (``tests/t
 
 The top level holds the names of the workflow; everything else has one path, in its module.
 """
-import jax  # noqa: E402
-
-from pkmjax.backend.compile import cap_cpu_isa, jit
-
-jax.config.update("jax_enable_x64", True)
-
 from pkmjax import (  # noqa: E402
     backend,
     collision,
@@ -46,6 +43,8 @@ from pkmjax import (  # noqa: E402
     synthesis,
     task,
 )
+from pkmjax.backend.compile import cap_cpu_isa, jit
+from pkmjax.backend.precision import enable_float64
 from pkmjax.collision.capsules import CollisionModel  # noqa: E402
 from pkmjax.io.mjcf import to_mjcf, write_mjcf  # noqa: E402
 from pkmjax.model.robot import LegChain, ParallelRobot, make_robot  # noqa: E402
@@ -61,7 +60,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     # compilation
-    "cap_cpu_isa", "jit",
+    "cap_cpu_isa", "jit", "enable_float64",
     # the subpackages, in layer order (pkmjax.viz, which imports matplotlib, on request)
     "backend", "math", "model", "kinematics", "dynamics", "collision", "sections", "task",
     "synthesis", "optim", "io", "paper",

@@ -14,3 +14,9 @@ $PY -m experiments.pareto $COMMON --objectives energy mass --strategy plain \
     --out $S/pareto/energy_mass_plain
 $PY -m experiments.pareto $COMMON --objectives energy actuator_force --strategy plain \
     --seed-from $S/paper_tilt_sweep/parts/tilt_0_30 --out $S/pareto/energy_actuator_force_seeded
+# two more seeds of the anchored energy-mass study (seed 0 is energy_mass): the spread of one
+# cell's front against the spread of the single-objective runs
+for s in 1 2; do
+    $PY -m experiments.pareto $COMMON --objectives energy mass --seed $s \
+        --out $S/pareto/energy_mass_seeds/seed$s
+done

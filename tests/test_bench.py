@@ -20,14 +20,16 @@ def test_bench_quick_writes_all_keys(tmp_path):
             jax.config.jax_persistent_cache_min_compile_time_secs)
     r = subprocess.run([sys.executable, "-m", "experiments.bench", "--quick", "--json", str(out),
                         "--robot", "III", "--tilt", "0", "--particles", "100", "--ts", "0.04",
-                        "--skip", "robots", "scaling_particles", "scaling_samples", "baseline"],
+                        "--skip", "robots", "scaling_particles", "scaling_samples", "baseline",
+                        "first_generation"],
                        capture_output=True, text=True, timeout=1200, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     d = json.loads(out.read_text())
     assert list(d) == ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s",
-                       "generation_s", "evals_per_s", "run", "peak_rss_mb", "stages", "robots",
+                       "first_generation_s", "generation_s", "evals_per_s", "run", "peak_rss_mb", "stages", "robots",
                        "scaling_particles", "scaling_samples", "baseline_one_at_a_time_s"]
     assert d["dtype"] == "float64" and d["generation_s"] > 0 and d["n_particles"] == 100
     assert d["run"] == {}  # the run row is off in quick mode
+    assert d["first_generation_s"] is None  # skipped: it compiles a program of its own
     assert set(d["stages"]) == {"corner_ik", "trajectory_ik", "kinematic_checks",
                                 "dynamics_cut_wrenches_stress"}

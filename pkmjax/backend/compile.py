@@ -46,6 +46,8 @@ import warnings
 
 import jax
 
+from pkmjax.backend import precision
+
 __all__ = ["CPU_COMPILER_OPTIONS", "CPU_YNN_OPTIONS", "compiler_options", "xla_accepts", "jit",
            "cap_cpu_isa", "cpu_cores", "use_cpu_cores", "init_jax"]
 
@@ -245,11 +247,12 @@ def init_jax(cache_dir: str | None, jobs: int = 1):
     """The command-line tools' JAX setup, before the first computation: the CPU instruction
     set cap (:func:`pkmjax.cap_cpu_isa`), one CPU device per core for each of ``jobs``
     processes (:func:`use_cpu_cores`; the optimiser shards its generations
-    over them), float64 and the persistent compilation cache in ``cache_dir`` (None or ''
-    for none)."""
+    over them), the default precision (float64 unless ``PKMJAX_PRECISION=float32``:
+    :mod:`pkmjax.backend.precision`) and the persistent compilation cache in ``cache_dir``
+    (None or '' for none)."""
     cap_cpu_isa()
     use_cpu_cores(jobs)
-    jax.config.update("jax_enable_x64", True)
+    precision.apply_default()
     if cache_dir:
         jax.config.update("jax_compilation_cache_dir", os.path.expanduser(cache_dir))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)

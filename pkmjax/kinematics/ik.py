@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from pkmjax.kinematics import closure as K
 from pkmjax.kinematics.legs import leg_params
 from pkmjax.math import linalg
+from pkmjax.math import random as rnd
 from pkmjax.math import soa as S
 from pkmjax.model.robot import ParallelRobot
 
@@ -68,10 +69,18 @@ def _step_limits(robot: ParallelRobot, settings: IKSettings):
     return cols(lim), cols(lo), cols(hi)
 
 
+# The tolerances never go below this many units of the working precision's epsilon: a
+# float32 residual of a metre-sized robot rounds at about 1e-7 m, so a 1e-9 m tolerance
+# would let no start converge and the choice among the starts would fall to chance.  In
+# float64 the floor (1.4e-14) lies far below every tolerance in use.
+TOLERANCE_FLOOR_EPS = 64
+
+
 def _converged(phi, s: IKSettings):
     et = jnp.maximum(jnp.maximum(jnp.abs(phi[0]), jnp.abs(phi[1])), jnp.abs(phi[2]))
     er = jnp.maximum(jnp.maximum(jnp.abs(phi[3]), jnp.abs(phi[4])), jnp.abs(phi[5]))
-    ok = (et <= s.tol_trans) & (er <= s.tol_rot)
+    floor = TOLERANCE_FLOOR_EPS * float(jnp.finfo(et.dtype).eps)
+    ok = (et <= max(s.tol_trans, floor)) & (er <= max(s.tol_rot, floor))
     return ok & jnp.isfinite(et) & jnp.isfinite(er)
 
 
@@ -150,7 +159,8 @@ def random_joint_values(robot: ParallelRobot, key, shape):
     reach = leg_reach(robot)[:, None] + jnp.sqrt(jnp.sum(robot.base_pos**2, -1))[:, None]
     lo = jnp.maximum(robot.q_min, -jnp.pi * (1 - pris) - 1e9 * pris)
     hi = jnp.minimum(robot.q_max, jnp.pi * (1 - pris) + pris * (robot.q_min + 2 * reach))
-    u = jax.random.uniform(key, tuple(shape) + lo.shape, dtype=lo.dtype)
+    # the same draws in every precision, so float32 starts land in float64's assembly modes
+    u = rnd.uniform(key, tuple(shape) + lo.shape, lo.dtype)
     return lo + u * (hi - lo)
 
 

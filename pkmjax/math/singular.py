@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 
 __all__ = ["round_robin", "condition_cap", "singular_values_soa", "condition_number_soa",
-           "condition_number_smooth_soa"]
+           "condition_number_smooth_soa", "CONDITION_METHODS"]
 
 
 def round_robin(k: int):
@@ -164,17 +164,30 @@ def _oriented(A):
     return A if rows >= k else tuple(tuple(A[r][c] for r in range(rows)) for c in range(k))
 
 
-def condition_number_soa(A, tol=None, max_sweeps: int = 12):
+CONDITION_METHODS = ("auto", "jacobi", "svd")
+
+
+def condition_number_soa(A, tol=None, max_sweeps: int = 12, method: str = "auto"):
     """2-norm condition number sigma_max / sigma_min of the matrices A (nested row tuples,
     batch (...)), in [1, 1e300]: singular (and non-finite) matrices give 1e300
     (:func:`condition_cap` below float64).  For the
     stage decision cond > 1e3 and the ladder's value above it; not differentiable (use
-    :func:`condition_number_smooth_soa`)."""
+    :func:`condition_number_smooth_soa`).
+
+    ``method``: ``"jacobi"`` (this module's, no LAPACK), ``"svd"`` (``jnp.linalg.svd``:
+    cuSOLVER's batched SVD on a GPU) or ``"auto"``: Jacobi on the CPU, where LAPACK's SVD
+    rules out several devices (module doc), the library SVD on other backends."""
+    if method not in CONDITION_METHODS:
+        raise ValueError(f"method {method!r}: use one of {', '.join(CONDITION_METHODS)}")
+    if method == "svd" or (method == "auto" and jax.default_backend() != "cpu"):
+        M = jnp.stack([jnp.stack(jnp.broadcast_arrays(*row), -1) for row in A], -2)
+        s = jnp.linalg.svd(M, compute_uv=False)  # (..., min(r, k)), descending
+        return _ratio(s[..., 0] ** 2, s[..., -1] ** 2)
     U, _ = _jacobi(_oriented(A), False, tol, max_sweeps)
     return _ratio(*_extremes([jnp.sum(u * u, axis=0) for u in U]))
 
 
-def condition_number_smooth_soa(A, tiny=1e-300, tol=None, max_sweeps: int = 12):
+def condition_number_smooth_soa(A, tiny=None, tol=None, max_sweeps: int = 12):
     """cond_2 of the matrices A (nested row tuples, batch (...)) with a gradient that stays
     finite when singular values repeat (symmetric robots at symmetric poses have pairs).
 
@@ -183,6 +196,8 @@ def condition_number_smooth_soa(A, tiny=1e-300, tol=None, max_sweeps: int = 12):
     extreme values (Hellmann-Feynman) and a valid one-sided derivative for repeated ones,
     and no 1/(s_i^2 - s_j^2) term of the SVD's derivative appears."""
     A = _oriented(A)
+    if tiny is None:  # 1e-300 in float64, the smallest normal number in lower precision
+        tiny = max(1e-300, float(jnp.finfo(jnp.result_type(A[0][0])).tiny))
     U, V = _jacobi(jax.lax.stop_gradient(A), True, tol, max_sweeps)
     sq = [jnp.sum(u * u, axis=0) for u in U]
     lmax_s, lmin_s = _extremes(sq)

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pkmjax.backend import precision
 from pkmjax.math.rotations import euler_xyz
 
 JOINT_TYPES = ("R", "P")
@@ -268,6 +269,9 @@ def _check_limits(qmin, qmax, qdm, rng, m, n):
     if any(isinstance(v, jax.core.Tracer) for v in vals.values()):
         return
     arr = {}
+    # 2 pi rounded to the input's precision (float32's is above float64's 2 pi) still counts
+    dtypes = [np.asarray(v).dtype for v in vals.values()]
+    rtol = max([1e-12] + [4 * float(np.finfo(d).eps) for d in dtypes if d.kind == "f"])
     for k, v in vals.items():
         try:
             arr[k] = np.broadcast_to(np.asarray(v, dtype=float), (m, n))
@@ -287,7 +291,7 @@ def _check_limits(qmin, qmax, qdm, rng, m, n):
     if (arr["qd_max"] <= 0).any():
         i, j = np.argwhere(arr["qd_max"] <= 0)[0]
         raise ValueError(f"qd_max must be positive, got {arr['qd_max'][i, j]} at leg {i}, joint {j}")
-    bad = (arr["range_max"] <= 0) | (arr["range_max"] > 2 * np.pi * (1 + 1e-12))
+    bad = (arr["range_max"] <= 0) | (arr["range_max"] > 2 * np.pi * (1 + rtol))
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise ValueError(f"range_max must be in (0, 2 pi] rad, got {arr['range_max'][i, j]} at "
@@ -325,6 +329,8 @@ def make_robot(
     Inertial parameters are zero; set them with :func:`pkmjax.model.mass.with_mass_model` or
     :func:`with_inertia`.
     """
+    if not any(isinstance(b, jax.core.Tracer) for b in (*base, *platform)):
+        precision.apply_default()  # an entry point (not inside a traced design mapping)
     base_pos, base_rot = (jnp.asarray(b) for b in base)
     plf_pos, plf_rot = (jnp.asarray(b) for b in platform)
     m = base_pos.shape[0]

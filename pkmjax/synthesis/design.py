@@ -34,6 +34,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from pkmjax.backend import precision
 from pkmjax.backend.messages import suggest
 from pkmjax.collision.capsules import CollisionModel, collision_model
 from pkmjax.model import mass as M
@@ -190,6 +191,7 @@ class DesignSpace:
                 tubes' radius.
             Other arguments: see the class attributes.
         """
+        precision.apply_default()
         if isinstance(chain, str):
             if chain not in LEG_CATALOGUE:
                 raise ValueError("leg chain: " + suggest(chain, LEG_CATALOGUE)

@@ -29,12 +29,53 @@ from pkmjax.task.scenario import Scenario, get_scenario
 from pkmjax.task.tasks import Task
 
 
+def _quantised_words_f32(u):
+    """(lo, hi) uint32 words of round(u * 1e12) = lo + 2**31 hi for float32 u in [0, 1],
+    computed exactly in 32-bit integers: the float64 quantisation of the same value (u * 1e12
+    is exact in float64 for a float32 u: 24 + 28 bits), so a float32 design gets the key of
+    the float64 design of the same value."""
+    bits = jax.lax.bitcast_convert_type(u, jnp.uint32)
+    expo = (bits >> 23) & 0xFF
+    mant = (bits & 0x7FFFFF) | 0x800000
+    # u * 1e12 = mant * 5**12 * 2**(expo - 150 + 12); shift = 138 - expo >= 11 for u <= 1
+    shift = (jnp.int32(138) - expo.astype(jnp.int32)).astype(jnp.uint32)
+    c_hi, c_lo = jnp.uint32(5**12 >> 16), jnp.uint32(5**12 & 0xFFFF)
+    m_hi, m_lo = mant >> 16, mant & 0xFFFF
+    mid = m_hi * c_lo + m_lo * c_hi  # < 2**29
+    low = m_lo * c_lo
+    p_lo = low + (mid << 16)
+    p_hi = m_hi * c_hi + (mid >> 16) + (p_lo < low).astype(jnp.uint32)
+    # round half to even of (p_hi, p_lo) / 2**shift, shift in [11, 63] (larger: 0)
+    small = shift < 32
+    s_small = jnp.where(small, shift, 1)
+    s_big = jnp.where(small, 32, jnp.minimum(shift, 63)) - 32
+    r_lo = jnp.where(small, (p_lo >> s_small) | (p_hi << (32 - s_small)), p_hi >> s_big)
+    r_hi = jnp.where(small, p_hi >> s_small, 0)
+    # the bits shifted out: the half bit and whether any lower bit is set
+    k = jnp.minimum(shift, 63) - 1  # position of the half bit
+    half = jnp.where(k < 32, (p_lo >> jnp.minimum(k, 31)) & 1,
+                     (p_hi >> (jnp.maximum(k, 32) - 32)) & 1)
+    below_lo = jnp.where(k < 32, p_lo & ((jnp.uint32(1) << jnp.minimum(k, 31)) - 1), p_lo)
+    below_hi = jnp.where(k < 32, 0, p_hi & ((jnp.uint32(1) << (jnp.maximum(k, 32) - 32)) - 1))
+    sticky = (below_lo | below_hi) != 0
+    up = (half == 1) & (sticky | ((r_lo & 1) == 1))
+    q_lo = r_lo + up.astype(jnp.uint32)
+    q_hi = r_hi + (q_lo < r_lo).astype(jnp.uint32)
+    zero = (expo == 0) | (shift > 63)
+    q_lo, q_hi = jnp.where(zero, 0, q_lo), jnp.where(zero, 0, q_hi)
+    return q_lo & 0x7FFFFFFF, (q_hi << 1) | (q_lo >> 31)
+
+
 def design_hash(u):
     """uint32 hash of a design vector (its values quantised to 1e-12), for seeding its IK
-    restarts: equal designs get equal keys wherever they sit in a swarm."""
-    q = jnp.round(_sanitise_design(u) * 1e12)
-    lo = jnp.mod(q, 2.0**31).astype(jnp.uint32)
-    hi = jnp.floor(q / 2.0**31).astype(jnp.uint32)
+    restarts: equal designs get equal keys wherever they sit in a swarm, and a float32
+    design the key of the float64 design of the same value."""
+    if u.dtype == jnp.float32:
+        lo, hi = _quantised_words_f32(_sanitise_design(u))
+    else:
+        q = jnp.round(_sanitise_design(u) * 1e12)
+        lo = jnp.mod(q, 2.0**31).astype(jnp.uint32)
+        hi = jnp.floor(q / 2.0**31).astype(jnp.uint32)
     primes = jnp.asarray([2654435761, 2246822519, 3266489917, 668265263, 374761393],
                          jnp.uint32)
     w = primes[jnp.arange(u.shape[-1]) % primes.shape[0]]

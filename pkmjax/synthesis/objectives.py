@@ -78,9 +78,12 @@ OBJECTIVES = {o.name: o for o in (
 
 def f_norm(rho, scale=1.0):
     """Eq. (23): 2/pi atan(rho / scale), saturating in [0, 1) for rho >= 0; NaN -> 1-."""
-    r = jnp.where(jnp.isfinite(rho), rho, 1e300) / scale
-    # clipping at 1e12 keeps the value strictly below 1 in float64 (atan(1e300) rounds to pi/2)
-    return 2.0 / jnp.pi * jnp.arctan(jnp.clip(r, 0.0, 1e12))
+    rho = jnp.asarray(rho, jnp.result_type(rho, float))
+    info = jnp.finfo(rho.dtype)
+    r = jnp.where(jnp.isfinite(rho), rho, info.max) / scale
+    # clipping at 1e12 (float64; 8e5 in float32) keeps the value strictly below 1: atan of
+    # anything larger rounds to pi/2 in that precision
+    return 2.0 / jnp.pi * jnp.arctan(jnp.clip(r, 0.0, min(1e12, 0.1 / float(info.eps))))
 
 
 def objective_column(name: str) -> str:

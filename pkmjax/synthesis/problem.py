@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pkmjax.backend import precision
 from pkmjax.backend.compile import jit
 from pkmjax.optim import anchored, optimise
 from pkmjax.optim import multiobjective as mo
@@ -88,12 +89,16 @@ class Problem:
         limits: dict objective name -> largest allowed physical value (e.g. ``{"mass": 15}``).
         scenario: the scenario of the default task and of the energy's scale.
         settings: :class:`pkmjax.synthesis.fitness.FitnessSettings` (solver numerics, chunking).
+
+    The problem computes in float64 unless ``PKMJAX_PRECISION=float32``
+    (:mod:`pkmjax.backend.precision`; ``precision``: the one in effect).
     """
 
     def __init__(self, space: DesignSpace, task: Task | None = None,
                  objectives="energy", limits: dict | None = None,
                  scenario: Scenario | str = "paper",
                  settings: FitnessSettings = FitnessSettings()):
+        self.precision = precision.apply_default()
         self.scenario = get_scenario(scenario)
         self.space = check_space(space)
         # validates the names, weights and values (ValueError naming the known objectives)

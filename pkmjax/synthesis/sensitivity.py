@@ -78,7 +78,7 @@ def newton_polish(lp, pp, q, x, steps: int = 3):
     return q, jnp.where(jnp.isfinite(res), res, 1e6)
 
 
-def condition_number_smooth(A, tiny=1e-300):
+def condition_number_smooth(A, tiny=None):
     """cond_2 of (..., k, k) matrices with a gradient that stays finite when singular values
     repeat (symmetric robots at symmetric poses have pairs of them): the extreme squared
     singular values as Rayleigh quotients at the singular vectors of a stopped-gradient

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pkmjax.backend import precision
 from pkmjax.task.scenario import Scenario, get_scenario
 from pkmjax.task.trajectory import (
     Trajectory,
@@ -34,6 +35,7 @@ class Task(NamedTuple):
 
 def make_task(max_angle_deg=0.0, scenario: Scenario | str = "paper", ts=None, corners=None) -> Task:
     """Task of a scenario at a nominal tilt angle (or from user-given corners (K, 6))."""
+    precision.apply_default()
     sc = get_scenario(scenario)
     ts = sc.ts if ts is None else ts
     if corners is None:

@@ -132,3 +132,13 @@ def test_dynamics_condition_number_takes_arrays(rng):
     from pkmjax.dynamics import unified as D
     A = rng.normal(size=(3, 4, 6, 6))
     np.testing.assert_allclose(np.asarray(D.condition_number(A)), np.linalg.cond(A), rtol=1e-10)
+
+
+def test_library_svd_method_equals_jacobi():
+    """``method="svd"`` (the default off the CPU) gives the Jacobi values, the cap included."""
+    A = np.random.default_rng(6).normal(size=(100, 6, 6))
+    A[0] = 0.0
+    svd = jax.jit(lambda M: sg.condition_number_soa(S.mat_from_last(M), method="svd"))(A)
+    np.testing.assert_allclose(np.asarray(svd), np.asarray(cond_jit(A)), rtol=1e-10)
+    with pytest.raises(ValueError, match="use one of auto, jacobi, svd"):
+        sg.condition_number_soa(S.mat_from_last(jnp.asarray(A)), method="lapack")
