@@ -1,0 +1,107 @@
+"""Lower-mobility robots on the full kinematic constraints, against closed forms.
+
+The pose IK solves every leg by damped least squares on its six constraint rows, so legs of
+fewer than six joints need no special case when the platform's other coordinates are held
+where the structure keeps them: a Delta robot (3T0R, legs R-U-U with the parallelogram as
+two parallel U joints, orientation constant) and a planar 3-RPR (2T1R, rows z, rot x, rot y
+structurally zero).  The oracles: R. L. Williams II, "The Delta Parallel Robot: Kinematics
+Solutions" (per leg A cos(theta) + B sin(theta) = C), and the certified 3-RPR example of
+INRIA's ALIAS library (two assembly modes with the same leg lengths).
+"""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pkmjax.kinematics import ik
+from pkmjax.model.robot import LegChain, make_robot
+
+TIGHT = ik.IKSettings(max_iter=80, tol_trans=1e-12, tol_rot=1e-12)
+
+# Delta: base radius, platform radius, upper arm, forearm (the reference toolbox's example)
+RB, RP, L_UP, L_FORE = 0.2, 0.15, 0.3, 0.5
+PHI = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
+
+
+def delta_robot():
+    """3-RUU: actuated crank about the tangential axis (x0 radial, y0 down), elbow U (first
+    axis parallel to the crank), forearm, platform U mirrored, so that the platform keeps the
+    base's orientation (the parallelogram's kinematics)."""
+    leg = LegChain("RUU", ("R",) * 5, alpha=(0, 0, np.pi / 2, 0, -np.pi / 2),
+                   a=(0, L_UP, 0, L_FORE, 0), theta=(0,) * 5, d=(0,) * 5, kinds="RUUUU")
+    radial = np.stack([np.cos(PHI), np.sin(PHI), 0 * PHI], -1)
+    tangent = np.stack([-np.sin(PHI), np.cos(PHI), 0 * PHI], -1)
+    rot = np.stack([radial, np.cross(tangent, radial), tangent], -1)
+    return make_robot(leg, (RB * radial, rot), (RP * radial, rot), actuated=0)
+
+
+def williams(p):
+    """Both crank angles (rad, below the horizontal) per leg, or None if unreachable."""
+    out = []
+    for phi in PHI:
+        c, s = np.cos(phi), np.sin(phi)
+        x, y, z = c * p[0] + s * p[1], -s * p[0] + c * p[1], p[2]
+        a = x + RP - RB
+        A, B, C = -2 * a * L_UP, 2 * z * L_UP, L_FORE**2 - a**2 - y**2 - z**2 - L_UP**2
+        disc = A * A + B * B - C * C
+        if disc < 0:
+            return None
+        out.append([2 * np.arctan((B + sg * np.sqrt(disc)) / (C + A)) for sg in (1, -1)])
+    return np.asarray(out)  # (legs, 2 branches)
+
+
+_delta_ik = jax.jit(lambda robot, x, q0: ik.pose_ik(robot, x, q0, settings=TIGHT))
+
+
+def test_delta_crank_angles_equal_the_closed_form():
+    """At random reachable points every converged leg's crank angle is one of the two
+    closed-form roots to 1e-10; started near each root, both roots are found."""
+    robot = delta_robot()
+    rng = np.random.default_rng(0)
+    wrap = lambda v: (v + np.pi) % (2 * np.pi) - np.pi
+    checked, found = 0, np.zeros(2, int)
+    while checked < 8:
+        p = rng.uniform([-0.15, -0.15, -0.6], [0.15, 0.15, -0.3])
+        th = williams(p)
+        if th is None:
+            continue
+        for branch in (0, 1):
+            q0 = np.zeros((3, 5))
+            q0[:, 0] = th[:, branch] + 0.05  # near the root, the passive joints at zero
+            r = _delta_ik(robot, jnp.asarray([*p, 0.0, 0.0, 0.0]), jnp.asarray(q0))
+            assert np.all(np.asarray(r.success)), (p, branch)
+            err = np.abs(wrap(np.asarray(r.q)[:, :1] - th))  # (legs, 2 roots)
+            assert np.all(err.min(axis=1) < 1e-10), (p, err)
+            found += np.bincount(err.argmin(axis=1), minlength=2)
+        checked += 1
+    assert np.all(found > 0)
+
+
+def test_delta_unreachable_point_is_reported_with_finite_values():
+    robot = delta_robot()
+    p = np.array([0.0, 0.0, -0.95])  # below upper arm + forearm
+    assert williams(p) is None
+    r = _delta_ik(robot, jnp.asarray([*p, 0.0, 0.0, 0.0]), jnp.zeros((3, 5)))
+    assert not np.any(np.asarray(r.success))
+    assert np.all(np.isfinite(np.asarray(r.q))) and np.all(np.isfinite(np.asarray(r.phi)))
+
+
+@pytest.mark.parametrize("pose", [(5.0, 5.0, 0.0), (3.369707132, 6.216516219, -0.8067834380)])
+def test_planar_3rpr_certified_assemblies_give_the_certified_leg_lengths(pose):
+    """ALIAS's example: base (0,0), (10,0), (3,10), platform (0,0), (4,0), (2,2); both poses
+    have squared leg lengths 50, 26, 25 (given to ten digits).  The example is shifted by
+    (20, 20): the prismatic step limit scales with the leg's distance from the base origin,
+    and leg 1 sits at the origin with no DH lengths (a limitation for #49 to lift)."""
+    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
+                   theta=(0, 0, 0), d=(0, 0, 0))
+    shift = np.array([20.0, 20.0, 0.0])
+    A = np.array([[0, 0, 0], [10, 0, 0], [3, 10, 0.0]]) + shift
+    B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    robot = make_robot(leg, (A, eye), (B, eye), actuated=1,
+                       q_min=np.tile([-np.pi, 0.1, -np.pi], (3, 1)),
+                       q_max=np.tile([np.pi, 20.0, np.pi], (3, 1)))
+    x = jnp.asarray([pose[0] + shift[0], pose[1] + shift[1], 0.0, 0.0, 0.0, pose[2]])
+    r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
+    assert np.all(np.asarray(r.success))
+    np.testing.assert_allclose(np.asarray(r.q)[:, 1] ** 2, [50.0, 26.0, 25.0], rtol=5e-9)
