@@ -72,9 +72,13 @@ def test_best_energy_equals_the_energy_balance(synthesis):
 
 def test_cli_runs_resumes_and_reports(tmp_path):
     out = tmp_path / "rus"
-    # the shapes are those of the synthesis fixture (40 designs, Ts 0.04)
+    # the example file without its collision stages: the program of the synthesis fixture's
+    # 6-RUS (40 designs, Ts 0.04), which the persistent cache then serves
+    text = (REPO / "examples" / "6-RUS.toml").read_text()
+    text = text[:text.index("[collision]")] + "[collision]\nenabled = false\n"
+    (tmp_path / "6-RUS.toml").write_text(text)
     cache = jax.config.jax_compilation_cache_dir or ""
-    args = [str(REPO / "examples" / "6-RUS.toml"), "--particles", "40", "--generations", "1",
+    args = [str(tmp_path / "6-RUS.toml"), "--particles", "40", "--generations", "1",
             "--ts", str(TS), "--no-figures", "--cache-dir", cache, "--repetitions", "2"]
     assert syn.main(args + ["--out", str(out)]) == 0
     rows = read_results(out / "results.csv")
