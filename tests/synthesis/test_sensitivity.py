@@ -48,8 +48,15 @@ def solution():
     return r.q
 
 
-def test_design_derivative_of_ik_solution_matches_finite_differences(solution):
-    J = jax.jacfwd(_implicit_q)(U0, X0, solution)  # (m, n, n_u)
+@pytest.fixture(scope="module")
+def jacobians(solution):
+    """dq/du (m, n, n_u) and dq/dx (m, n, 6) of the implicit rule, forward mode, from one
+    compiled program (the tests below share it)."""
+    return jax.jacfwd(_implicit_q, argnums=(0, 1))(U0, X0, solution)
+
+
+def test_design_derivative_of_ik_solution_matches_finite_differences(solution, jacobians):
+    J = jacobians[0]  # (m, n, n_u)
     h = 1e-5
     for i in range(U0.shape[0]):
         e = jnp.zeros_like(U0).at[i].set(h)
@@ -61,19 +68,21 @@ def test_design_derivative_of_ik_solution_matches_finite_differences(solution):
         assert err < 1e-6, (SPEC.variables[i], err)
 
 
-def test_pose_derivative_equals_full_inverse_jacobian(solution):
+def test_pose_derivative_equals_full_inverse_jacobian(solution, jacobians):
     """dq/dx by the implicit function theorem must be J~^-1 (eq. 5), computed independently
     from the analytic Phi_q, Phi_x."""
-    J = jax.jacfwd(_implicit_q, argnums=1)(U0, X0, solution)  # (m, n, 6)
+    J = jacobians[1]  # (m, n, 6)
     Jt = K.full_inverse_jacobian(_robot(U0), solution, X0)
     np.testing.assert_allclose(np.asarray(J), np.asarray(Jt), rtol=1e-9, atol=1e-9)
 
 
-def test_reverse_mode_transposes_the_implicit_rule(solution):
+def test_reverse_mode_transposes_the_implicit_rule(solution, jacobians):
+    """The gradient of a weighted sum of q in reverse mode equals the forward-mode Jacobian
+    contracted with the weights."""
     w = jax.random.normal(jax.random.PRNGKey(1), solution.shape)
     f = lambda u: jnp.sum(w * _implicit_q(u, X0, solution))
     g_rev = jax.grad(f)(U0)
-    g_fwd = jax.jacfwd(f)(U0)
+    g_fwd = jnp.tensordot(w, jacobians[0], axes=((0, 1), (0, 1)))
     np.testing.assert_allclose(np.asarray(g_rev), np.asarray(g_fwd), rtol=1e-10, atol=1e-12)
     assert bool(jnp.all(jnp.isfinite(g_rev)))
 
