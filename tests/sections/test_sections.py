@@ -29,7 +29,10 @@ def case():
     pop = jnp.concatenate([u, jnp.asarray(rng.uniform(0, 1, (1, u.shape[1])))])
     task = make_task(0.0, ts=0.04)
     lim = default_limits()
-    fixed = F.make_fitness(_weak(paper.design_space(NAME)))(pop, task, lim)[1]
+    # the fixed-tube fitness of 16 designs (the two, repeated): the program of
+    # tests/synthesis/test_fitness.py (the yield strength is traced), which the persistent
+    # cache then serves
+    fixed = F.make_fitness(_weak(paper.design_space(NAME)))(jnp.tile(pop, (8, 1)), task, lim)[1]
     return pop, task, lim, fixed
 
 
