@@ -79,7 +79,9 @@ def section_case(section_motion):
     joint."""
     problem, u, (robot, ms, kin) = section_motion
     lim = pk.synthesis.settings.default_limits()
-    _, diag = F.make_fitness(pk.paper.design_space("III"))(u[None], problem.task)
+    # 16 copies: the program of tests/synthesis/test_fitness.py, served by the persistent cache
+    _, diag = F.make_fitness(pk.paper.design_space("III"))(jnp.tile(u[None], (16, 1)),
+                                                          problem.task, lim)
     classes = (CS.single_class(robot.n_joints), CS.per_joint_classes(robot.n_joints))
     models = pk.jit(lambda robot, ms, kin, dt: tuple(
         CS.section_model(robot, ms, kin, c, dt) for c in classes))(robot, ms, kin,
