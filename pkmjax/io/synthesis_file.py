@@ -23,7 +23,7 @@ from pkmjax.model import mass
 from pkmjax.model import robot as R
 from pkmjax.optim import optimise
 from pkmjax.optim.config import OptimiserConfig
-from pkmjax.synthesis import design
+from pkmjax.synthesis import chains, design
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
 from pkmjax.synthesis.problem import Problem
 from pkmjax.task.scenario import get_scenario
@@ -123,7 +123,7 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
 
     if "chain" not in rob:
         raise ConfigError(f"{path}: [robot] chain is missing: a catalogue name "
-                          f"({', '.join(design.LEG_CATALOGUE)}) or a [robot.chain] table")
+                          f"({', '.join(chains.LEG_CATALOGUE)}) or a [robot.chain] table")
     chain = rob["chain"]
     if isinstance(chain, dict):
         _check_keys(path, "robot.chain", chain, CHAIN_KEYS)

@@ -57,7 +57,7 @@ ROBOTS = {
     "IV": RobotSpec("IV", "P6RRRRRR10G1P1A1", "6-RRRRRR", "S6RRRRRR10", "G1", "P1",
                     ("p_scale", "r_base", "r_plf") + _COMMON + ("a5", "d5", "a6")),
 }
-# the design-space catalogue's chain of each robot (pkmjax.synthesis.design.LEG_CATALOGUE)
+# the design-space catalogue's chain of each robot (pkmjax.synthesis.chains.LEG_CATALOGUE)
 _CHAIN = {"I": "PRRS", "II": "PRRRRR", "III": "RRRS", "IV": "RRRRRR"}
 ALIASES = {s.name: k for k, s in ROBOTS.items()} | {s.label: k for k, s in ROBOTS.items()}
 

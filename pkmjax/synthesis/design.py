@@ -16,7 +16,7 @@ varies, with their bounds.  Its variables, in order:
 
 Every leg uses the same chain with the same values.  :func:`DesignSpace.to_robot` is pure jnp
 and vmappable; the paper's four robots are four instances (:mod:`pkmjax.paper`), and
-:data:`LEG_CATALOGUE` holds ready chains with their usual free entries (the paper's chains,
+:data:`pkmjax.synthesis.chains.LEG_CATALOGUE` holds ready chains with their usual free entries (the paper's chains,
 6-UPS, 6-RUS, 6-PUS).
 
 Example:
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -41,52 +40,14 @@ from pkmjax.model import mass as M
 from pkmjax.model import robot as R
 from pkmjax.model.couplings import base_coupling, platform_coupling
 from pkmjax.sections.tubes import SectionDesign, sections_from_unit, with_tubes
+from pkmjax.synthesis.chains import LEG_CATALOGUE, free_entries
 from pkmjax.synthesis.types import RobotLimits
 
-__all__ = ["DesignSpace", "ChainEntry", "LEG_CATALOGUE", "DH_COLUMNS"]
+__all__ = ["DesignSpace", "DH_COLUMNS"]
 
 PI = np.pi
 DH_COLUMNS = ("alpha", "a", "theta", "d")
 LENGTH_COLUMNS = ("a", "d")
-
-
-class ChainEntry(NamedTuple):
-    """A leg chain of the catalogue: its MDH table (fixed values), actuated joint (0-based),
-    and the entries that are free by default with their bounds."""
-    chain: R.LegChain
-    actuated: int
-    free: tuple
-    description: str
-
-
-
-_ANG, _LEN = (-PI, PI), (-1.0, 1.0)
-
-
-def _free(*names):
-    return tuple((n, *(_ANG if n.startswith(("alpha", "theta")) else _LEN)) for n in names)
-
-
-_PAPER = ("alpha2", "alpha3", "alpha4", "a2", "a3", "a4", "d2", "d3", "d4")
-_U = dict(alpha=(0.0, 0.0, PI / 2, 0.0, PI / 2, PI / 2))  # joints 2 and 3 form a U joint
-LEG_CATALOGUE = {
-    "PRRS": ChainEntry(R.leg_S6PRRRRR6V2(), 0, _free("theta1", *_PAPER),
-                       "paper robot I: P, three R, spherical joint (4-6)"),
-    "PRRRRR": ChainEntry(R.leg_S6PRRRRR6(), 0, _free("theta1", *_PAPER, "a5", "d5", "a6"),
-                         "paper robot II: P and five R"),
-    "RRRS": ChainEntry(R.leg_S6RRRRRR10V3(), 0, _free(*_PAPER),
-                       "paper robot III: three R, spherical joint (4-6)"),
-    "RRRRRR": ChainEntry(R.leg_S6RRRRRR10(), 0, _free(*_PAPER, "a5", "d5", "a6"),
-                         "paper robot IV: six R"),
-    "RUS": ChainEntry(R.leg_S6RRRRRR10V3().replace(name="RUS", kinds="RUUSSS", **_U), 0,
-                      _free("alpha2", "a2", "d2", "alpha4", "a4", "d4"),
-                      "actuated crank R, universal joint (2-3), spherical joint (4-6)"),
-    "PUS": ChainEntry(R.leg_S6PRRRRR6V2().replace(name="PUS", kinds="PUUSSS", **_U), 0,
-                      _free("theta1", "alpha2", "a2", "d2", "alpha4", "a4", "d4"),
-                      "actuated linear guide P, universal joint (2-3), spherical joint (4-6)"),
-    "UPS": ChainEntry(R.leg_UPS(), 2, (),
-                      "Gough-Stewart leg: universal joint, actuated prismatic leg, spherical"),
-}
 
 
 def _entry(name: str):
@@ -179,7 +140,7 @@ class DesignSpace:
         """A validated design space.
 
         Args:
-            chain: a :data:`LEG_CATALOGUE` key or a :class:`pkmjax.model.robot.LegChain`.
+            chain: a :data:`~pkmjax.synthesis.chains.LEG_CATALOGUE` key or a :class:`pkmjax.model.robot.LegChain`.
             free: free MDH entries as names (catalogue bounds: angles [-pi, pi], lengths
                 [-1, 1] p_scale) or (name, lo, hi) triples; default: the catalogue's.
             actuated: actuated joint (0-based); default: the catalogue's, else 0.
@@ -210,7 +171,7 @@ class DesignSpace:
         entries = []
         for f in (default_free if free is None else free):
             if isinstance(f, str):
-                nm, lo, hi = _free(f)[0]
+                nm, lo, hi = free_entries(f)[0]
             else:
                 try:
                     nm, lo, hi = f

@@ -9,7 +9,7 @@ from pkmjax import paper
 from pkmjax.dynamics.regressor import origin_parameters
 from pkmjax.model import mass as M
 from pkmjax.model import robot as R
-from pkmjax.synthesis.design import LEG_CATALOGUE
+from pkmjax.synthesis.chains import LEG_CATALOGUE
 
 HOUSED = M.MassModel(revolute_joint_mass=0.4, universal_joint_mass=0.6,
                      spherical_joint_mass=0.9, prismatic_joint_mass=1.5, joint_radius=0.03)

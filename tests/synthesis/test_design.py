@@ -7,7 +7,8 @@ import pytest
 
 from pkmjax import paper
 from pkmjax.model import couplings as C
-from pkmjax.synthesis.design import LEG_CATALOGUE, DesignSpace
+from pkmjax.synthesis.chains import LEG_CATALOGUE
+from pkmjax.synthesis.design import DesignSpace
 from pkmjax.synthesis.objectives import objective_weights
 from pkmjax.synthesis.problem import Problem
 
