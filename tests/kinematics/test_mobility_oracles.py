@@ -105,3 +105,87 @@ def test_planar_3rpr_certified_assemblies_give_the_certified_leg_lengths(pose):
     r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
     assert np.all(np.asarray(r.success))
     np.testing.assert_allclose(np.asarray(r.q)[:, 1] ** 2, [50.0, 26.0, 25.0], rtol=5e-9)
+
+
+# ------------------------------------------------------------ differential kinematics per class
+
+def test_delta_inverse_jacobian_equals_the_closed_forms_derivative():
+    """J^-1 (3 x 3, pkmjax.kinematics.mobility, least squares on the six rows of each
+    5-joint leg) equals the central finite difference of Williams' crank angles, and every
+    leg follows every translation (mobility residual ~0) but not a rotation."""
+    from pkmjax.kinematics import mobility as MB
+    robot = delta_robot()
+    p = np.array([0.04, -0.05, -0.45])
+    th = williams(p)
+    q0 = np.zeros((3, 5))
+    q0[:, 0] = th[:, 0] + 0.05
+    x = jnp.asarray([*p, 0.0, 0.0, 0.0])
+    r = _delta_ik(robot, x, jnp.asarray(q0))
+    assert np.all(np.asarray(r.success))
+    root = np.argmin(np.abs(np.asarray(r.q)[:, :1] - th), axis=1)  # the branch per leg
+    Jinv = np.asarray(MB.actuated_inverse_jacobian(robot, r.q, x, "3T0R"))
+    h = 1e-6
+    fd = np.zeros((3, 3))
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = h
+        fd[:, k] = (williams(p + e)[np.arange(3), root] - williams(p - e)[np.arange(3), root]) / (2 * h)
+    np.testing.assert_allclose(Jinv, fd, rtol=1e-7, atol=1e-8)
+    res = np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R"))
+    assert res.shape == (3, 3) and res.max() < 1e-12
+    rot = np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R", directions=(5,)))
+    assert rot.min() > 1e-2  # no leg can turn the platform about z
+
+
+def test_planar_3rpr_inverse_jacobian_equals_the_closed_form():
+    """d rho_i / d(x, y, phi) = (u_i, (R'(phi) b_i) . u_i) with u_i the unit leg vector."""
+    from pkmjax.kinematics import mobility as MB
+    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
+                   theta=(0, 0, 0), d=(0, 0, 0))
+    shift = np.array([20.0, 20.0, 0.0])
+    A = np.array([[0, 0, 0], [10, 0, 0], [3, 10, 0.0]]) + shift
+    B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    robot = make_robot(leg, (A, eye), (B, eye), actuated=1,
+                       q_min=np.tile([-np.pi, 0.1, -np.pi], (3, 1)),
+                       q_max=np.tile([np.pi, 20.0, np.pi], (3, 1)))
+    p, phi = np.array([25.5, 24.0]), 0.3
+    x = jnp.asarray([p[0], p[1], 0.0, 0.0, 0.0, phi])
+    r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
+    assert np.all(np.asarray(r.success))
+    Jinv = np.asarray(MB.actuated_inverse_jacobian(robot, r.q, x, "2T1R"))
+    c, s = np.cos(phi), np.sin(phi)
+    Rm, dR = np.array([[c, -s], [s, c]]), np.array([[-s, -c], [c, -s]])
+    want = []
+    for a, b in zip(A[:, :2], B[:, :2]):
+        v = p + Rm @ b - a
+        u = v / np.linalg.norm(v)
+        want.append([u[0], u[1], (dR @ b) @ u])
+    np.testing.assert_allclose(Jinv, np.asarray(want), rtol=1e-10, atol=1e-12)
+
+
+def test_six_joint_legs_give_eq_5s_inverse_jacobian():
+    """For a 3T3R robot the least-squares form is -Phi_q^-1 Phi_x (closure.full_inverse_jacobian)."""
+    from pkmjax import paper
+    from pkmjax.kinematics import closure as K
+    from pkmjax.kinematics import mobility as MB
+    robot = paper.robot_from_vector("III", jnp.asarray(paper.EXAMPLE_DESIGNS["III"]))
+    x = jnp.asarray([0.75, 0.45, 0.25, 0.1, -0.05, 0.2])
+    r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(2), n_restarts=6, settings=TIGHT)
+    assert np.all(np.asarray(r.success))
+    np.testing.assert_allclose(np.asarray(MB.reduced_inverse_jacobian(robot, r.q, x, "3T3R")),
+                               np.asarray(K.full_inverse_jacobian(robot, r.q, x)),
+                               rtol=1e-9, atol=1e-10)
+
+
+def test_mobility_classes_name_what_they_allow():
+    from pkmjax.kinematics import mobility as MB
+    with pytest.raises(ValueError, match=r"unknown name '3T4R'.*Known: 2T1R, 3T0R, 3T1R, 3T3R"):
+        MB.mobility_class("3T4R")
+    with pytest.raises(ValueError, match="3T2R, with task redundancy, is not available yet"):
+        MB.mobility_class("3T2R")
+    with pytest.raises(ValueError, match="a 3T1R robot has 4 legs, this one 3"):
+        MB.check_robot(delta_robot(), "3T1R")
+    with pytest.raises(ValueError, match="a 2T1R robot's legs have 3 joints, these 5"):
+        MB.check_robot(delta_robot(), "2T1R")
+    assert MB.check_robot(delta_robot(), "3T0R").dof == 3

@@ -1,0 +1,158 @@
+"""Mobility classes and the differential kinematics of robots with fewer than six platform DoF.
+
+A robot of class 2T1R, 3T0R or 3T1R moves its platform in k < 6 coordinates of x (position +
+XYZ Euler angles) and holds the others where its structure keeps them (a Delta's platform
+keeps its orientation).  Its legs may have fewer than six joints, so a leg's constraint
+Jacobian Phi_q,i (6 x n) is not square.  Along an admissible motion the full constraints
+still hold (Phi = 0 on all six rows), so per leg
+
+    Phi_q,i qd_i = -Phi_x,i[:, c] xd_c      (c: the class's coordinates)
+
+is consistent, and its least-squares solution is the exact joint velocity:
+
+    J~^-1_i = -(Phi_q,i^T Phi_q,i)^-1 Phi_q,i^T Phi_x,i[:, c]      (n x k)
+
+(with n = 6 and k = 6 this is eq. 5's -Phi_q^-1 Phi_x).  The residual of that least-squares
+problem is what the leg cannot follow: zero for every class direction when the leg has the
+class's mobility at this configuration, so it is the velocity-level mobility measure
+(:func:`mobility_residual`).  Classes with task redundancy (3T2R: the rotation about the tool
+axis is free, the reciprocal Euler residual) are not covered here yet.
+
+The facts per class (coordinates, legs, joints per leg) follow the reference toolboxes
+(Schappler et al. 2019, MDPI Robotics 8(3):68; the robsynth structural-synthesis toolbox).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from pkmjax.backend.messages import suggest
+from pkmjax.kinematics.closure import _x_soa, evaluate_constraints_soa, platform_params
+from pkmjax.kinematics.legs import _q_soa, leg_params
+from pkmjax.math import linalg
+from pkmjax.math import soa as S
+from pkmjax.model.robot import ParallelRobot
+
+__all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
+           "reduced_inverse_jacobian", "actuated_inverse_jacobian", "mobility_residual"]
+
+COORDINATE_NAMES = ("x", "y", "z", "rot x", "rot y", "rot z")
+
+
+class MobilityClass(NamedTuple):
+    """A mobility class: its name, the indices of x (0-5: position, XYZ Euler angles) the
+    platform moves in, the number of legs and the allowed joints per leg (min, max)."""
+    name: str
+    coordinates: tuple
+    legs: int
+    joints: tuple
+
+    @property
+    def dof(self) -> int:
+        return len(self.coordinates)
+
+
+CLASSES = {
+    "2T1R": MobilityClass("2T1R", (0, 1, 5), 3, (3, 3)),
+    "3T0R": MobilityClass("3T0R", (0, 1, 2), 3, (3, 5)),
+    "3T1R": MobilityClass("3T1R", (0, 1, 2, 5), 4, (4, 5)),
+    "3T3R": MobilityClass("3T3R", (0, 1, 2, 3, 4, 5), 6, (6, 6)),
+}
+
+
+def mobility_class(name: str | MobilityClass) -> MobilityClass:
+    """The class of that name (or the class itself).
+
+    Raises:
+      ValueError: for an unknown name (3T2R: not yet), naming the known classes.
+    """
+    if isinstance(name, MobilityClass):
+        return name
+    if name not in CLASSES:
+        extra = " (3T2R, with task redundancy, is not available yet)" if name == "3T2R" else ""
+        raise ValueError("mobility class: " + suggest(str(name), CLASSES) + extra)
+    return CLASSES[name]
+
+
+def check_robot(robot: ParallelRobot, cls: str | MobilityClass) -> MobilityClass:
+    """The class, after checking that the robot has its number of legs and joints per leg.
+
+    Raises:
+      ValueError: naming what the class allows.
+    """
+    c = mobility_class(cls)
+    lo, hi = c.joints
+    joints = f"{lo}" if lo == hi else f"{lo} to {hi}"
+    if robot.n_legs != c.legs:
+        raise ValueError(f"a {c.name} robot has {c.legs} legs, this one {robot.n_legs}")
+    if not lo <= robot.n_joints <= hi:
+        raise ValueError(f"a {c.name} robot's legs have {joints} joints, these "
+                         f"{robot.n_joints}")
+    return c
+
+
+def _least_squares(ev, cls: MobilityClass):
+    """Per class direction e (a coordinate c of x): the least-squares joint velocities dq
+    (n-tuple) of Phi_q dq = -Phi_x[:, c] and the residual Phi_q dq + Phi_x[:, c] (6-tuple),
+    each array over the batch and leg axes."""
+    Jq, Jx = ev.phi_q, ev.phi_x
+    n = len(Jq[0])
+    A = tuple(tuple(sum(Jq[r][i] * Jq[r][j] for r in range(6)) for j in range(n))
+              for i in range(n))
+    cols, res = [], []
+    for c in cls.coordinates:
+        b = tuple(-sum(Jq[r][i] * Jx[r][c] for r in range(6)) for i in range(n))
+        dq = linalg.cholesky_solve(A, b)
+        cols.append(dq)
+        res.append(tuple(sum(Jq[r][j] * dq[j] for j in range(n)) + Jx[r][c] for r in range(6)))
+    return cols, res
+
+
+def _evaluate(robot, q, x):
+    return evaluate_constraints_soa(leg_params(robot), platform_params(robot),
+                                    _q_soa(robot, q), _x_soa(x))
+
+
+def reduced_inverse_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):
+    """J~^-1 on the class's coordinates: qd = J~^-1 xd_c.
+
+    Args:
+      robot: a robot of the class (:func:`check_robot`).
+      q: (..., m, n) joint values of a closed configuration at x.
+      x: (..., 6) platform pose (position m, XYZ Euler angles rad).
+      cls: the mobility class (name or :class:`MobilityClass`).
+
+    Returns:
+      (..., m, n, k) with k the class's DoF, columns in the order of ``cls.coordinates``.
+    """
+    c = check_robot(robot, cls)
+    cols, _ = _least_squares(_evaluate(robot, q, x), c)
+    n = robot.n_joints
+    return jnp.stack([jnp.stack([cols[k][j] for k in range(c.dof)], -1) for j in range(n)], -2)
+
+
+def actuated_inverse_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):
+    """J^-1 = P_a J~^-1 (eq. 6) on the class's coordinates: (..., m, k), qd_a = J^-1 xd_c."""
+    Jt = reduced_inverse_jacobian(robot, q, x, cls)
+    return Jt[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated), :]
+
+
+def mobility_residual(robot: ParallelRobot, q, x, cls: str | MobilityClass,
+                      directions=None):
+    """How far each leg is from following unit platform velocities: the largest
+    |Phi_q qd + Phi_x e| (six rows) of the least-squares joint velocities, per leg and
+    direction.
+
+    Args:
+      directions: indices of x (default: the class's coordinates); a leg has the class's
+        mobility at (q, x) where its residuals over the class's coordinates vanish.
+
+    Returns:
+      (..., m, len(directions)).
+    """
+    c = check_robot(robot, cls)
+    d = c._replace(coordinates=tuple(c.coordinates if directions is None else directions))
+    _, res = _least_squares(_evaluate(robot, q, x), d)
+    out = [S.to_last(r) for r in res]  # each (..., m, 6)
+    return jnp.stack([jnp.max(jnp.abs(r), axis=-1) for r in out], -1)
