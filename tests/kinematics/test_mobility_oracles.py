@@ -86,22 +86,30 @@ def test_delta_unreachable_point_is_reported_with_finite_values():
     assert np.all(np.isfinite(np.asarray(r.q))) and np.all(np.isfinite(np.asarray(r.phi)))
 
 
+# the certified 3-RPR (ALIAS): base and platform points, shifted by (20, 20) (see below)
+RPR_SHIFT = np.array([20.0, 20.0, 0.0])
+RPR_A = np.array([[0, 0, 0], [10, 0, 0], [3, 10, 0.0]]) + RPR_SHIFT
+RPR_B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
+
+
+def rpr_robot():
+    """Planar 3-RPR: R about z, P along the leg (in the plane), R about z."""
+    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
+                   theta=(0, 0, 0), d=(0, 0, 0))
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    return make_robot(leg, (RPR_A, eye), (RPR_B, eye), actuated=1,
+                      q_min=np.tile([-np.pi, 0.1, -np.pi], (3, 1)),
+                      q_max=np.tile([np.pi, 20.0, np.pi], (3, 1)))
+
+
 @pytest.mark.parametrize("pose", [(5.0, 5.0, 0.0), (3.369707132, 6.216516219, -0.8067834380)])
 def test_planar_3rpr_certified_assemblies_give_the_certified_leg_lengths(pose):
     """ALIAS's example: base (0,0), (10,0), (3,10), platform (0,0), (4,0), (2,2); both poses
     have squared leg lengths 50, 26, 25 (given to ten digits).  The example is shifted by
     (20, 20): the prismatic step limit scales with the leg's distance from the base origin,
     and leg 1 sits at the origin with no DH lengths (a limitation for #49 to lift)."""
-    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
-                   theta=(0, 0, 0), d=(0, 0, 0))
-    shift = np.array([20.0, 20.0, 0.0])
-    A = np.array([[0, 0, 0], [10, 0, 0], [3, 10, 0.0]]) + shift
-    B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
-    eye = np.tile(np.eye(3), (3, 1, 1))
-    robot = make_robot(leg, (A, eye), (B, eye), actuated=1,
-                       q_min=np.tile([-np.pi, 0.1, -np.pi], (3, 1)),
-                       q_max=np.tile([np.pi, 20.0, np.pi], (3, 1)))
-    x = jnp.asarray([pose[0] + shift[0], pose[1] + shift[1], 0.0, 0.0, 0.0, pose[2]])
+    robot = rpr_robot()
+    x = jnp.asarray([pose[0] + RPR_SHIFT[0], pose[1] + RPR_SHIFT[1], 0.0, 0.0, 0.0, pose[2]])
     r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
     assert np.all(np.asarray(r.success))
     np.testing.assert_allclose(np.asarray(r.q)[:, 1] ** 2, [50.0, 26.0, 25.0], rtol=5e-9)
@@ -129,7 +137,8 @@ def test_delta_inverse_jacobian_equals_the_closed_forms_derivative():
     for k in range(3):
         e = np.zeros(3)
         e[k] = h
-        fd[:, k] = (williams(p + e)[np.arange(3), root] - williams(p - e)[np.arange(3), root]) / (2 * h)
+        legs = np.arange(3)
+        fd[:, k] = (williams(p + e)[legs, root] - williams(p - e)[legs, root]) / (2 * h)
     np.testing.assert_allclose(Jinv, fd, rtol=1e-7, atol=1e-8)
     res = np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R"))
     assert res.shape == (3, 3) and res.max() < 1e-12
@@ -140,15 +149,7 @@ def test_delta_inverse_jacobian_equals_the_closed_forms_derivative():
 def test_planar_3rpr_inverse_jacobian_equals_the_closed_form():
     """d rho_i / d(x, y, phi) = (u_i, (R'(phi) b_i) . u_i) with u_i the unit leg vector."""
     from pkmjax.kinematics import mobility as MB
-    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
-                   theta=(0, 0, 0), d=(0, 0, 0))
-    shift = np.array([20.0, 20.0, 0.0])
-    A = np.array([[0, 0, 0], [10, 0, 0], [3, 10, 0.0]]) + shift
-    B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
-    eye = np.tile(np.eye(3), (3, 1, 1))
-    robot = make_robot(leg, (A, eye), (B, eye), actuated=1,
-                       q_min=np.tile([-np.pi, 0.1, -np.pi], (3, 1)),
-                       q_max=np.tile([np.pi, 20.0, np.pi], (3, 1)))
+    robot = rpr_robot()
     p, phi = np.array([25.5, 24.0]), 0.3
     x = jnp.asarray([p[0], p[1], 0.0, 0.0, 0.0, phi])
     r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
@@ -157,7 +158,7 @@ def test_planar_3rpr_inverse_jacobian_equals_the_closed_form():
     c, s = np.cos(phi), np.sin(phi)
     Rm, dR = np.array([[c, -s], [s, c]]), np.array([[-s, -c], [c, -s]])
     want = []
-    for a, b in zip(A[:, :2], B[:, :2]):
+    for a, b in zip(RPR_A[:, :2], RPR_B[:, :2]):
         v = p + Rm @ b - a
         u = v / np.linalg.norm(v)
         want.append([u[0], u[1], (dR @ b) @ u])
@@ -165,7 +166,8 @@ def test_planar_3rpr_inverse_jacobian_equals_the_closed_form():
 
 
 def test_six_joint_legs_give_eq_5s_inverse_jacobian():
-    """For a 3T3R robot the least-squares form is -Phi_q^-1 Phi_x (closure.full_inverse_jacobian)."""
+    """For a 3T3R robot the least-squares form is eq. 5's -Phi_q^-1 Phi_x
+    (closure.full_inverse_jacobian)."""
     from pkmjax import paper
     from pkmjax.kinematics import closure as K
     from pkmjax.kinematics import mobility as MB
