@@ -28,14 +28,20 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from pkmjax.backend.messages import suggest
-from pkmjax.kinematics.closure import _x_soa, evaluate_constraints_soa, platform_params
+from pkmjax.kinematics.closure import (
+    _x_soa,
+    constraint_second_derivative_soa,
+    evaluate_constraints_soa,
+    platform_params,
+)
 from pkmjax.kinematics.legs import _q_soa, leg_params
 from pkmjax.math import linalg
 from pkmjax.math import soa as S
 from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
-           "reduced_inverse_jacobian", "actuated_inverse_jacobian", "mobility_residual"]
+           "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
+           "joint_accelerations", "mobility_residual"]
 
 COORDINATE_NAMES = ("x", "y", "z", "rot x", "rot y", "rot z")
 
@@ -156,3 +162,50 @@ def mobility_residual(robot: ParallelRobot, q, x, cls: str | MobilityClass,
     _, res = _least_squares(_evaluate(robot, q, x), d)
     out = [S.to_last(r) for r in res]  # each (..., m, 6)
     return jnp.stack([jnp.max(jnp.abs(r), axis=-1) for r in out], -1)
+
+
+def _solve_legs(ev, rhs):
+    """Least squares per leg: dq with Phi_q^T Phi_q dq = Phi_q^T rhs (rhs: 6-tuple)."""
+    Jq = ev.phi_q
+    n = len(Jq[0])
+    A = tuple(tuple(sum(Jq[r][i] * Jq[r][j] for r in range(6)) for j in range(n))
+              for i in range(n))
+    return linalg.cholesky_solve(A, tuple(sum(Jq[r][i] * rhs[r] for r in range(6))
+                                          for i in range(n)))
+
+
+def _held(xd, c: MobilityClass):
+    """xd with the coordinates the class holds set to zero (they do not move)."""
+    keep = jnp.asarray([k in c.coordinates for k in range(6)], jnp.asarray(xd).dtype)
+    return jnp.asarray(xd) * keep
+
+
+def joint_velocities(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass):
+    """qd = J~^-1 xd_c (eq. 5 on the class's coordinates): (..., m, n).
+
+    Args:
+      q: (..., m, n) closed configuration at x (..., 6); xd: (..., 6) platform velocity (m/s,
+        XYZ Euler-angle rates rad/s); its entries outside the class's coordinates are ignored
+        (the structure holds them).
+    """
+    c = check_robot(robot, cls)
+    lp, pp = leg_params(robot), platform_params(robot)
+    ev = evaluate_constraints_soa(lp, pp, _q_soa(robot, q), _x_soa(x))
+    xds = S.from_last(_held(xd, c))
+    rhs = tuple(-sum(ev.phi_x[r][k] * xds[k] for k in range(6)) for r in range(6))
+    return S.to_last(_solve_legs(ev, rhs))
+
+
+def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
+    """qdd = J~^-1 xdd_c + (d/dt J~^-1) xd_c (eq. 7 on the class's coordinates): (..., m, n),
+    from Phi_q qdd = -(Phi_x xdd + h) with h = (dPhi_q/dt) qd + (dPhi_x/dt) xd (exact)."""
+    c = check_robot(robot, cls)
+    lp, pp = leg_params(robot), platform_params(robot)
+    qs, xs = _q_soa(robot, q), _x_soa(x)
+    ev = evaluate_constraints_soa(lp, pp, qs, xs)
+    xds, xdds = S.from_last(_held(xd, c)), S.from_last(_held(xdd, c))
+    qd = _solve_legs(ev, tuple(-sum(ev.phi_x[r][k] * xds[k] for k in range(6))
+                               for r in range(6)))
+    h = constraint_second_derivative_soa(lp, pp, qs, qd, xs, xds, ev)
+    rhs = tuple(-(sum(ev.phi_x[r][k] * xdds[k] for k in range(6)) + h[r]) for r in range(6))
+    return S.to_last(_solve_legs(ev, rhs))

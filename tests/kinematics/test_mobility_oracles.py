@@ -191,3 +191,37 @@ def test_mobility_classes_name_what_they_allow():
     with pytest.raises(ValueError, match="a 2T1R robot's legs have 3 joints, these 5"):
         MB.check_robot(delta_robot(), "2T1R")
     assert MB.check_robot(delta_robot(), "3T0R").dof == 3
+
+
+def test_delta_joint_velocities_and_accelerations_equal_finite_differences():
+    """Along p(t) = p0 + a sin(w t): the crank rates and accelerations equal the central
+    differences of Williams' closed form, the passive joints' those of the IK solutions."""
+    from pkmjax.kinematics import mobility as MB
+    robot = delta_robot()
+    p0, amp, w = np.array([0.02, -0.01, -0.45]), np.array([0.05, 0.04, 0.03]), 2.0
+    pos = lambda t: p0 + amp * np.sin(w * t)
+    t, h = 0.3, 1e-4
+    th0 = williams(pos(t))
+    q0 = np.zeros((3, 5))
+    q0[:, 0] = th0[:, 0] + 0.05
+    sol = {}
+    q_prev = jnp.asarray(q0)
+    for s in (0, -1, 1):  # warm-started: the same assembly at t - h and t + h
+        r = _delta_ik(robot, jnp.asarray([*pos(t + s * h), 0.0, 0.0, 0.0]), q_prev)
+        assert np.all(np.asarray(r.success))
+        sol[s] = np.asarray(r.q)
+        q_prev = r.q
+    x = jnp.asarray([*pos(t), 0.0, 0.0, 0.0])
+    xd = jnp.asarray([*(amp * w * np.cos(w * t)), 0.0, 0.0, 0.0])
+    xdd = jnp.asarray([*(-amp * w**2 * np.sin(w * t)), 0.0, 0.0, 0.0])
+    qd = np.asarray(MB.joint_velocities(robot, sol[0], x, xd, "3T0R"))
+    qdd = np.asarray(MB.joint_accelerations(robot, sol[0], x, xd, xdd, "3T0R"))
+    np.testing.assert_allclose(qd, (sol[1] - sol[-1]) / (2 * h), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(qdd, (sol[1] - 2 * sol[0] + sol[-1]) / h**2, rtol=1e-4, atol=1e-4)
+    root = np.argmin(np.abs(sol[0][:, :1] - th0), axis=1)
+    legs = np.arange(3)
+    crank = lambda tt: williams(pos(tt))[legs, root]
+    hh = 1e-3
+    np.testing.assert_allclose(qd[:, 0], (crank(t + hh) - crank(t - hh)) / (2 * hh), rtol=1e-5)
+    np.testing.assert_allclose(qdd[:, 0], (crank(t + hh) - 2 * crank(t) + crank(t - hh)) / hh**2,
+                               rtol=1e-4, atol=1e-5)
