@@ -225,3 +225,34 @@ def test_delta_joint_velocities_and_accelerations_equal_finite_differences():
     np.testing.assert_allclose(qd[:, 0], (crank(t + hh) - crank(t - hh)) / (2 * hh), rtol=1e-5)
     np.testing.assert_allclose(qdd[:, 0], (crank(t + hh) - 2 * crank(t) + crank(t - hh)) / hh**2,
                                rtol=1e-4, atol=1e-5)
+
+
+def test_orthogonal_tripteron_has_the_identity_as_inverse_jacobian():
+    """3-PRRR with orthogonal guides (the Tripteron): each leg a prismatic joint along e_i
+    and a planar RRR chain with axes along e_i; q_a,i = p_i + const, so J^-1 = I and the
+    condition number is 1 at every pose; the legs follow translations, not rotations."""
+    from pkmjax.kinematics import mobility as MB
+    L1, L2 = 0.4, 0.35
+    leg = LegChain("PRRR", ("P", "R", "R", "R"), alpha=(0, 0, 0, 0), a=(0, 0, L1, L2),
+                   theta=(0, 0, 0, 0), d=(0, 0, 0, 0))
+    e = np.eye(3)
+    # base frames: z along the guide e_i, x and y completing it
+    rot = np.stack([np.stack([e[(i + 1) % 3], e[(i + 2) % 3], e[i]], -1) for i in range(3)])
+    base = np.stack([-0.2 * e[i] + 0.3 * e[(i + 1) % 3] + 0.25 * e[(i + 2) % 3]
+                     for i in range(3)])
+    robot = make_robot(leg, (base, rot), (0.05 * e, rot), actuated=0,
+                       q_min=np.tile([0.0, -np.pi, -np.pi, -np.pi], (3, 1)),
+                       q_max=np.tile([2.0, np.pi, np.pi, np.pi], (3, 1)))
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        p = rng.uniform([0.35, 0.35, 0.35], [0.6, 0.6, 0.6])
+        x = jnp.asarray([*p, 0.0, 0.0, 0.0])
+        r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(1), n_restarts=8, settings=TIGHT)
+        assert np.all(np.asarray(r.success)), p
+        np.testing.assert_allclose(np.asarray(r.q)[:, 0], p + 0.05 + 0.2, atol=1e-10)
+        Jinv = np.asarray(MB.actuated_inverse_jacobian(robot, r.q, x, "3T0R"))
+        np.testing.assert_allclose(Jinv, np.eye(3), atol=1e-10)
+        assert np.linalg.cond(Jinv) < 1 + 1e-9
+        assert np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R")).max() < 1e-12
+        rot_res = np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R", directions=(3, 4, 5)))
+        assert np.all(rot_res.max(axis=0) > 1e-2)  # every rotation is blocked by some leg
