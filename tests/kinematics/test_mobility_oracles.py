@@ -256,3 +256,32 @@ def test_orthogonal_tripteron_has_the_identity_as_inverse_jacobian():
         assert np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R")).max() < 1e-12
         rot_res = np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R", directions=(3, 4, 5)))
         assert np.all(rot_res.max(axis=0) > 1e-2)  # every rotation is blocked by some leg
+
+
+def test_translational_3upu_leg_lengths_and_jacobian_rows():
+    """Tsai's 3-UPU (U axes: base first parallel to platform last, the inner two parallel):
+    the actuated prismatic joint is the leg length |p + b_i - a_i| (up to the sign of its
+    axis) and the row of J^-1 the unit leg vector (same sign); translations only."""
+    from pkmjax.kinematics import mobility as MB
+    leg = LegChain("UPU", ("R", "R", "P", "R", "R"),
+                   alpha=(0, np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2), a=(0,) * 5,
+                   theta=(0,) * 5, d=(0,) * 5, kinds="UUPUU")
+    radial = np.stack([np.cos(PHI), np.sin(PHI), 0 * PHI], -1)
+    tangent = np.stack([-np.sin(PHI), np.cos(PHI), 0 * PHI], -1)
+    rot = np.stack([radial, np.cross(tangent, radial), tangent], -1)
+    A, B = 0.5 * radial, 0.2 * radial
+    lim = np.tile([np.pi, np.pi, 3.0, np.pi, np.pi], (3, 1))
+    robot = make_robot(leg, (A, rot), (B, rot), actuated=2, q_min=-lim, q_max=lim)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        p = rng.uniform([-0.1, -0.1, -0.8], [0.1, 0.1, -0.4])
+        x = jnp.asarray([*p, 0.0, 0.0, 0.0])
+        r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=12, settings=TIGHT)
+        assert np.all(np.asarray(r.success)), p
+        v = p + B - A
+        rho = np.asarray(r.q)[:, 2]
+        np.testing.assert_allclose(np.abs(rho), np.linalg.norm(v, axis=1), rtol=1e-12)
+        Jinv = np.asarray(MB.actuated_inverse_jacobian(robot, r.q, x, "3T0R"))
+        u = v / np.linalg.norm(v, axis=1)[:, None]
+        np.testing.assert_allclose(Jinv, np.sign(rho)[:, None] * u, atol=1e-10)
+        assert np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R")).max() < 1e-12
