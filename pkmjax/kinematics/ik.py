@@ -56,8 +56,16 @@ def leg_reach(robot: ParallelRobot):
     return jnp.sum(jnp.sqrt(robot.dh_a**2 + robot.dh_d**2), axis=-1)
 
 
+def leg_scale(robot: ParallelRobot):
+    """Length scale of each leg for the prismatic steps and starts, (m,): its reach plus its
+    base point's distance from the base origin, at least a tenth of the largest leg's (a leg
+    at the origin without DH lengths, e.g. a planar 3-RPR's, would otherwise not move)."""
+    s = leg_reach(robot) + jnp.sqrt(jnp.sum(robot.base_pos**2, -1))
+    return jnp.maximum(s, 0.1 * jnp.max(s, axis=-1, keepdims=True))
+
+
 def _step_limits(robot: ParallelRobot, settings: IKSettings):
-    reach = leg_reach(robot) + jnp.sqrt(jnp.sum(robot.base_pos**2, -1)) + 1e-3
+    reach = leg_scale(robot) + 1e-3
     pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
     lim = pris * settings.max_step_pris * reach[:, None] + (1 - pris) * settings.max_step_rev
     # prismatic joints are projected onto their limits (keeps e.g. a leg length positive);
@@ -154,9 +162,10 @@ def _wrap(q, pris):
 
 def random_joint_values(robot: ParallelRobot, key, shape):
     """Uniform joint values within the limits, shape (*shape, m, n).  Prismatic joints are
-    drawn from [q_min, q_min + 2 reach] where the upper limit is much larger."""
+    drawn from [q_min, q_min + 2 scale] (:func:`leg_scale`) where the upper limit is much
+    larger."""
     pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
-    reach = leg_reach(robot)[:, None] + jnp.sqrt(jnp.sum(robot.base_pos**2, -1))[:, None]
+    reach = leg_scale(robot)[:, None]
     lo = jnp.maximum(robot.q_min, -jnp.pi * (1 - pris) - 1e9 * pris)
     hi = jnp.minimum(robot.q_max, jnp.pi * (1 - pris) + pris * (robot.q_min + 2 * reach))
     # the same draws in every precision, so float32 starts land in float64's assembly modes

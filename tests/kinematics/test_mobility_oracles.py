@@ -86,8 +86,8 @@ def test_delta_unreachable_point_is_reported_with_finite_values():
     assert np.all(np.isfinite(np.asarray(r.q))) and np.all(np.isfinite(np.asarray(r.phi)))
 
 
-# the certified 3-RPR (ALIAS): base and platform points, shifted by (20, 20) (see below)
-RPR_SHIFT = np.array([20.0, 20.0, 0.0])
+# the certified 3-RPR (ALIAS): base and platform points (leg 1 at the base origin)
+RPR_SHIFT = np.zeros(3)
 RPR_A = np.array([[0, 0, 0], [10, 0, 0], [3, 10, 0.0]]) + RPR_SHIFT
 RPR_B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
 
@@ -105,9 +105,9 @@ def rpr_robot():
 @pytest.mark.parametrize("pose", [(5.0, 5.0, 0.0), (3.369707132, 6.216516219, -0.8067834380)])
 def test_planar_3rpr_certified_assemblies_give_the_certified_leg_lengths(pose):
     """ALIAS's example: base (0,0), (10,0), (3,10), platform (0,0), (4,0), (2,2); both poses
-    have squared leg lengths 50, 26, 25 (given to ten digits).  The example is shifted by
-    (20, 20): the prismatic step limit scales with the leg's distance from the base origin,
-    and leg 1 sits at the origin with no DH lengths (a limitation for #49 to lift)."""
+    have squared leg lengths 50, 26, 25 (given to ten digits).  Leg 1 sits at the base
+    origin without DH lengths: its prismatic steps and starts take their scale from the
+    other legs (pkmjax.kinematics.ik.leg_scale)."""
     robot = rpr_robot()
     x = jnp.asarray([pose[0] + RPR_SHIFT[0], pose[1] + RPR_SHIFT[1], 0.0, 0.0, 0.0, pose[2]])
     r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
@@ -150,7 +150,7 @@ def test_planar_3rpr_inverse_jacobian_equals_the_closed_form():
     """d rho_i / d(x, y, phi) = (u_i, (R'(phi) b_i) . u_i) with u_i the unit leg vector."""
     from pkmjax.kinematics import mobility as MB
     robot = rpr_robot()
-    p, phi = np.array([25.5, 24.0]), 0.3
+    p, phi = np.array([5.5, 4.0]) + RPR_SHIFT[:2], 0.3
     x = jnp.asarray([p[0], p[1], 0.0, 0.0, 0.0, phi])
     r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=TIGHT)
     assert np.all(np.asarray(r.success))
