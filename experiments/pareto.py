@@ -25,6 +25,7 @@ with the same settings and ``--out``, the study continues where it stopped) and 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -228,6 +229,13 @@ def main(argv=None):
         atomic_write(path, json.dumps(record))
         print(f"[{i + 1}/{len(todo)}] {key}: {len(rows)} valid front points, hypervolume "
               f"{hist[-1]['hypervolume']:.4f}, {record['wall_s']:.1f} s", flush=True)
+        # every cell compiles programs of its own (robot, trajectory length): release them.
+        # Each holds thousands of memory maps of JIT code, and a process that keeps all of
+        # them reaches the kernel's map limit (vm.max_map_count, 65530) at the seventh cell
+        # of the paper robots' study, which LLVM reports as "Cannot allocate memory"
+        del res
+        jax.clear_caches()
+        gc.collect()
     collect(out)
     if not a.no_figures:
         from pkmjax.viz.pareto_figures import make_all
