@@ -43,9 +43,6 @@ __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
            "joint_accelerations", "mobility_residual"]
 
-COORDINATE_NAMES = ("x", "y", "z", "rot x", "rot y", "rot z")
-
-
 class MobilityClass(NamedTuple):
     """A mobility class: its name, the indices of x (0-5: position, XYZ Euler angles) the
     platform moves in, the number of legs and the allowed joints per leg (min, max)."""
@@ -104,12 +101,9 @@ def _least_squares(ev, cls: MobilityClass):
     each array over the batch and leg axes."""
     Jq, Jx = ev.phi_q, ev.phi_x
     n = len(Jq[0])
-    A = tuple(tuple(sum(Jq[r][i] * Jq[r][j] for r in range(6)) for j in range(n))
-              for i in range(n))
     cols, res = [], []
     for c in cls.coordinates:
-        b = tuple(-sum(Jq[r][i] * Jx[r][c] for r in range(6)) for i in range(n))
-        dq = linalg.cholesky_solve(A, b)
+        dq = _solve_legs(ev, tuple(-Jx[r][c] for r in range(6)))
         cols.append(dq)
         res.append(tuple(sum(Jq[r][j] * dq[j] for j in range(n)) + Jx[r][c] for r in range(6)))
     return cols, res
@@ -180,6 +174,12 @@ def _held(xd, c: MobilityClass):
     return jnp.asarray(xd) * keep
 
 
+def _velocities(ev, xds):
+    """Least-squares qd (n-tuple) of Phi_q qd = -Phi_x xd (xd: 6-tuple)."""
+    return _solve_legs(ev, tuple(-sum(ev.phi_x[r][k] * xds[k] for k in range(6))
+                                 for r in range(6)))
+
+
 def joint_velocities(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass):
     """qd = J~^-1 xd_c (eq. 5 on the class's coordinates): (..., m, n).
 
@@ -189,11 +189,7 @@ def joint_velocities(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass):
         (the structure holds them).
     """
     c = check_robot(robot, cls)
-    lp, pp = leg_params(robot), platform_params(robot)
-    ev = evaluate_constraints_soa(lp, pp, _q_soa(robot, q), _x_soa(x))
-    xds = S.from_last(_held(xd, c))
-    rhs = tuple(-sum(ev.phi_x[r][k] * xds[k] for k in range(6)) for r in range(6))
-    return S.to_last(_solve_legs(ev, rhs))
+    return S.to_last(_velocities(_evaluate(robot, q, x), S.from_last(_held(xd, c))))
 
 
 def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
@@ -204,8 +200,6 @@ def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd, cls: str | Mobility
     qs, xs = _q_soa(robot, q), _x_soa(x)
     ev = evaluate_constraints_soa(lp, pp, qs, xs)
     xds, xdds = S.from_last(_held(xd, c)), S.from_last(_held(xdd, c))
-    qd = _solve_legs(ev, tuple(-sum(ev.phi_x[r][k] * xds[k] for k in range(6))
-                               for r in range(6)))
-    h = constraint_second_derivative_soa(lp, pp, qs, qd, xs, xds, ev)
+    h = constraint_second_derivative_soa(lp, pp, qs, _velocities(ev, xds), xs, xds, ev)
     rhs = tuple(-(sum(ev.phi_x[r][k] * xdds[k] for k in range(6)) + h[r]) for r in range(6))
     return S.to_last(_solve_legs(ev, rhs))
