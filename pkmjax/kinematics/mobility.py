@@ -35,13 +35,14 @@ from pkmjax.kinematics.closure import (
     platform_params,
 )
 from pkmjax.kinematics.legs import _q_soa, leg_params
-from pkmjax.math import linalg
+from pkmjax.math import linalg, singular
 from pkmjax.math import soa as S
 from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
-           "joint_accelerations", "mobility_residual"]
+           "joint_accelerations", "mobility_residual", "MobilityCheck", "mobility_check",
+           "MOBILITY_TOL"]
 
 class MobilityClass(NamedTuple):
     """A mobility class: its name, the indices of x (0-5: position, XYZ Euler angles) the
@@ -175,8 +176,9 @@ def _held(xd, c: MobilityClass):
 
 
 def _velocities(ev, xds):
-    """Least-squares qd (n-tuple) of Phi_q qd = -Phi_x xd (xd: 6-tuple)."""
-    return _solve_legs(ev, tuple(-sum(ev.phi_x[r][k] * xds[k] for k in range(6))
+    """Least-squares qd (n-tuple) of Phi_q qd = -Phi_x xd (xd: 6-tuple of (...), per pose)."""
+    xl = S.against_legs(xds)
+    return _solve_legs(ev, tuple(-sum(ev.phi_x[r][k] * xl[k] for k in range(6))
                                  for r in range(6)))
 
 
@@ -201,5 +203,87 @@ def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd, cls: str | Mobility
     ev = evaluate_constraints_soa(lp, pp, qs, xs)
     xds, xdds = S.from_last(_held(xd, c)), S.from_last(_held(xdd, c))
     h = constraint_second_derivative_soa(lp, pp, qs, _velocities(ev, xds), xs, xds, ev)
-    rhs = tuple(-(sum(ev.phi_x[r][k] * xdds[k] for k in range(6)) + h[r]) for r in range(6))
+    xl = S.against_legs(xdds)
+    rhs = tuple(-(sum(ev.phi_x[r][k] * xl[k] for k in range(6)) + h[r]) for r in range(6))
     return S.to_last(_solve_legs(ev, rhs))
+
+
+MOBILITY_TOL = {"phi": 1e-6, "phi_dot": 1e-6, "held": 1e-6, "cond": 1e3}
+"""Defaults of :func:`mobility_check`: the largest constraint residual |Phi| (m, rad), the
+largest parasitic velocity |Phi_dot| per unit platform speed (m/s, rad/s per m/s or rad/s of
+xd), the smallest singular value that blocks the held coordinates, and the largest condition
+number of J^-1 (the paper's stage-9 limit)."""
+
+
+class MobilityCheck(NamedTuple):
+    """Whether a robot has its class's mobility at a batch of samples (...).
+
+    phi (...): the largest |Phi| over legs and all six rows: the pose is assembled with the
+      coordinates the class holds where it is ~0.
+    phi_dot (...): the largest |Phi_q qd + Phi_x xd| of the least-squares joint velocities,
+      divided by |xd|: the parasitic motion the legs impose on the class's motion (~0 where
+      every leg follows it).
+    held (...): the smallest singular value of the legs' joint residuals for unit velocities
+      in the coordinates the class holds (the stacked least-squares residuals of every leg):
+      ~0 where the legs together let the platform move in a held direction, i.e. the
+      structure has more DoF than its class (inf for 3T3R, which holds none).
+    cond (...): the condition number of J^-1 (k x k): full rank where finite and small.
+    ok (...): phi, phi_dot and cond within their tolerances, held above its.
+    """
+    phi: object
+    phi_dot: object
+    held: object
+    cond: object
+    ok: object
+
+
+def mobility_check(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass,
+                   tol: dict | None = None) -> MobilityCheck:
+    """The mobility check (a named stage where a structure lacks its class's mobility): along
+    the samples the full six-dimensional constraints hold, the legs follow the platform's
+    motion without parasitic velocity, and the actuated Jacobian keeps full rank.
+
+    Args:
+      robot: a robot of the class with one actuated joint per DoF.
+      q: (..., m, n) joint values from the IK at x; x, xd: (..., 6) pose and velocity (the
+        entries the class holds are ignored in xd).
+      tol: overrides of :data:`MOBILITY_TOL` (keys ``phi``, ``phi_dot``, ``cond``).
+
+    Returns:
+      :class:`MobilityCheck`.
+    """
+    c = check_robot(robot, cls)
+    bad = set(tol or {}) - set(MOBILITY_TOL)
+    if bad:
+        raise ValueError(f"mobility_check tolerances: unknown {sorted(bad)}; use "
+                         f"{', '.join(MOBILITY_TOL)}")
+    t = {**MOBILITY_TOL, **(tol or {})}
+    if robot.n_legs != c.dof:
+        raise ValueError(f"the rank check needs one actuated leg per DoF: {c.name} has "
+                         f"{c.dof} DoF, the robot {robot.n_legs} legs")
+    ev = _evaluate(robot, q, x)
+    phi = jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1) for r in ev.phi]), 0)
+    xds = S.from_last(_held(xd, c))
+    qd = _velocities(ev, xds)
+    xl = S.against_legs(xds)
+    res = [sum(ev.phi_q[r][j] * qd[j] for j in range(len(qd)))
+           + sum(ev.phi_x[r][k] * xl[k] for k in range(6)) for r in range(6)]
+    speed = jnp.sqrt(sum(v * v for v in xds))
+    phi_dot = jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1) for r in res]), 0) / jnp.maximum(
+        speed, jnp.finfo(speed.dtype).tiny)
+    held_dirs = tuple(k for k in range(6) if k not in c.coordinates)
+    if held_dirs:
+        _, hres = _least_squares(ev, c._replace(coordinates=held_dirs))
+        # columns: one held direction each; rows: every leg's six residual rows
+        N = jnp.stack([jnp.concatenate([S.to_last(r) for r in res_h], -1) for res_h in hres],
+                      -1)  # (..., m, 6, h)
+        N = N.reshape(*N.shape[:-3], -1, len(held_dirs))
+        held = jnp.sqrt(jnp.maximum(jnp.linalg.eigvalsh(jnp.swapaxes(N, -1, -2) @ N)[..., 0],
+                                    0.0))
+    else:
+        held = jnp.full(phi.shape, jnp.inf, phi.dtype)
+    Jinv = actuated_inverse_jacobian(robot, q, x, c)  # (..., m, k)
+    cond = singular.condition_number_soa(S.mat_from_last(Jinv))
+    ok = ((phi <= t["phi"]) & (phi_dot <= t["phi_dot"]) & (held >= t["held"])
+          & (cond <= t["cond"]))
+    return MobilityCheck(phi, phi_dot, held, cond, ok)

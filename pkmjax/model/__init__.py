@@ -1,4 +1,5 @@
 """The robot: leg chains in modified DH form and the :class:`~pkmjax.model.robot.ParallelRobot`
 pytree (:mod:`~pkmjax.model.robot`), base and platform couplings
-(:mod:`~pkmjax.model.couplings`), the tube mass model (:mod:`~pkmjax.model.mass`)."""
-from pkmjax.model import couplings, mass, robot  # noqa: F401
+(:mod:`~pkmjax.model.couplings`), the tube mass model (:mod:`~pkmjax.model.mass`), lower-mobility robots with closed forms
+(:mod:`~pkmjax.model.lower_mobility`)."""
+from pkmjax.model import couplings, lower_mobility, mass, robot  # noqa: F401

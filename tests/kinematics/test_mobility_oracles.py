@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pkmjax.kinematics import ik
-from pkmjax.model.robot import LegChain, make_robot
+from pkmjax.model import lower_mobility as LM
 
 TIGHT = ik.IKSettings(max_iter=80, tol_trans=1e-12, tol_rot=1e-12)
 
@@ -24,15 +24,9 @@ PHI = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
 
 
 def delta_robot():
-    """3-RUU: actuated crank about the tangential axis (x0 radial, y0 down), elbow U (first
-    axis parallel to the crank), forearm, platform U mirrored, so that the platform keeps the
-    base's orientation (the parallelogram's kinematics)."""
-    leg = LegChain("RUU", ("R",) * 5, alpha=(0, 0, np.pi / 2, 0, -np.pi / 2),
-                   a=(0, L_UP, 0, L_FORE, 0), theta=(0,) * 5, d=(0,) * 5, kinds="RUUUU")
-    radial = np.stack([np.cos(PHI), np.sin(PHI), 0 * PHI], -1)
-    tangent = np.stack([-np.sin(PHI), np.cos(PHI), 0 * PHI], -1)
-    rot = np.stack([radial, np.cross(tangent, radial), tangent], -1)
-    return make_robot(leg, (RB * radial, rot), (RP * radial, rot), actuated=0)
+    """3-RUU (pkmjax.model.lower_mobility.delta_ruu): actuated crank about the tangential
+    axis (x0 radial, y0 down), elbow U, forearm, platform U mirrored."""
+    return LM.delta_ruu(RB, RP, L_UP, L_FORE)
 
 
 def williams(p):
@@ -94,12 +88,7 @@ RPR_B = np.array([[0, 0, 0], [4, 0, 0], [2, 2, 0.0]])
 
 def rpr_robot():
     """Planar 3-RPR: R about z, P along the leg (in the plane), R about z."""
-    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
-                   theta=(0, 0, 0), d=(0, 0, 0))
-    eye = np.tile(np.eye(3), (3, 1, 1))
-    return make_robot(leg, (RPR_A, eye), (RPR_B, eye), actuated=1,
-                      q_min=np.tile([-np.pi, 0.1, -np.pi], (3, 1)),
-                      q_max=np.tile([np.pi, 20.0, np.pi], (3, 1)))
+    return LM.planar_rpr(RPR_A, RPR_B)
 
 
 @pytest.mark.parametrize("pose", [(5.0, 5.0, 0.0), (3.369707132, 6.216516219, -0.8067834380)])
@@ -232,17 +221,7 @@ def test_orthogonal_tripteron_has_the_identity_as_inverse_jacobian():
     and a planar RRR chain with axes along e_i; q_a,i = p_i + const, so J^-1 = I and the
     condition number is 1 at every pose; the legs follow translations, not rotations."""
     from pkmjax.kinematics import mobility as MB
-    L1, L2 = 0.4, 0.35
-    leg = LegChain("PRRR", ("P", "R", "R", "R"), alpha=(0, 0, 0, 0), a=(0, 0, L1, L2),
-                   theta=(0, 0, 0, 0), d=(0, 0, 0, 0))
-    e = np.eye(3)
-    # base frames: z along the guide e_i, x and y completing it
-    rot = np.stack([np.stack([e[(i + 1) % 3], e[(i + 2) % 3], e[i]], -1) for i in range(3)])
-    base = np.stack([-0.2 * e[i] + 0.3 * e[(i + 1) % 3] + 0.25 * e[(i + 2) % 3]
-                     for i in range(3)])
-    robot = make_robot(leg, (base, rot), (0.05 * e, rot), actuated=0,
-                       q_min=np.tile([0.0, -np.pi, -np.pi, -np.pi], (3, 1)),
-                       q_max=np.tile([2.0, np.pi, np.pi, np.pi], (3, 1)))
+    robot = LM.tripteron_prrr(l1=0.4, l2=0.35, offset=0.05)
     rng = np.random.default_rng(5)
     for _ in range(4):
         p = rng.uniform([0.35, 0.35, 0.35], [0.6, 0.6, 0.6])
@@ -263,15 +242,9 @@ def test_translational_3upu_leg_lengths_and_jacobian_rows():
     the actuated prismatic joint is the leg length |p + b_i - a_i| (up to the sign of its
     axis) and the row of J^-1 the unit leg vector (same sign); translations only."""
     from pkmjax.kinematics import mobility as MB
-    leg = LegChain("UPU", ("R", "R", "P", "R", "R"),
-                   alpha=(0, np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2), a=(0,) * 5,
-                   theta=(0,) * 5, d=(0,) * 5, kinds="UUPUU")
-    radial = np.stack([np.cos(PHI), np.sin(PHI), 0 * PHI], -1)
-    tangent = np.stack([-np.sin(PHI), np.cos(PHI), 0 * PHI], -1)
-    rot = np.stack([radial, np.cross(tangent, radial), tangent], -1)
+    robot = LM.tsai_upu(r_base=0.5, r_platform=0.2, stroke=3.0)
+    radial, _ = LM.star_frames(PHI)
     A, B = 0.5 * radial, 0.2 * radial
-    lim = np.tile([np.pi, np.pi, 3.0, np.pi, np.pi], (3, 1))
-    robot = make_robot(leg, (A, rot), (B, rot), actuated=2, q_min=-lim, q_max=lim)
     rng = np.random.default_rng(7)
     for _ in range(3):
         p = rng.uniform([-0.1, -0.1, -0.8], [0.1, 0.1, -0.4])
@@ -285,3 +258,52 @@ def test_translational_3upu_leg_lengths_and_jacobian_rows():
         u = v / np.linalg.norm(v, axis=1)[:, None]
         np.testing.assert_allclose(Jinv, np.sign(rho)[:, None] * u, atol=1e-10)
         assert np.asarray(MB.mobility_residual(robot, r.q, x, "3T0R")).max() < 1e-12
+
+
+# ------------------------------------------------------------------------- the mobility check
+
+def _check_at(robot, cls, x, n_restarts=12):
+    from pkmjax.kinematics import mobility as MB
+    x = jnp.asarray(x)
+    r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=n_restarts,
+                   settings=TIGHT)
+    xd = jnp.asarray([0.1, -0.2, 0.05, 0.3, 0.3, 0.3])  # held entries ignored
+    return r, MB.mobility_check(robot, r.q, x, xd, cls)
+
+
+def test_mobility_check_passes_the_classes_structures():
+    """Delta and Tsai's 3-UPU (3T0R) and the planar 3-RPR (2T1R): assembled, no parasitic
+    velocity, the held coordinates blocked, J^-1 of full rank."""
+    cases = [(delta_robot(), "3T0R", [0.04, -0.05, -0.45, 0, 0, 0]),
+             (LM.tsai_upu(), "3T0R", [0.05, -0.03, -0.6, 0, 0, 0]),
+             (rpr_robot(), "2T1R", [5.5, 4.0, 0, 0, 0, 0.3])]
+    for robot, cls, x in cases:
+        r, c = _check_at(robot, cls, x)
+        assert np.all(np.asarray(r.success))
+        assert bool(c.ok), (cls, c)
+        assert float(c.phi) < 1e-10 and float(c.phi_dot) < 1e-10
+        assert float(c.held) > 0.1 and float(c.cond) < 1e2
+
+
+def test_mobility_check_fails_structures_without_the_class_mobility():
+    """(a) Tsai's 3-UPU with the three legs' joint axes alike (every base frame that of leg 1):
+    each leg blocks the rotation about the normal of its U axes, identical legs block the same
+    one, so the platform keeps two rotations: it assembles at the held orientation and follows
+    translations, but the held coordinates are not blocked (held ~ 0).  (b) A Delta whose
+    platform U joints are turned 0.3 rad about the vertical cannot keep the orientation: no
+    assembly at it (phi large)."""
+    from pkmjax.kinematics import mobility as MB
+    good = LM.tsai_upu()
+    alike = good.replace(base_rot=jnp.broadcast_to(good.base_rot[0], good.base_rot.shape),
+                         plf_rot=jnp.broadcast_to(good.plf_rot[0], good.plf_rot.shape))
+    x = [0.05, -0.03, -0.6, 0, 0, 0]
+    r, c = _check_at(alike, "3T0R", x, 24)
+    assert np.all(np.asarray(r.success)) and float(c.phi) < 1e-10
+    assert float(c.phi_dot) < 1e-10 and float(c.held) < 1e-10 and not bool(c.ok)
+    c_, s_ = np.cos(0.3), np.sin(0.3)
+    Rz = jnp.asarray([[c_, -s_, 0], [s_, c_, 0], [0, 0, 1]])
+    turned = delta_robot().replace(plf_rot=Rz @ delta_robot().plf_rot)
+    _, c = _check_at(turned, "3T0R", [0.04, -0.05, -0.45, 0, 0, 0], 24)
+    assert float(c.phi) > 1e-2 and not bool(c.ok)
+    with pytest.raises(ValueError, match=r"unknown \['speed'\]; use phi, phi_dot, held, cond"):
+        MB.mobility_check(good, r.q, jnp.asarray(x), jnp.zeros(6), "3T0R", tol={"speed": 1})
