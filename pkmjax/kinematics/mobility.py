@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from pkmjax.backend.messages import suggest
@@ -34,6 +35,8 @@ from pkmjax.kinematics.closure import (
     evaluate_constraints_soa,
     platform_params,
 )
+from pkmjax.kinematics.ik import IKSettings, pose_ik
+from pkmjax.kinematics.ik_trajectory import PosePath, TrajectoryIKResult, failure_flags
 from pkmjax.kinematics.legs import _q_soa, leg_params
 from pkmjax.math import linalg, singular
 from pkmjax.math import soa as S
@@ -42,7 +45,7 @@ from pkmjax.model.robot import ParallelRobot
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
            "joint_accelerations", "mobility_residual", "MobilityCheck", "mobility_check",
-           "MOBILITY_TOL"]
+           "MOBILITY_TOL", "trajectory_ik"]
 
 class MobilityClass(NamedTuple):
     """A mobility class: its name, the indices of x (0-5: position, XYZ Euler angles) the
@@ -228,12 +231,15 @@ class MobilityCheck(NamedTuple):
       ~0 where the legs together let the platform move in a held direction, i.e. the
       structure has more DoF than its class (inf for 3T3R, which holds none).
     cond (...): the condition number of J^-1 (k x k): full rank where finite and small.
-    ok (...): phi, phi_dot and cond within their tolerances, held above its.
+    mobile (...): phi and phi_dot within their tolerances, held above its: the structure
+      has its class's mobility here (whatever its actuation).
+    ok (...): mobile, and cond within its tolerance.
     """
     phi: object
     phi_dot: object
     held: object
     cond: object
+    mobile: object
     ok: object
 
 
@@ -284,6 +290,51 @@ def mobility_check(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass,
         held = jnp.full(phi.shape, jnp.inf, phi.dtype)
     Jinv = actuated_inverse_jacobian(robot, q, x, c)  # (..., m, k)
     cond = singular.condition_number_soa(S.mat_from_last(Jinv))
-    ok = ((phi <= t["phi"]) & (phi_dot <= t["phi_dot"]) & (held >= t["held"])
-          & (cond <= t["cond"]))
-    return MobilityCheck(phi, phi_dot, held, cond, ok)
+    mobile = (phi <= t["phi"]) & (phi_dot <= t["phi_dot"]) & (held >= t["held"])
+    return MobilityCheck(phi, phi_dot, held, cond, mobile, mobile & (cond <= t["cond"]))
+
+
+def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MobilityClass,
+                  settings: IKSettings = IKSettings(max_iter=30, tol_trans=1e-10,
+                                                    tol_rot=1e-10),
+                  fail_tol: float = 1e-3) -> TrajectoryIKResult:
+    """IK along a trajectory for a robot of the class: a lean scan over the samples, each
+    solved by the pose IK's damped least squares on the six rows of every leg, started from
+    the linear extrapolation of the two previous solutions (revolute steps taken modulo
+    2 pi, since the pose IK wraps angles); then one vectorised pass for the exact qd and qdd
+    of the class (eq. 5, 7 on its coordinates: :func:`joint_velocities`,
+    :func:`joint_accelerations`).
+
+    Args:
+      robot: a robot of the class.
+      path: x, xd, xdd (T, 6) at dt (a :class:`~pkmjax.task.tasks.Task` serves); the
+        coordinates the class holds keep their values in x, their rates are ignored.
+      q0: (m, n) joint values of the first sample (e.g. from :func:`~pkmjax.kinematics.ik.pose_ik`).
+      fail_tol: largest |Phi| of a successful sample (the reference's 1e-3).
+
+    Returns:
+      :class:`~pkmjax.kinematics.ik_trajectory.TrajectoryIKResult` (q, qd, qdd (T, m, n), ...).
+    """
+    c = check_robot(robot, cls)
+    dtype = robot.dh_a.dtype
+    x, xd, xdd = (jnp.asarray(v, dtype) for v in (path.x, path.xd, path.xdd))
+    if x.ndim != 2 or x.shape[-1] != 6 or x.shape != xd.shape or x.shape != xdd.shape:
+        raise ValueError(f"trajectory x, xd, xdd must all have shape (T, 6); got {x.shape}, "
+                         f"{xd.shape}, {xdd.shape}")
+    q0 = jnp.asarray(q0, dtype)
+    revolute = 1.0 - jnp.asarray(robot.prismatic, dtype)
+
+    def step(carry, xk):
+        q, q_prev = carry
+        d = q - q_prev
+        d = jnp.where(revolute > 0, jnp.arctan2(jnp.sin(d), jnp.cos(d)), d)
+        r = pose_ik(robot, xk, q + d, settings=settings)
+        return (r.q, q), (r.q, jnp.max(jnp.abs(r.phi)), jnp.max(r.iterations))
+
+    _, (q, phi_abs, its) = jax.lax.scan(step, (q0, q0), x)
+    qd = joint_velocities(robot, q, x, xd, c)
+    qdd = joint_accelerations(robot, q, x, xd, xdd, c)
+    finite = jnp.all(jnp.isfinite(jnp.stack([q, qd, qdd])), axis=(0, 2, 3))
+    phi_max, ok, first = failure_flags(phi_abs, finite, fail_tol)
+    clean = lambda v: jnp.where(jnp.isfinite(v), v, 0.0)
+    return TrajectoryIKResult(clean(q), clean(qd), clean(qdd), phi_max, ok, first, its)

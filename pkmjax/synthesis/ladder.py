@@ -30,6 +30,13 @@ positions, and the bands of stages 4 and 8 are shared with them (:func:`ladder_r
   25 installation space, trajectory      1.5e6 - 2e6         ``trajectory_stride``-th
   26 obstacles along the trajectory      1e6 - 1.5e6         sample)
 
+Robots of lower mobility (:mod:`pkmjax.synthesis.mobility`: 2T1R, 3T0R, 3T1R) have no
+leg-length, reach, flip or stress stage; they check the start pose, the trajectory, and
+then their class's mobility along it (:func:`class_ladder_rows`), in the band of stage 5:
+
+  5  IK fails along the trajectory       10^7.5 - 1e8       linear in 1 - k_err/n_t
+  27 mobility lost along the trajectory  1e7 - 10^7.5       linear in 1 - k_ok/n_t
+
 The collision stages' rho are in m, scaled by ``CollisionModel.depth_scale``.  Stage
 numbers (``Diagnostics.stage``, :data:`STAGE_NAMES`) are the same in both ladders.
 
@@ -53,7 +60,8 @@ from pkmjax.synthesis.objectives import (
 from pkmjax.synthesis.types import CornerStage, Diagnostics, DynamicStage, KinematicStage, Limits
 
 __all__ = ["Stage", "LADDER", "STAGES", "STAGE_RANGES", "STAGE_SCALES", "STAGE_NAMES",
-           "COLLISION_STAGES", "ladder_rows", "stage_range", "combine_stages"]
+           "COLLISION_STAGES", "MOBILITY_STAGE", "ladder_rows", "class_ladder_rows",
+           "stage_range", "combine_stages"]
 
 
 class Stage(NamedTuple):
@@ -87,8 +95,21 @@ STAGE_SCALES = tuple(s.scale for s in LADDER)
 COLLISION_STAGES = ("self_collision_corners", "installation_corners", "obstacles_corners",
                     "self_collision_trajectory", "installation_trajectory",
                     "obstacles_trajectory")
-STAGE_NAMES = STAGES + tuple(f"limit_{name}" for name in OBJECTIVES) + COLLISION_STAGES
+STAGE_NAMES = (STAGES + tuple(f"limit_{name}" for name in OBJECTIVES) + COLLISION_STAGES
+               + ("mobility",))
 _FIRST_COLLISION = len(STAGES) + len(OBJECTIVES) + 1  # stage number of COLLISION_STAGES[0]
+MOBILITY_STAGE = len(STAGE_NAMES)  # stage number of the lower-mobility check
+
+
+def class_ladder_rows() -> tuple:
+    """The stages of a lower-mobility robot, in the order they are checked: (stage number,
+    lo, hi, scale) as :func:`ladder_rows`: the start pose's IK (3), the trajectory's IK (5,
+    upper half of its band), the class's mobility (:data:`MOBILITY_STAGE`, lower half), the
+    joint ranges (6), the active joints' speed (7) and the condition number (9)."""
+    rows = {i + 1: (i + 1, s.lo, s.hi, s.scale) for i, s in enumerate(LADDER)}
+    split = 10.0 ** 7.5
+    return (rows[3], (5, split, 1e8, None), (MOBILITY_STAGE, 1e7, split, None), rows[6],
+            rows[7], rows[9])
 
 
 def ladder_rows(collision: bool = False) -> tuple:
@@ -120,7 +141,7 @@ def stage_range(stage: int, collision: bool = False) -> tuple:
 
 
 
-def _ladder(flags, values, objective, ids):
+def first_violated(flags, values, objective, ids):
     """Fitness of the first violated stage (flags in order), else the objective; and that
     stage's number (``ids``, in the flags' order), else 0."""
     out = objective
@@ -132,7 +153,7 @@ def _ladder(flags, values, objective, ids):
     return out, stage
 
 
-def _band_value(lo, hi, scale, rho):
+def band_value(lo, hi, scale, rho):
     frac = rho if scale is None else f_norm(rho, scale)
     return lo + (hi - lo) * frac
 
@@ -161,7 +182,7 @@ def combine_stages(robot, energy_scale, lim: Limits, cs: CornerStage, ks: Kinema
         distance = jnp.where(jnp.isfinite(distance), distance, 0.0)
     rows = ladder_rows(collision is not None)
     flags = [by_stage[s][0] for s, *_ in rows]
-    values = [_band_value(lo, hi, scale, by_stage[s][1]) for s, lo, hi, scale in rows]
+    values = [band_value(lo, hi, scale, by_stage[s][1]) for s, lo, hi, scale in rows]
     revolute = jnp.asarray(1.0 - robot.prismatic, ks.ranges.dtype)
     diag = Diagnostics(fitness=None, stage=None, energy=ds.energy,
                        energy_drives=ds.energy_drives, max_cond=ds.max_cond,
@@ -176,7 +197,7 @@ def combine_stages(robot, energy_scale, lim: Limits, cs: CornerStage, ks: Kinema
                        tubes=jnp.asarray(tubes, ds.energy.dtype))
     lim_flags, lim_values = limit_stages(diag, lim.objective_limits)
     ids = [s for s, *_ in rows] + [len(STAGES) + 1 + i for i in range(len(lim_flags))]
-    fitness, stage = _ladder(flags + lim_flags, values + lim_values,
+    fitness, stage = first_violated(flags + lim_flags, values + lim_values,
                              scalar_objective(diag, lim.objective_weights, energy_scale),
                              ids)
     return diag._replace(fitness=fitness, stage=stage)

@@ -218,6 +218,42 @@ def cube_corners(max_angle_deg, start=(0.5, 0.5, 0.0), edge=0.3) -> np.ndarray:
     return out
 
 
+def pick_and_place_corners(start=(0.0, 0.0, 0.0), up=0.025, across=0.305,
+                           direction_deg=0.0, rotation_deg=0.0) -> np.ndarray:
+    """The pick-and-place cycle of lower-mobility robots (3T0R, 3T1R): from ``start`` (m) up
+    by ``up``, across by ``across`` in the horizontal ``direction_deg`` (from the x axis),
+    down by ``up``, and back the same way: 7 corners (7, 6).  ``rotation_deg``: the rotation
+    about z at the place pose (3T1R; 0 for a Delta's constant orientation), undone on the way
+    back.  The defaults are the industry's 25 mm / 305 mm / 25 mm cycle."""
+    up, across = positive_scalar(up, "up"), positive_scalar(across, "across")
+    start = np.asarray(start, dtype=np.float64)
+    if start.shape != (3,) or not np.all(np.isfinite(start)):
+        raise ValueError(f"start must be a finite 3-vector, got {start!r}")
+    d = np.deg2rad(float(direction_deg))
+    a = np.array([np.cos(d), np.sin(d), 0.0]) * across
+    u = np.array([0.0, 0.0, up])
+    pos = [start, start + u, start + u + a, start + a, start + u + a, start + u, start]
+    rot = np.deg2rad(float(rotation_deg)) * np.array([0, 0, 1, 1, 1, 0, 0], dtype=float)
+    out = np.zeros((7, 6))
+    out[:, :3] = pos
+    out[:, 5] = rot
+    return out
+
+
+def planar_corners(start=(0.0, 0.0), edge=0.2, rotation_deg=20.0) -> np.ndarray:
+    """A planar path for 2T1R robots: the square of side ``edge`` (m) from ``start`` in the
+    x-y plane, turning the platform about z by +-``rotation_deg`` on alternate corners, back
+    to the start: 5 corners (5, 6) with z and the tilt angles zero."""
+    edge = positive_scalar(edge, "edge")
+    start = np.asarray(start, dtype=np.float64)
+    if start.shape != (2,) or not np.all(np.isfinite(start)):
+        raise ValueError(f"start must be a finite 2-vector (x, y), got {start!r}")
+    out = np.zeros((5, 6))
+    out[:, :2] = start + edge * np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]])
+    out[:, 5] = np.deg2rad(float(rotation_deg)) * np.array([0, 1, -1, 1, 0])
+    return out
+
+
 def reference_trajectory(max_angle_deg=0.0, ts=0.01, edge=0.3) -> Trajectory:
     """The reference scenario: cube path with tilt ``max_angle_deg``, vmax = 1, amax = 3,
     jmax = 30 (SI units, same for positions and angles), sampled at ``ts``.

@@ -307,3 +307,33 @@ def test_mobility_check_fails_structures_without_the_class_mobility():
     assert float(c.phi) > 1e-2 and not bool(c.ok)
     with pytest.raises(ValueError, match=r"unknown \['speed'\]; use phi, phi_dot, held, cond"):
         MB.mobility_check(good, r.q, jnp.asarray(x), jnp.zeros(6), "3T0R", tol={"speed": 1})
+
+
+def test_delta_trajectory_ik_follows_the_closed_form_along_a_pick_and_place_cycle():
+    """The class's trajectory IK along the 25 / 305 / 25 mm cycle: at every sample the crank
+    angles are Williams' roots of one branch per leg (to 1e-9 rad), and the crank rates equal
+    the chain rule through the closed form, d theta/dp . xd (central differences)."""
+    from pkmjax.kinematics import mobility as MB
+    from pkmjax.task import tasks
+    from pkmjax.task.trajectory import pick_and_place_corners
+    robot = delta_robot()
+    task = tasks.make_task(corners=pick_and_place_corners(start=(-0.1525, 0.0, -0.55)), ts=0.02)
+    x0 = task.x[0]
+    th = williams(np.asarray(x0[:3]))
+    q0 = np.zeros((3, 5))
+    q0[:, 0] = th[:, 0] + 0.05
+    start = _delta_ik(robot, x0, jnp.asarray(q0))
+    tr = MB.trajectory_ik(robot, task, start.q, "3T0R")
+    assert int(tr.first_failure) == task.n_samples
+    x, xd = np.asarray(task.x), np.asarray(task.xd)
+    closed = np.stack([williams(p) for p in x[:, :3]])  # (T, 3 legs, 2 roots)
+    crank = np.asarray(tr.q)[:, :, 0]
+    root = np.argmin(np.abs(crank[0][:, None] - closed[0]), axis=1)
+    legs = np.arange(3)
+    np.testing.assert_allclose(crank, closed[:, legs, root], atol=1e-9)
+    h = 1e-6
+    grad = np.stack([(np.stack([williams(p + h * e)[legs, root] for p in x[:, :3]])
+                      - np.stack([williams(p - h * e)[legs, root] for p in x[:, :3]])) / (2 * h)
+                     for e in np.eye(3)], -1)  # (T, 3 legs, 3)
+    np.testing.assert_allclose(np.asarray(tr.qd)[:, :, 0], np.einsum("tlk,tk->tl", grad,
+                                                                    xd[:, :3]), atol=1e-7)

@@ -358,3 +358,34 @@ def test_validation_errors():
         double_s_profile(np.nan, 1.0, 1.0, 1.0)
     with pytest.raises(ValueError, match="same length"):
         synchronised_segment(np.zeros(6), np.zeros(5), 1.0, 1.0, 1.0, 0.01)
+
+
+# ------------------------------------------------------------- tasks of lower-mobility robots
+
+def test_pick_and_place_cycle_is_25_305_25_mm_and_back():
+    from pkmjax.task.trajectory import pick_and_place_corners
+    c = pick_and_place_corners(start=(0.1, -0.2, -0.5), direction_deg=90.0, rotation_deg=30.0)
+    assert c.shape == (7, 6)
+    steps = np.diff(c[:, :3], axis=0)
+    np.testing.assert_allclose(steps, [[0, 0, 0.025], [0, 0.305, 0], [0, 0, -0.025],
+                                       [0, 0, 0.025], [0, -0.305, 0], [0, 0, -0.025]],
+                               atol=1e-15)
+    np.testing.assert_allclose(c[0], c[-1])
+    np.testing.assert_allclose(np.rad2deg(c[:, 5]), [0, 0, 30, 30, 30, 0, 0])
+    assert np.all(c[:, 3:5] == 0)
+    with pytest.raises(ValueError, match="start must be a finite 3-vector"):
+        pick_and_place_corners(start=(0, 0))
+    with pytest.raises(ValueError, match="across"):
+        pick_and_place_corners(across=-1)
+
+
+def test_planar_path_stays_in_the_plane():
+    from pkmjax.task.trajectory import multipoint_trajectory, planar_corners
+    c = planar_corners(start=(0.5, 0.25), edge=0.1, rotation_deg=15.0)
+    assert c.shape == (5, 6) and np.all(c[:, 2:5] == 0)
+    np.testing.assert_allclose(np.abs(np.diff(c[:, :2], axis=0)).sum(1), 0.1)
+    np.testing.assert_allclose(np.rad2deg(c[:, 5]), [0, 15, -15, 15, 0])
+    tr = multipoint_trajectory(c, ts=0.01)
+    assert np.all(tr.x[:, 2:5] == 0) and np.all(tr.xd[:, 2:5] == 0)
+    with pytest.raises(ValueError, match="finite 2-vector"):
+        planar_corners(start=(0, 0, 0))

@@ -1,0 +1,106 @@
+"""Dimensional synthesis of a lower-mobility robot (:mod:`pkmjax.synthesis.mobility`): the
+paper's particle swarm on the class's hierarchical fitness, one batched call per generation.
+
+    python -m experiments.class_synthesis delta --out studies/mobility/delta
+    python -m experiments.class_synthesis planar_rpr --particles 30 --generations 10
+
+Spaces: ``delta`` (3T0R, the 25 / 305 / 25 mm pick-and-place cycle, start 152.5 mm left of
+the base's axis) and ``planar_rpr`` (2T1R, a 0.2 m square turning the platform by +-20 deg).
+Writes ``result.json`` into ``--out``: the best design (normalised and physical, with names
+and units), its diagnostics (stage, energy J, condition number, moving mass kg, largest
+actuator force), the share of valid designs per generation, the wall times (generation 0
+includes compilation) and the settings.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+SPACES = ("delta", "planar_rpr")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m experiments.class_synthesis", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("space", choices=SPACES)
+    p.add_argument("--particles", type=int, default=50)
+    p.add_argument("--generations", type=int, default=20)
+    p.add_argument("--ts", type=float, default=None,
+                   help="sample time (s); default 0.01 (delta), 0.02 (planar_rpr)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="folder (default results/class_synthesis/SPACE)")
+    p.add_argument("--cache-dir", default="~/.cache/pkmjax-jax")
+    a = p.parse_args(argv)
+    if a.particles < 2 or a.generations < 1:
+        p.error("--particles must be >= 2 and --generations >= 1")
+    if a.ts is not None and not a.ts > 0:
+        p.error("--ts must be positive")
+    return a
+
+
+def space_and_task(name: str, ts: float | None):
+    """The example space and its task (:func:`pkmjax.task.trajectory.pick_and_place_corners`,
+    :func:`~pkmjax.task.trajectory.planar_corners`)."""
+    from pkmjax.synthesis import mobility as SM
+    from pkmjax.task import tasks
+    from pkmjax.task import trajectory as TR
+    if name == "delta":
+        corners = TR.pick_and_place_corners(start=(-0.1525, 0.0, 0.0))
+        return SM.delta_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
+    corners = TR.planar_corners(start=(-0.1, -0.1))
+    return SM.planar_rpr_space(), tasks.make_task(corners=corners, ts=ts or 0.02)
+
+
+def main(argv=None):
+    a = parse_args(argv)
+    from pkmjax.backend.compile import init_jax
+    init_jax(a.cache_dir)
+    import jax.numpy as jnp
+
+    from pkmjax.optim import optimise as O
+    from pkmjax.synthesis import mobility as SM
+    from pkmjax.synthesis.ladder import STAGE_NAMES
+
+    space, task = space_and_task(a.space, a.ts)
+    fitness = SM.class_fitness(space, task)
+    config = O.OptimiserConfig(population_size=a.particles, generations=a.generations,
+                               seed=a.seed)
+    print(f"{space.name} ({space.cls}): {a.particles} x {a.generations}, "
+          f"{task.n_samples} samples, dt {task.dt} s", flush=True)
+    t0 = time.perf_counter()
+    res = O.run(fitness, space.n_dims, config,
+                callback=O.progress_printer(a.generations, every=max(1, a.generations // 10)))
+    wall = time.perf_counter() - t0
+    best = res.best_aux
+    stage = int(best.stage)
+    valid_share = np.mean(np.asarray(res.aux.stage) == 0, axis=1)
+    phys = np.asarray(space.physical(jnp.asarray(res.best_x)))
+    out = {
+        "space": space.name, "class": space.cls, "particles": a.particles,
+        "generations": a.generations, "seed": a.seed, "n_samples": int(task.n_samples),
+        "dt": task.dt, "corners": np.asarray(task.corners).tolist(),
+        "best_u": np.asarray(res.best_x).tolist(),
+        "best_physical": dict(zip(space.names, phys.tolist())),
+        "fitness": float(res.best_fitness), "stage": stage,
+        "stage_name": "valid" if stage == 0 else STAGE_NAMES[stage - 1],
+        "energy_J": float(best.energy), "max_cond": float(best.max_cond),
+        "moving_mass_kg": float(best.mass), "actuator_force": float(best.actuator_force),
+        "active_velocity_ratio": float(best.active_velocity),
+        "valid_share_per_generation": valid_share.tolist(),
+        "wall_s": wall, "wall_per_generation_s": np.asarray(res.wall_times).tolist(),
+    }
+    folder = Path(a.out or f"results/class_synthesis/{a.space}")
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "result.json").write_text(json.dumps(out, indent=1) + "\n")
+    print(f"best: {out['stage_name']}, energy {out['energy_J']:.3f} J, cond "
+          f"{out['max_cond']:.2f}, mass {out['moving_mass_kg']:.3f} kg, {wall:.1f} s; "
+          f"{folder / 'result.json'}")
+    return out
+
+
+if __name__ == "__main__":
+    main()

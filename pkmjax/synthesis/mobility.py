@@ -1,0 +1,241 @@
+"""Dimensional synthesis of lower-mobility robots (2T1R, 3T0R, 3T1R): a design space of a
+few physical parameters, the hierarchical fitness of the class, and the paper's optimiser.
+
+The fitness of one design (vmapped over the swarm: one batched call per generation):
+
+1. the start pose's IK with random restarts (stage 3: mean |Phi| of the failed legs);
+2. the class's trajectory IK (:func:`pkmjax.kinematics.mobility.trajectory_ik`, stage 5);
+3. the mobility check at every sample (:func:`pkmjax.kinematics.mobility.mobility_check`:
+   the held coordinates blocked, no parasitic velocity; stage
+   :data:`~pkmjax.synthesis.ladder.MOBILITY_STAGE`, "mobility");
+4. joint ranges (stage 6) and the active joints' speed (stage 7) along the trajectory;
+5. the condition number of J^-1 (stage 9, limit 1e3);
+6. valid designs: the grid energy of the actuator forces
+   (:func:`pkmjax.dynamics.mobility.inverse_dynamics`, eq. 19-21) normalised as the paper's
+   objective (eq. 23, 26).
+
+The bands are the paper's (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`).  Every design
+is evaluated through every stage (masked, no early exit); the restarts of a design are seeded
+from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so the fitness is a pure
+function of u.  The example spaces: :func:`delta_space` (3T0R pick-and-place) and
+:func:`planar_rpr_space` (2T1R).
+"""
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pkmjax.backend import precision
+from pkmjax.dynamics import mobility as DM
+from pkmjax.dynamics.unified import grid_energy
+from pkmjax.kinematics import mobility as MB
+from pkmjax.kinematics.ik import IKSettings, pose_ik
+from pkmjax.model import lower_mobility as LM
+from pkmjax.model import mass
+from pkmjax.synthesis.checks import range_excess
+from pkmjax.synthesis.fitness import design_key
+from pkmjax.synthesis.ladder import (
+    MOBILITY_STAGE,
+    band_value,
+    class_ladder_rows,
+    first_violated,
+)
+from pkmjax.synthesis.objectives import VALID_BELOW, f_norm
+from pkmjax.task.tasks import Task
+
+__all__ = ["ClassSpace", "ClassSettings", "ClassDiagnostics", "class_fitness",
+           "delta_space", "planar_rpr_space"]
+
+
+class ClassSpace(NamedTuple):
+    """A lower-mobility design space.
+
+    Attributes:
+      name: what it is called in reports.
+      cls: the mobility class (name, :data:`pkmjax.kinematics.mobility.CLASSES`).
+      names: the design parameters' names (with units).
+      lower, upper: their bounds (d,) in physical units; u in [0, 1]^d maps linearly.
+      build: (d,) physical parameters (traced) -> :class:`~pkmjax.model.robot.ParallelRobot`
+        with inertia and limits.
+    """
+    name: str
+    cls: str
+    names: tuple
+    lower: tuple
+    upper: tuple
+    build: Callable
+
+    @property
+    def n_dims(self) -> int:
+        return len(self.names)
+
+    def physical(self, u):
+        """u (..., d) in [0, 1] -> physical parameters (..., d)."""
+        lo, hi = (jnp.asarray(v, jnp.asarray(u).dtype) for v in (self.lower, self.upper))
+        return lo + jnp.asarray(u) * (hi - lo)
+
+
+class ClassSettings(NamedTuple):
+    """Settings of :func:`class_fitness`.
+
+    Attributes:
+      n_restarts: random starts of the start pose's IK per leg.
+      start_ik, trajectory_ik: the pose and trajectory IK's settings.
+      fail_tol: largest |Phi| of a solved sample (m, rad; the reference's 1e-3).
+      cond_limit: largest condition number of J^-1 (stage 9).
+      energy_scale: J, the objective's f_norm scale.
+      seed: the restarts' seed (with each design's hash).
+    """
+    n_restarts: int = 8
+    start_ik: IKSettings = IKSettings(max_iter=50, tol_trans=1e-10, tol_rot=1e-10)
+    trajectory_ik: IKSettings = IKSettings(max_iter=30, tol_trans=1e-10, tol_rot=1e-10)
+    fail_tol: float = 1e-3
+    cond_limit: float = 1e3
+    energy_scale: float = 100.0
+    seed: int = 0
+
+
+class ClassDiagnostics(NamedTuple):
+    """Per design: fitness, stage (0 valid, else the first violated stage's number,
+    :data:`~pkmjax.synthesis.ladder.STAGE_NAMES`), energy (J), max_cond, mass (kg, moving),
+    actuator_force (largest |tau_a|, N or N m), first_failure (sample index, T if none),
+    mobility_ok (share of samples passing the mobility check), active_velocity (largest
+    |qd_a| / qd_max)."""
+    fitness: jax.Array
+    stage: jax.Array
+    energy: jax.Array
+    max_cond: jax.Array
+    mass: jax.Array
+    actuator_force: jax.Array
+    first_failure: jax.Array
+    mobility_ok: jax.Array
+    active_velocity: jax.Array
+
+
+def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> ClassDiagnostics:
+    cls = MB.mobility_class(space.cls)
+    robot = space.build(space.physical(u))
+    T = task.x.shape[0]
+    start = pose_ik(robot, task.x[0], None, key=design_key(u, settings.seed),
+                    n_restarts=settings.n_restarts, settings=settings.start_ik)
+    start_err = jnp.max(jnp.abs(start.phi), -1)  # (m,)
+    start_failed = jnp.any(start_err > settings.fail_tol)
+    tr = MB.trajectory_ik(robot, task, start.q, cls, settings.trajectory_ik, settings.fail_tol)
+    traj_failed = tr.first_failure < T
+    check = MB.mobility_check(robot, tr.q, task.x, task.xd, cls)
+    ran = jnp.arange(T) < tr.first_failure  # the samples the IK solved
+    mob_ok = jnp.where(ran, check.mobile, False)
+    rho6 = range_excess(robot, tr.q)
+    act = (jnp.arange(robot.n_legs), jnp.asarray(robot.actuated))
+    qd_a = jnp.abs(tr.qd[:, act[0], act[1]]) / robot.qd_max[act]
+    rho7 = jnp.max(qd_a) - 1.0
+    cond = jnp.max(jnp.where(jnp.isfinite(check.cond), check.cond, 1e300))
+    dyn = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd, cls)
+    energy = grid_energy(dyn.power, task.dt)
+    finite = jnp.isfinite(energy)
+    energy = jnp.where(finite, energy, jnp.inf)
+    by_stage = {
+        3: (start_failed, jnp.mean(jnp.where(start_err > settings.fail_tol, start_err, 0.0))),
+        5: (traj_failed, 1.0 - tr.first_failure / T),
+        MOBILITY_STAGE: (jnp.any(~mob_ok), 1.0 - jnp.mean(mob_ok)),
+        6: (rho6 > 0, rho6),
+        7: (rho7 > 0, rho7),
+        9: (cond > settings.cond_limit, jnp.log(cond)),
+    }
+    rows = class_ladder_rows()
+    flags = [by_stage[s][0] for s, *_ in rows]
+    values = [band_value(lo, hi, scale, jnp.where(jnp.isfinite(by_stage[s][1]),
+                                                  by_stage[s][1], 1e6))
+              for s, lo, hi, scale in rows]
+    objective = VALID_BELOW * f_norm(energy, settings.energy_scale)
+    fitness, stage = first_violated(flags, values, objective, [s for s, *_ in rows])
+    return ClassDiagnostics(fitness, stage, energy, cond, mass.total_moving_mass(robot),
+                            jnp.max(jnp.abs(dyn.tau_a)), tr.first_failure, jnp.mean(mob_ok),
+                            jnp.max(qd_a))
+
+
+def class_fitness(space: ClassSpace, task: Task, settings: ClassSettings = ClassSettings()):
+    """The swarm fitness of a lower-mobility design space on a task.
+
+    Returns:
+      fitness_fn: u (P, d) in [0, 1]^d -> (fitness (P,), :class:`ClassDiagnostics` (P,)), for
+      :func:`pkmjax.optim.optimise.run` (one batched call per generation).
+
+    Raises:
+      ValueError: for an unknown class, or a robot of the space that does not fit it.
+    """
+    precision.apply_default()
+    cls = MB.mobility_class(space.cls)
+    probe = space.build(space.physical(jnp.full(space.n_dims, 0.5)))
+    MB.check_robot(probe, cls)
+    if probe.n_legs != cls.dof:
+        raise ValueError(f"{space.name}: {cls.name} needs one actuated leg per DoF "
+                         f"({cls.dof}), the robot has {probe.n_legs} legs")
+
+    def fitness_fn(u):
+        d = jax.vmap(lambda v: _evaluate_one(space, task, settings, v))(u)
+        return d.fitness, d
+
+    return fitness_fn
+
+
+# ------------------------------------------------------------------------- example spaces
+
+def _revolute_limits(robot, active_range=1.5 * np.pi, qd_max=8.0):
+    """The paper scenario's limits on revolute joints: the active joint's range 1.5 pi, the
+    passive ones' 2 pi, speeds 8 rad/s."""
+    act = np.zeros((robot.n_legs, robot.n_joints), bool)
+    act[np.arange(robot.n_legs), np.asarray(robot.actuated)] = True
+    rng = np.where(act, active_range, 2 * np.pi)
+    return robot.replace(range_max=jnp.asarray(rng), qd_max=jnp.full(act.shape, qd_max))
+
+
+def delta_space(r_base=(0.1, 0.4), r_platform=(0.03, 0.12), upper_arm=(0.15, 0.6),
+                forearm=(0.3, 1.0), height=(0.3, 1.2)) -> ClassSpace:
+    """The Delta robot (3-RUU, :func:`pkmjax.model.lower_mobility.delta_ruu`) over its base
+    and platform radii, arm and forearm lengths, and the base's height above the task's
+    frame (m; the base sits centred above the world origin).  Links are the paper's tubes
+    (:data:`pkmjax.model.mass.PUBLISHED`), the platform its disk with payload."""
+    template = _revolute_limits(LM.delta_ruu())
+    radial, _ = LM.star_frames([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
+
+    def build(p):
+        rb, rp, l1, l2, h = (p[i] for i in range(5))
+        a = jnp.zeros((3, 5), p.dtype).at[:, 1].set(l1).at[:, 3].set(l2)
+        robot = template.replace(dh_a=a, base_pos=rb * jnp.asarray(radial, p.dtype),
+                                 plf_pos=rp * jnp.asarray(radial, p.dtype),
+                                 world_pos=jnp.stack([0 * h, 0 * h, h]))
+        return mass.with_mass_model(robot, rp)
+
+    return ClassSpace("Delta 3-RUU", "3T0R",
+                      ("r_base_m", "r_platform_m", "upper_arm_m", "forearm_m", "height_m"),
+                      tuple(float(v[0]) for v in (r_base, r_platform, upper_arm, forearm,
+                                                  height)),
+                      tuple(float(v[1]) for v in (r_base, r_platform, upper_arm, forearm,
+                                                  height)), build)
+
+
+def planar_rpr_space(r_base=(0.3, 1.0), r_platform=(0.05, 0.3), twist=(-1.0, 1.0),
+                     stroke=(0.05, 2.0)) -> ClassSpace:
+    """The planar 3-RPR (:func:`pkmjax.model.lower_mobility.planar_rpr`) with base and
+    platform points on circles (radii in m) at 90, 210 and 330 deg, the platform's points
+    turned by ``twist`` rad; the legs' strokes ``stroke`` (m)."""
+    ang = np.deg2rad([90.0, 210.0, 330.0])
+    template = _revolute_limits(LM.planar_rpr(np.stack([np.cos(ang), np.sin(ang)], -1),
+                                              0.2 * np.stack([np.cos(ang), np.sin(ang)], -1),
+                                              stroke))
+
+    def build(p):
+        rb, rp, tw = p[0], p[1], p[2]
+        z = jnp.zeros(3, p.dtype)
+        base = rb * jnp.stack([jnp.cos(ang), jnp.sin(ang), z], -1)
+        plf = rp * jnp.stack([jnp.cos(ang + tw), jnp.sin(ang + tw), z], -1)
+        robot = template.replace(base_pos=base.astype(p.dtype), plf_pos=plf.astype(p.dtype))
+        return mass.with_mass_model(robot, rp)
+
+    return ClassSpace("planar 3-RPR", "2T1R", ("r_base_m", "r_platform_m", "twist_rad"),
+                      (float(r_base[0]), float(r_platform[0]), float(twist[0])),
+                      (float(r_base[1]), float(r_platform[1]), float(twist[1])), build)

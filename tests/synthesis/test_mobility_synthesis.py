@@ -1,0 +1,99 @@
+"""Synthesis of lower-mobility robots (pkmjax.synthesis.mobility): the paper's swarm finds
+valid Delta designs on the pick-and-place cycle, whose energy equals the grid energy of an
+independent power (the rate of the links' kinetic and potential energy, conftest's oracle);
+an unreachable design fails the start pose's IK stage; a structure without the class's
+mobility fails the named mobility stage."""
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import energy_rate
+
+from pkmjax.backend.compile import jit
+from pkmjax.dynamics.unified import grid_energy
+from pkmjax.kinematics import mobility as MB
+from pkmjax.kinematics.ik import pose_ik
+from pkmjax.model import lower_mobility as LM
+from pkmjax.model import mass
+from pkmjax.optim import optimise as O
+from pkmjax.synthesis import mobility as SM
+from pkmjax.synthesis.fitness import design_key
+from pkmjax.synthesis.ladder import MOBILITY_STAGE, STAGE_NAMES, class_ladder_rows
+from pkmjax.task import tasks
+from pkmjax.task.trajectory import pick_and_place_corners
+
+
+@pytest.fixture(scope="module")
+def delta_run():
+    space = SM.delta_space()
+    task = tasks.make_task(corners=pick_and_place_corners(start=(-0.1525, 0.0, 0.0)), ts=0.04)
+    fitness = SM.class_fitness(space, task)
+    # generation 0 evaluates an unreachable design first: the shortest arms, the highest base
+    unreachable = [0.5, 0.5, 0.0, 0.0, 1.0]
+    res = O.run(fitness, space.n_dims, O.OptimiserConfig(population_size=8, generations=2,
+                                                         seed=3), initial=[unreachable])
+    return space, task, res
+
+
+def test_swarm_finds_valid_delta_designs_with_the_oracles_energy(delta_run):
+    space, task, res = delta_run
+    stage = np.asarray(res.aux.stage)
+    assert int(res.best_aux.stage) == 0 and (stage == 0).sum() >= 4
+    assert float(res.best_fitness) < 1e3
+    # the best design re-evaluated outside the fitness, its power from the energy oracle
+    u = jnp.asarray(res.best_x)
+    robot = space.build(space.physical(u))
+    start = pose_ik(robot, task.x[0], None, key=design_key(u), n_restarts=8,
+                    settings=SM.ClassSettings().start_ik)
+    tr = MB.trajectory_ik(robot, task, start.q, "3T0R")
+    assert int(tr.first_failure) == task.n_samples
+    power = energy_rate(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
+    want = float(grid_energy(power, task.dt))
+    assert want > 1.0
+    np.testing.assert_allclose(float(res.best_aux.energy), want, rtol=1e-7)
+    assert float(res.best_aux.mass) == pytest.approx(float(mass.total_moving_mass(robot)))
+
+
+def test_unreachable_delta_fails_the_start_pose_stage(delta_run):
+    _, _, res = delta_run
+    assert STAGE_NAMES[int(res.aux.stage[0, 0]) - 1] == "ik_corners"
+    lo, hi = class_ladder_rows()[0][1:3]
+    assert lo <= float(res.fitness[0, 0]) < hi
+
+
+def test_structure_without_the_class_mobility_fails_the_mobility_stage():
+    """Tsai's 3-UPU with every leg's joint frames alike keeps two platform rotations
+    (kinematics test): it assembles and tracks the task, then fails stage 'mobility'; the
+    same space with Tsai's frames passes it."""
+    azimuth = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
+    np.testing.assert_allclose(  # the traced frames below are star_frames'
+        np.stack([np.stack([np.cos(azimuth), np.sin(azimuth), 0 * azimuth], -1),
+                  np.tile([0.0, 0.0, -1.0], (3, 1)),
+                  np.stack([-np.sin(azimuth), np.cos(azimuth), 0 * azimuth], -1)], -1),
+        LM.star_frames(azimuth)[1], atol=1e-15)
+    template = LM.tsai_upu()
+
+    def build(p):
+        phi = p[0] * jnp.asarray(azimuth, p.dtype)  # 0: every leg's frames leg 1's; 1: Tsai's
+        c, s, z = jnp.cos(phi), jnp.sin(phi), 0 * phi
+        # x radial, z tangential, y = z x x (pkmjax.model.lower_mobility.star_frames)
+        R = jnp.stack([jnp.stack([c, s, z], -1), jnp.stack([z, z, -1 + z], -1),
+                       jnp.stack([-s, c, z], -1)], -1)
+        robot = template.replace(base_rot=R, plf_rot=R,
+                                 world_pos=jnp.asarray([0.0, 0.0, 0.6], p.dtype))
+        return mass.with_mass_model(robot, 0.2)
+
+    space = SM.ClassSpace("3-UPU frames", "3T0R", ("spread",), (0.0,), (1.0,), build)
+    task = tasks.make_task(corners=pick_and_place_corners(start=(-0.05, 0.0, 0.0),
+                                                          across=0.1), ts=0.1)
+    fit, diag = jit(SM.class_fitness(space, task))(jnp.asarray([[0.0], [1.0]]))
+    assert STAGE_NAMES[int(diag.stage[0]) - 1] == "mobility"
+    assert int(diag.stage[0]) == MOBILITY_STAGE
+    assert 1e7 <= float(fit[0]) < 10**7.5
+    assert int(diag.first_failure[0]) == task.n_samples  # it did assemble along the task
+    assert int(diag.stage[1]) == 0 and float(diag.mobility_ok[1]) == 1.0
+
+
+def test_class_spaces_refuse_robots_of_another_class():
+    with pytest.raises(ValueError, match="a 3T1R robot has 4 legs, this one 3"):
+        SM.class_fitness(SM.delta_space()._replace(cls="3T1R"),
+                         tasks.make_task(corners=pick_and_place_corners(), ts=0.1))
