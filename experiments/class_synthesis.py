@@ -5,7 +5,9 @@ paper's particle swarm on the class's hierarchical fitness, one batched call per
     python -m experiments.class_synthesis planar_rpr --particles 30 --generations 10
 
 Spaces: ``delta`` (3T0R, the 25 / 305 / 25 mm pick-and-place cycle, start 152.5 mm left of
-the base's axis) and ``planar_rpr`` (2T1R, a 0.2 m square turning the platform by +-20 deg).
+the base's axis), ``schoenflies`` (3T1R, the same cycle turning the platform by 30 deg about
+z at the place pose) and ``planar_rpr`` (2T1R, a 0.2 m square turning the platform by
++-20 deg).
 Writes ``result.json`` into ``--out``: the best design (normalised and physical, with names
 and units), its diagnostics (stage, energy J, condition number, moving mass kg, largest
 actuator force), the share of valid designs per generation, the wall times (generation 0
@@ -20,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-SPACES = ("delta", "planar_rpr")
+SPACES = ("delta", "schoenflies", "planar_rpr")
 
 
 def parse_args(argv=None):
@@ -30,7 +32,7 @@ def parse_args(argv=None):
     p.add_argument("--particles", type=int, default=50)
     p.add_argument("--generations", type=int, default=20)
     p.add_argument("--ts", type=float, default=None,
-                   help="sample time (s); default 0.01 (delta), 0.02 (planar_rpr)")
+                   help="sample time (s); default 0.01 (delta, schoenflies), 0.02 (planar_rpr)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="folder (default results/class_synthesis/SPACE)")
     p.add_argument("--cache-dir", default="~/.cache/pkmjax-jax")
@@ -51,6 +53,9 @@ def space_and_task(name: str, ts: float | None):
     if name == "delta":
         corners = TR.pick_and_place_corners(start=(-0.1525, 0.0, 0.0))
         return SM.delta_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
+    if name == "schoenflies":
+        corners = TR.pick_and_place_corners(start=(-0.1525, 0.0, 0.0), rotation_deg=30.0)
+        return SM.schoenflies_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
     corners = TR.planar_corners(start=(-0.1, -0.1))
     return SM.planar_rpr_space(), tasks.make_task(corners=corners, ts=ts or 0.02)
 

@@ -1,5 +1,6 @@
 """Robots of lower mobility with known closed forms: the Delta (3T0R), Tsai's 3-UPU (3T0R),
-the orthogonal 3-PRRR Tripteron (3T0R) and the planar 3-RPR (2T1R).
+the orthogonal 3-PRRR Tripteron (3T0R), the planar 3-RPR (2T1R) and a four-legged
+Schoenflies robot with vertical axes (3T1R).
 
 Each constructor returns a :class:`~pkmjax.model.robot.ParallelRobot` whose legs have fewer
 than six joints; its platform coordinates are those of its class
@@ -18,8 +19,8 @@ import numpy as np
 
 from pkmjax.model.robot import LegChain, ParallelRobot, make_robot, with_inertia
 
-__all__ = ["delta_ruu", "tsai_upu", "tripteron_prrr", "planar_rpr", "with_uniform_links",
-           "star_frames"]
+__all__ = ["delta_ruu", "tsai_upu", "tripteron_prrr", "planar_rpr", "schoenflies_prrr_rrpr",
+           "with_uniform_links", "star_frames"]
 
 _THIRDS = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
 
@@ -84,6 +85,33 @@ def planar_rpr(base_points, platform_points, stroke=(0.1, 20.0)) -> ParallelRobo
     return make_robot(leg, (pts[0], eye), (pts[1], eye), actuated=1,
                       q_min=np.tile([-np.pi, stroke[0], -np.pi], (3, 1)),
                       q_max=np.tile([np.pi, stroke[1], np.pi], (3, 1)))
+
+
+def schoenflies_prrr_rrpr(r_base=0.5, r_platform=0.15, l1=0.35, l2=0.35,
+                          z_range=(0.05, 2.0)) -> ParallelRobot:
+    """A 3T1R (Schoenflies) robot of four 4-joint legs with vertical axes: leg 1, at the
+    base's centre, a vertical actuated slide (P) and a planar RRR chain (links l1, l2, m) to
+    the platform's centre: it sets the height and nothing else; legs 2-4, at radius r_base
+    (azimuths 90, 210, 330 deg) to platform points at r_platform, a planar two-link arm
+    (actuated shoulder R, elbow R, links l1, l2) carrying a vertical passive slide (P) and a
+    vertical R at the platform: they set x, y and the rotation about z.  Every axis is
+    vertical, so every leg blocks both tilts.  Closed forms: q_1 = z (slide), the shoulder
+    angle of the two-link arm to the platform point (planar elbow IK)."""
+    slide = LegChain("PRRR", ("P", "R", "R", "R"), alpha=(0,) * 4, a=(0, 0, l1, l2),
+                     theta=(0,) * 4, d=(0,) * 4)
+    arm = LegChain("RRPR", ("R", "R", "P", "R"), alpha=(0,) * 4, a=(0, l1, l2, 0),
+                   theta=(0,) * 4, d=(0,) * 4)
+    ang = np.deg2rad([90.0, 210.0, 330.0])
+    ring = np.stack([np.cos(ang), np.sin(ang), 0 * ang], -1)
+    base = np.concatenate([np.zeros((1, 3)), r_base * ring])
+    plf = np.concatenate([np.zeros((1, 3)), r_platform * ring])
+    eye = np.tile(np.eye(3), (4, 1, 1))
+    lo = np.tile([-np.pi] * 4, (4, 1))
+    hi = -lo
+    lo[0, 0], hi[0, 0] = z_range
+    lo[1:, 2], hi[1:, 2] = z_range
+    return make_robot([slide, arm, arm, arm], (base, eye), (plf, eye), actuated=0,
+                      q_min=lo, q_max=hi)
 
 
 def with_uniform_links(robot: ParallelRobot, link_mass=1.0, platform_mass=2.0,

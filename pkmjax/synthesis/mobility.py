@@ -17,8 +17,9 @@ The fitness of one design (vmapped over the swarm: one batched call per generati
 The bands are the paper's (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`).  Every design
 is evaluated through every stage (masked, no early exit); the restarts of a design are seeded
 from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so the fitness is a pure
-function of u.  The example spaces: :func:`delta_space` (3T0R pick-and-place) and
-:func:`planar_rpr_space` (2T1R).
+function of u.  The example spaces: :func:`delta_space` (3T0R pick-and-place),
+:func:`schoenflies_space` (3T1R pick-and-place with a turn) and :func:`planar_rpr_space`
+(2T1R).
 """
 from __future__ import annotations
 
@@ -44,10 +45,11 @@ from pkmjax.synthesis.ladder import (
     first_violated,
 )
 from pkmjax.synthesis.objectives import VALID_BELOW, f_norm
+from pkmjax.task.scenario import get_scenario
 from pkmjax.task.tasks import Task
 
 __all__ = ["ClassSpace", "ClassSettings", "ClassDiagnostics", "class_fitness",
-           "delta_space", "planar_rpr_space"]
+           "delta_space", "planar_rpr_space", "schoenflies_space"]
 
 
 class ClassSpace(NamedTuple):
@@ -184,13 +186,16 @@ def class_fitness(space: ClassSpace, task: Task, settings: ClassSettings = Class
 
 # ------------------------------------------------------------------------- example spaces
 
-def _revolute_limits(robot, active_range=1.5 * np.pi, qd_max=8.0):
-    """The paper scenario's limits on revolute joints: the active joint's range 1.5 pi, the
-    passive ones' 2 pi, speeds 8 rad/s."""
+def _scenario_limits(robot):
+    """The paper scenario's joint limits (:class:`pkmjax.task.scenario.Scenario`): ranges of
+    the active revolute joints 1.5 pi, of the passive ones 2 pi; speeds 8 rad/s and 5 m/s."""
+    sc = get_scenario("paper")
     act = np.zeros((robot.n_legs, robot.n_joints), bool)
     act[np.arange(robot.n_legs), np.asarray(robot.actuated)] = True
-    rng = np.where(act, active_range, 2 * np.pi)
-    return robot.replace(range_max=jnp.asarray(rng), qd_max=jnp.full(act.shape, qd_max))
+    rng = np.where(act, sc.range_revolute_active, sc.range_revolute_passive)
+    pris = np.asarray(robot.prismatic) > 0
+    qd = np.where(pris, sc.qd_max_prismatic, sc.qd_max_revolute)
+    return robot.replace(range_max=jnp.asarray(rng), qd_max=jnp.asarray(qd))
 
 
 def delta_space(r_base=(0.1, 0.4), r_platform=(0.03, 0.12), upper_arm=(0.15, 0.6),
@@ -199,7 +204,7 @@ def delta_space(r_base=(0.1, 0.4), r_platform=(0.03, 0.12), upper_arm=(0.15, 0.6
     and platform radii, arm and forearm lengths, and the base's height above the task's
     frame (m; the base sits centred above the world origin).  Links are the paper's tubes
     (:data:`pkmjax.model.mass.PUBLISHED`), the platform its disk with payload."""
-    template = _revolute_limits(LM.delta_ruu())
+    template = _scenario_limits(LM.delta_ruu())
     radial, _ = LM.star_frames([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
 
     def build(p):
@@ -224,7 +229,7 @@ def planar_rpr_space(r_base=(0.3, 1.0), r_platform=(0.05, 0.3), twist=(-1.0, 1.0
     platform points on circles (radii in m) at 90, 210 and 330 deg, the platform's points
     turned by ``twist`` rad; the legs' strokes ``stroke`` (m)."""
     ang = np.deg2rad([90.0, 210.0, 330.0])
-    template = _revolute_limits(LM.planar_rpr(np.stack([np.cos(ang), np.sin(ang)], -1),
+    template = _scenario_limits(LM.planar_rpr(np.stack([np.cos(ang), np.sin(ang)], -1),
                                               0.2 * np.stack([np.cos(ang), np.sin(ang)], -1),
                                               stroke))
 
@@ -239,3 +244,30 @@ def planar_rpr_space(r_base=(0.3, 1.0), r_platform=(0.05, 0.3), twist=(-1.0, 1.0
     return ClassSpace("planar 3-RPR", "2T1R", ("r_base_m", "r_platform_m", "twist_rad"),
                       (float(r_base[0]), float(r_platform[0]), float(twist[0])),
                       (float(r_base[1]), float(r_platform[1]), float(twist[1])), build)
+
+
+def schoenflies_space(r_base=(0.2, 0.8), r_platform=(0.05, 0.25), l1=(0.2, 0.6),
+                      l2=(0.2, 0.6), depth=(0.2, 1.0)) -> ClassSpace:
+    """The four-legged 3T1R robot with vertical axes
+    (:func:`pkmjax.model.lower_mobility.schoenflies_prrr_rrpr`) over its base and platform
+    radii, the arms' two link lengths (also the centre leg's planar chain), and the base's
+    depth below the task's frame (m)."""
+    template = _scenario_limits(LM.schoenflies_prrr_rrpr())
+    ang = np.deg2rad([90.0, 210.0, 330.0])
+    ring = np.concatenate([np.zeros((1, 3)), np.stack([np.cos(ang), np.sin(ang), 0 * ang],
+                                                      -1)])
+
+    def build(p):
+        rb, rp, a1, a2, h = (p[i] for i in range(5))
+        z = jnp.zeros((), p.dtype)
+        a = jnp.stack([jnp.stack([z, z, a1, a2])] + [jnp.stack([z, a1, a2, z])] * 3)
+        ring_ = jnp.asarray(ring, p.dtype)
+        robot = template.replace(dh_a=a, base_pos=rb * ring_, plf_pos=rp * ring_,
+                                 world_pos=jnp.stack([z, z, -h]))
+        return mass.with_mass_model(robot, rp)
+
+    bounds = (r_base, r_platform, l1, l2, depth)
+    return ClassSpace("Schoenflies 1-PRRR 3-RRPR", "3T1R",
+                      ("r_base_m", "r_platform_m", "l1_m", "l2_m", "depth_m"),
+                      tuple(float(v[0]) for v in bounds), tuple(float(v[1]) for v in bounds),
+                      build)

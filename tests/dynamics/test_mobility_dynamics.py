@@ -13,6 +13,7 @@ from pkmjax.dynamics import mobility as DM
 from pkmjax.kinematics import ik
 from pkmjax.kinematics import mobility as MB
 from pkmjax.kinematics.legs import leg_forward_kinematics
+from pkmjax.math.rotations import euler_xyz
 from pkmjax.model import lower_mobility as LM
 
 TIGHT = ik.IKSettings(max_iter=80, tol_trans=1e-12, tol_rot=1e-12)
@@ -52,6 +53,8 @@ CASES = {
     "3-RPR 2T1R": (lambda: LM.with_uniform_links(
         LM.planar_rpr([[0, 0], [1.0, 0], [0.3, 1.0]], [[0, 0], [0.4, 0], [0.2, 0.2]]), seed=2),
         "2T1R", [0.55, 0.4, 0, 0, 0, 0.3], [0.05, 0.04, 0, 0, 0, 0.2]),
+    "vertical-axes 3T1R": (lambda: LM.with_uniform_links(LM.schoenflies_prrr_rrpr(), seed=3),
+                           "3T1R", [0.05, -0.04, 0.4, 0, 0, 0.3], [0.05, 0.04, 0.06, 0, 0, 0.3]),
 }
 
 
@@ -64,13 +67,14 @@ def test_power_balance_of_lower_mobility_robots(case):
     q, qd, qdd, x, xd, xdd = _path(robot, cls, x0, amp)
     d = DM.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd, cls)
     dE = energy_rate(robot, q, qd, qdd, x, xd, xdd)
-    assert d.tau_a.shape == (9, 3) and d.tau_c.shape == (9, 3)
+    k = MB.mobility_class(cls).dof
+    assert d.tau_a.shape == (9, k) and d.tau_c.shape == (9, k)
     assert float(jnp.max(jnp.abs(d.power))) > 0.1  # the check is not trivially 0 = 0
     np.testing.assert_allclose(np.asarray(d.power), np.asarray(dE), rtol=0,
                                atol=1e-9 * float(jnp.max(jnp.abs(dE))))
 
 
-@pytest.mark.parametrize("case", ["delta 3T0R", "3-UPU 3T0R"])
+@pytest.mark.parametrize("case", ["delta 3T0R", "3-UPU 3T0R", "vertical-axes 3T1R"])
 def test_statics_by_virtual_work_from_ik_solutions(case):
     """At rest, tau_a . dq_a = dV for every admissible displacement: with central differences
     of the IK's actuated joints and of the potential energy over steps +-h e_k of each class
@@ -86,7 +90,7 @@ def test_statics_by_virtual_work_from_ik_solutions(case):
         Rl, pl = leg_forward_kinematics(robot, q)
         com = pl + jnp.einsum("mnij,mnj->mni", Rl, robot.link_com)
         V = -jnp.sum(robot.link_mass * (com @ g))
-        RP = robot.ee_rot.T  # orientation held at zero: R_E = I
+        RP = euler_xyz(x[3:]) @ robot.ee_rot.T
         cP = x[:3] - RP @ robot.ee_pos + RP @ robot.plf_com
         return V - robot.plf_mass * (g @ cP)
 

@@ -337,3 +337,55 @@ def test_delta_trajectory_ik_follows_the_closed_form_along_a_pick_and_place_cycl
                      for e in np.eye(3)], -1)  # (T, 3 legs, 3)
     np.testing.assert_allclose(np.asarray(tr.qd)[:, :, 0], np.einsum("tlk,tk->tl", grad,
                                                                     xd[:, :3]), atol=1e-7)
+
+
+# ------------------------------------------------------------------- 3T1R: vertical axes
+
+def _schoenflies_shoulders(robot, pose):
+    """Both closed-form shoulder angles of the arm legs 2-4 of
+    pkmjax.model.lower_mobility.schoenflies_prrr_rrpr: the platform point b (pose (x, y, z,
+    phi)) seen from the shoulder is a planar two-link arm's target,
+    cos(elbow) = (d^2 - l1^2 - l2^2) / (2 l1 l2), shoulder = atan2(b) -+ atan2(l2 s, l1 + l2 c)."""
+    l1, l2 = float(robot.dh_a[1, 1]), float(robot.dh_a[1, 2])
+    p, phi = np.asarray(pose[:3]), pose[3]
+    Rz = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    out = []
+    for i in range(1, 4):
+        v = p[:2] + Rz @ np.asarray(robot.plf_pos[i, :2]) - np.asarray(robot.base_pos[i, :2])
+        c = (v @ v - l1**2 - l2**2) / (2 * l1 * l2)
+        out.append([np.arctan2(v[1], v[0]) - np.arctan2(l2 * sg * np.sqrt(1 - c * c), l1 + l2 * c)
+                    for sg in (1, -1)])
+    return np.asarray(out)  # (3 arm legs, 2 branches)
+
+
+def test_schoenflies_3t1r_ik_and_inverse_jacobian_equal_the_closed_forms():
+    """Leg 1's slide is the height; the arms' shoulders are elbow-IK roots; J^-1 (4 x 4, on
+    x, y, z, phi) equals the central differences of the closed forms; the robot passes the
+    mobility check and a 3T3R reading of it is refused (legs of 4 joints)."""
+    from pkmjax.kinematics import mobility as MB
+    robot = LM.schoenflies_prrr_rrpr()
+    pose = np.array([0.05, -0.04, 0.4, 0.3])
+    x = jnp.asarray([*pose[:3], 0.0, 0.0, pose[3]])
+    r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=12, settings=TIGHT)
+    assert np.all(np.asarray(r.success))
+    q = np.asarray(r.q)
+    assert q[0, 0] == pytest.approx(0.4, abs=1e-12)
+    closed = _schoenflies_shoulders(robot, pose)
+    wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi
+    err = np.abs(wrap(q[1:, 0][:, None] - closed))
+    root = np.argmin(err, axis=1)
+    assert err.min(axis=1).max() < 1e-10
+    Jinv = np.asarray(MB.actuated_inverse_jacobian(robot, r.q, x, "3T1R"))
+    h = 1e-6
+    fd = np.zeros((4, 4))
+    fd[0, 2] = 1.0
+    for k in range(4):
+        e = np.zeros(4)
+        e[k] = h
+        up, dn = _schoenflies_shoulders(robot, pose + e), _schoenflies_shoulders(robot, pose - e)
+        fd[1:, k] = wrap(up[np.arange(3), root] - dn[np.arange(3), root]) / (2 * h)
+    np.testing.assert_allclose(Jinv, fd, rtol=1e-7, atol=1e-8)
+    c = MB.mobility_check(robot, r.q, x, jnp.ones(6), "3T1R")
+    assert bool(c.ok) and float(c.held) > 0.1
+    with pytest.raises(ValueError, match="a 3T3R robot has 6 legs, this one 4"):
+        MB.check_robot(robot, "3T3R")
