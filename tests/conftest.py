@@ -203,6 +203,21 @@ def energy_rate(robot, q, qd, qdd, x, xd, xdd):
         q, qd, qdd, x, xd, xdd)
 
 
+def gimbal_tool_rotation(alpha, beta):
+    """The free rotation of the 5-RPUR (pkmjax.model.lower_mobility.rpur_3t2r) at a task's
+    tilt (alpha, beta), from its structure alone: the platform turns about the world y axis,
+    then about its own x axis, R = Ry(b) Rx(a).  Its tool axis R e_z = (cos a sin b, -sin a,
+    cos a cos b) equals the task's Rx(alpha) Ry(beta) e_z = (sin beta, -sin alpha cos beta,
+    cos alpha cos beta), so a = asin(sin alpha cos beta), b = atan2(sin beta,
+    cos alpha cos beta); the result is R's third XYZ Euler angle (R = Rx Ry Rz(gamma):
+    R[0, 1] = -cos(beta) sin(gamma), R[0, 0] = cos(beta) cos(gamma))."""
+    a = np.arcsin(np.sin(alpha) * np.cos(beta))
+    b = np.arctan2(np.sin(beta), np.cos(alpha) * np.cos(beta))
+    R = (np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+         @ np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]]))
+    return np.arctan2(-R[0, 1], R[0, 0])
+
+
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(12345)

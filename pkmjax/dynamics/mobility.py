@@ -1,12 +1,13 @@
-"""Inverse dynamics of robots with fewer than six platform DoF (classes 2T1R, 3T0R, 3T1R).
+"""Inverse dynamics of robots with fewer than six platform DoF (classes 2T1R, 3T0R, 3T1R,
+3T2R).
 
 The paper's projection (eq. 12-13) written on the class's k coordinates x_c
 (:mod:`pkmjax.kinematics.mobility`): every leg's free-chain joint forces tau_i (RNEA, eq. 14)
 and the platform's generalised force tau_P (eq. 9, on all six x) do virtual work along the
-motions the structure admits, where qd_i = J~^-1_i xd_c and xd = S xd_c (S: the class's
-columns of the identity), so
+motions the structure admits, where qd_i = J~^-1_i xd_c and xd = T xd_c (T: the class's
+columns of the identity, plus the free coordinates' rates F xd_c for 3T2R), so
 
-    tau_c = sum_i (J~^-1_i)^T tau_i + S^T tau_P,        (J^-1)^T tau_a = tau_c
+    tau_c = sum_i (J~^-1_i)^T tau_i + T^T tau_P,        (J^-1)^T tau_a = tau_c
 
 with J^-1 (k x k) the actuated rows of J~^-1 (eq. 6): one actuated joint per leg and as many
 legs as DoF.  For k = 6 this is :func:`pkmjax.dynamics.unified.inverse_dynamics`'s tau_a.
@@ -24,6 +25,7 @@ import jax.numpy as jnp
 from pkmjax.dynamics.rnea import leg_rnea
 from pkmjax.dynamics.unified import platform_generalised_force_soa
 from pkmjax.kinematics import mobility as MB
+from pkmjax.math import linalg
 from pkmjax.math import soa as S
 from pkmjax.model.robot import ParallelRobot
 
@@ -57,7 +59,9 @@ def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd,
         of a closed, admissible motion (e.g. from
         :func:`~pkmjax.kinematics.mobility.joint_velocities` and ``joint_accelerations``).
       x, xd, xdd: (..., 6) platform pose (m, XYZ Euler angles rad) and its derivatives; the
-        entries outside the class's coordinates are the held values (their rates unused).
+        entries outside the class's coordinates are the held values or, free, the structure's
+        (``pose_ik(...).x``); their rates are not read
+        (:func:`~pkmjax.kinematics.mobility.platform_rates` gives them).
       cls: the mobility class.
 
     Returns:
@@ -71,15 +75,21 @@ def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd,
         raise ValueError(f"the actuator forces need one actuated leg per DoF: {c.name} has "
                          f"{c.dof} DoF, the robot {robot.n_legs} legs")
     q, qd, qdd, x, xd, xdd = (jnp.asarray(v) for v in (q, qd, qdd, x, xd, xdd))
-    keep = jnp.asarray([k in c.coordinates for k in range(6)], x.dtype)
-    xd, xdd = xd * keep, xdd * keep  # the structure holds the other coordinates
+    # the held coordinates do not move; the free ones move as the structure makes them
+    xd, xdd = MB.platform_rates(robot, q, x, xd, xdd, c)
     Jt = MB.reduced_inverse_jacobian(robot, q, x, c)  # (..., m, n, k)
     tau_legs = leg_rnea(robot, q, qd, qdd)[0]
     tau_P = S.to_last(platform_generalised_force_soa(
         robot, S.from_last(x), S.from_last(xd), S.from_last(xdd), robot.gravity))
     tau_c = jnp.einsum("...mjk,...mj->...k", Jt, tau_legs) + tau_P[..., list(c.coordinates)]
+    if c.free:  # virtual work of the free coordinates: xd_f = F xd_c
+        F = MB.free_rate_jacobian(robot, q, x, c)  # (..., f, k)
+        tau_c = tau_c + jnp.einsum("...fk,...f->...k", F, tau_P[..., list(c.free)])
     Jinv = Jt[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated), :]  # (..., m, k)
-    tau_a = jnp.linalg.solve(jnp.swapaxes(Jinv, -1, -2), tau_c[..., None])[..., 0]
+    # (J^-1)^T tau_a = tau_c by the unrolled LU: no LAPACK call, whose kernels block in
+    # programs sharded over several CPU devices
+    tau_a = S.to_last(linalg.lu_solve_transpose(linalg.lu_factor(S.mat_from_last(Jinv)),
+                                                S.from_last(tau_c)))
     qd_a = qd[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated)]
     drive_power = tau_a * qd_a
     return ReducedDynamics(tau_a, tau_c, tau_legs, jnp.sum(drive_power, -1), drive_power)

@@ -1,31 +1,33 @@
 """Mobility classes and the differential kinematics of robots with fewer than six platform DoF.
 
-A robot of class 2T1R, 3T0R or 3T1R moves its platform in k < 6 coordinates of x (position +
-XYZ Euler angles) and holds the others where its structure keeps them (a Delta's platform
-keeps its orientation).  Its legs may have fewer than six joints, so a leg's constraint
-Jacobian Phi_q,i (6 x n) is not square.  Along an admissible motion the full constraints
-still hold (Phi = 0 on all six rows), so per leg
+A robot of class 2T1R, 3T0R, 3T1R or 3T2R moves its platform in k < 6 coordinates x_c of x
+(position + XYZ Euler angles).  The other coordinates are either held where the structure
+keeps them (a Delta's orientation) or, for 3T2R, free: the rotation about the tool axis
+(x[5], the last XYZ Euler angle: R e_z does not depend on it) is whatever the structure
+gives, an output of the kinematics.  Legs may have fewer than six joints, so a leg's
+constraint Jacobian Phi_q,i (6 x n) is not square.  Along an admissible motion the full
+constraints still hold (Phi = 0 on all six rows), so
 
-    Phi_q,i qd_i = -Phi_x,i[:, c] xd_c      (c: the class's coordinates)
+    Phi_q,i qd_i = -Phi_x,i[:, c] xd_c - Phi_x,i[:, f] xd_f      (c: class, f: free)
 
-is consistent, and its least-squares solution is the exact joint velocity:
-
-    J~^-1_i = -(Phi_q,i^T Phi_q,i)^-1 Phi_q,i^T Phi_x,i[:, c]      (n x k)
-
-(with n = 6 and k = 6 this is eq. 5's -Phi_q^-1 Phi_x).  The residual of that least-squares
-problem is what the leg cannot follow: zero for every class direction when the leg has the
-class's mobility at this configuration, so it is the velocity-level mobility measure
-(:func:`mobility_residual`).  Classes with task redundancy (3T2R: the rotation about the tool
-axis is free, the reciprocal Euler residual) are not covered here yet.
+is consistent, and its least-squares solution is the exact motion: per leg for the held
+classes (J~^-1_i = -(Phi_q,i^T Phi_q,i)^-1 Phi_q,i^T Phi_x,i[:, c], n x k; with n = k = 6
+eq. 5's -Phi_q^-1 Phi_x), and for 3T2R with the free rate xd_f shared by all legs, found by
+eliminating every leg's joints (a Schur complement of one unknown).  This is the same
+system as the reference's reciprocal-Euler formulation (leading leg without a_z, followers
+against it) written in the free coordinate: the solution is the same motion.  The residual of
+the least-squares problem is what the legs cannot follow: zero for every class direction
+where the structure has the class's mobility, the velocity-level mobility measure
+(:func:`mobility_residual`, :func:`mobility_check`).
 
 The facts per class (coordinates, legs, joints per leg) follow the reference toolboxes
 (Schappler et al. 2019, MDPI Robotics 8(3):68; the robsynth structural-synthesis toolbox).
 """
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 
 from pkmjax.backend.messages import suggest
@@ -35,8 +37,6 @@ from pkmjax.kinematics.closure import (
     evaluate_constraints_soa,
     platform_params,
 )
-from pkmjax.kinematics.ik import IKSettings, pose_ik
-from pkmjax.kinematics.ik_trajectory import PosePath, TrajectoryIKResult, failure_flags
 from pkmjax.kinematics.legs import _q_soa, leg_params
 from pkmjax.math import linalg, singular
 from pkmjax.math import soa as S
@@ -44,16 +44,19 @@ from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
-           "joint_accelerations", "mobility_residual", "MobilityCheck", "mobility_check",
-           "MOBILITY_TOL", "trajectory_ik"]
+           "joint_accelerations", "platform_rates", "free_rate_jacobian", "mobility_residual",
+           "MobilityCheck", "mobility_check", "MOBILITY_TOL"]
+
 
 class MobilityClass(NamedTuple):
     """A mobility class: its name, the indices of x (0-5: position, XYZ Euler angles) the
-    platform moves in, the number of legs and the allowed joints per leg (min, max)."""
+    platform moves in, the number of legs, the allowed joints per leg (min, max), and the
+    free coordinates (outputs of the kinematics: 3T2R's rotation about the tool axis)."""
     name: str
     coordinates: tuple
     legs: int
     joints: tuple
+    free: tuple = ()
 
     @property
     def dof(self) -> int:
@@ -64,6 +67,7 @@ CLASSES = {
     "2T1R": MobilityClass("2T1R", (0, 1, 5), 3, (3, 3)),
     "3T0R": MobilityClass("3T0R", (0, 1, 2), 3, (3, 5)),
     "3T1R": MobilityClass("3T1R", (0, 1, 2, 5), 4, (4, 5)),
+    "3T2R": MobilityClass("3T2R", (0, 1, 2, 3, 4), 5, (5, 5), free=(5,)),
     "3T3R": MobilityClass("3T3R", (0, 1, 2, 3, 4, 5), 6, (6, 6)),
 }
 
@@ -72,13 +76,12 @@ def mobility_class(name: str | MobilityClass) -> MobilityClass:
     """The class of that name (or the class itself).
 
     Raises:
-      ValueError: for an unknown name (3T2R: not yet), naming the known classes.
+      ValueError: for an unknown name, naming the known classes.
     """
     if isinstance(name, MobilityClass):
         return name
     if name not in CLASSES:
-        extra = " (3T2R, with task redundancy, is not available yet)" if name == "3T2R" else ""
-        raise ValueError("mobility class: " + suggest(str(name), CLASSES) + extra)
+        raise ValueError("mobility class: " + suggest(str(name), CLASSES))
     return CLASSES[name]
 
 
@@ -99,18 +102,47 @@ def check_robot(robot: ParallelRobot, cls: str | MobilityClass) -> MobilityClass
     return c
 
 
+def _solve_class(ev, rhs, c: MobilityClass):
+    """The least-squares motion of Phi_q dq + Phi_x[:, f] s = rhs (rhs: 6-tuple over the
+    batch and leg axes): per leg, with the free coordinate's value s shared by the legs
+    (eliminated: the legs' residuals rv + s rg are minimised over s).  Returns (dq n-tuple,
+    s as a tuple over the free coordinates of (..., 1), empty without them)."""
+    dq = _solve_legs(ev, rhs)
+    if not c.free:
+        return dq, ()
+    if len(c.free) != 1:
+        raise ValueError(f"{c.name}: one free coordinate is supported, not {c.free}")
+    g = tuple(-ev.phi_x[r][c.free[0]] for r in range(6))
+    dg = _solve_legs(ev, g)
+    rv, rg = _residual(ev, dq, rhs), _residual(ev, dg, g)
+    num = sum(jnp.sum(a * b, -1, keepdims=True) for a, b in zip(rg, rv))
+    den = sum(jnp.sum(a * a, -1, keepdims=True) for a in rg)
+    tiny = jnp.finfo(den.dtype).tiny
+    s = -num / jnp.where(den > tiny, den, tiny)
+    return tuple(a + s * b for a, b in zip(dq, dg)), (s,)
+
+
+def _residual(ev, dq, rhs):
+    """rhs - Phi_q dq (6-tuple)."""
+    return tuple(rhs[r] - sum(ev.phi_q[r][j] * dq[j] for j in range(len(dq)))
+                 for r in range(6))
+
+
 def _least_squares(ev, cls: MobilityClass):
     """Per class direction e (a coordinate c of x): the least-squares joint velocities dq
-    (n-tuple) of Phi_q dq = -Phi_x[:, c] and the residual Phi_q dq + Phi_x[:, c] (6-tuple),
-    each array over the batch and leg axes."""
-    Jq, Jx = ev.phi_q, ev.phi_x
-    n = len(Jq[0])
-    cols, res = [], []
+    (n-tuple) of Phi_q dq = -Phi_x[:, c] (- Phi_x[:, f] s for the free coordinates), the
+    residual (6-tuple) and the free rates s (tuple of (..., 1)), each over the batch and leg
+    axes."""
+    cols, res, frees = [], [], []
     for c in cls.coordinates:
-        dq = _solve_legs(ev, tuple(-Jx[r][c] for r in range(6)))
+        rhs = tuple(-ev.phi_x[r][c] for r in range(6))
+        dq, s = _solve_class(ev, rhs, cls)
+        if s:
+            rhs = tuple(rhs[r] - ev.phi_x[r][cls.free[0]] * s[0] for r in range(6))
         cols.append(dq)
-        res.append(tuple(sum(Jq[r][j] * dq[j] for j in range(n)) + Jx[r][c] for r in range(6)))
-    return cols, res
+        res.append(tuple(-v for v in _residual(ev, dq, rhs)))
+        frees.append(s)
+    return cols, res, frees
 
 
 def _evaluate(robot, q, x):
@@ -131,7 +163,7 @@ def reduced_inverse_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClas
       (..., m, n, k) with k the class's DoF, columns in the order of ``cls.coordinates``.
     """
     c = check_robot(robot, cls)
-    cols, _ = _least_squares(_evaluate(robot, q, x), c)
+    cols, _, _ = _least_squares(_evaluate(robot, q, x), c)
     n = robot.n_joints
     return jnp.stack([jnp.stack([cols[k][j] for k in range(c.dof)], -1) for j in range(n)], -2)
 
@@ -157,7 +189,7 @@ def mobility_residual(robot: ParallelRobot, q, x, cls: str | MobilityClass,
     """
     c = check_robot(robot, cls)
     d = c._replace(coordinates=tuple(c.coordinates if directions is None else directions))
-    _, res = _least_squares(_evaluate(robot, q, x), d)
+    _, res, _ = _least_squares(_evaluate(robot, q, x), d)
     out = [S.to_last(r) for r in res]  # each (..., m, 6)
     return jnp.stack([jnp.max(jnp.abs(r), axis=-1) for r in out], -1)
 
@@ -173,16 +205,43 @@ def _solve_legs(ev, rhs):
 
 
 def _held(xd, c: MobilityClass):
-    """xd with the coordinates the class holds set to zero (they do not move)."""
+    """xd with every coordinate outside the class's set to zero: the held ones do not move,
+    the free ones are solved for."""
     keep = jnp.asarray([k in c.coordinates for k in range(6)], jnp.asarray(xd).dtype)
     return jnp.asarray(xd) * keep
 
 
-def _velocities(ev, xds):
-    """Least-squares qd (n-tuple) of Phi_q qd = -Phi_x xd (xd: 6-tuple of (...), per pose)."""
+def _with_free(xds, s, c: MobilityClass):
+    """The 6-tuple xds with the free coordinates' values s ((..., 1) per free coordinate)."""
+    out = list(xds)
+    for f, v in zip(c.free, s):
+        out[f] = v[..., 0]
+    return tuple(out)
+
+
+def _rates(ev, xds, c: MobilityClass):
+    """Least-squares qd (n-tuple) of Phi_q qd = -Phi_x xd, xd (6-tuple of (...) per pose)
+    on the class's coordinates; and xd with the free rates filled in."""
     xl = S.against_legs(xds)
-    return _solve_legs(ev, tuple(-sum(ev.phi_x[r][k] * xl[k] for k in range(6))
-                                 for r in range(6)))
+    rhs = tuple(-sum(ev.phi_x[r][k] * xl[k] for k in range(6)) for r in range(6))
+    qd, s = _solve_class(ev, rhs, c)
+    return qd, _with_free(xds, s, c)
+
+
+def _motion(robot, q, x, xd, xdd, c: MobilityClass):
+    """(ev, qd, qdd, xd, xdd) SoA: the exact joint motion and the platform rates with the
+    free coordinates' filled in (eq. 5, 7: Phi_q qdd = -(Phi_x xdd + h), h =
+    (dPhi_q/dt) qd + (dPhi_x/dt) xd)."""
+    lp, pp = leg_params(robot), platform_params(robot)
+    qs, xs = _q_soa(robot, q), _x_soa(x)
+    ev = evaluate_constraints_soa(lp, pp, qs, xs)
+    qd, xds = _rates(ev, S.from_last(_held(xd, c)), c)
+    h = constraint_second_derivative_soa(lp, pp, qs, qd, xs, xds, ev)
+    xdds = S.from_last(_held(xdd, c))
+    xl = S.against_legs(xdds)
+    rhs = tuple(-(sum(ev.phi_x[r][k] * xl[k] for k in range(6)) + h[r]) for r in range(6))
+    qdd, s = _solve_class(ev, rhs, c)
+    return ev, qd, qdd, xds, _with_free(xdds, s, c)
 
 
 def joint_velocities(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass):
@@ -191,24 +250,37 @@ def joint_velocities(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass):
     Args:
       q: (..., m, n) closed configuration at x (..., 6); xd: (..., 6) platform velocity (m/s,
         XYZ Euler-angle rates rad/s); its entries outside the class's coordinates are ignored
-        (the structure holds them).
+        (the structure holds them or, free, gives them: :func:`platform_rates`).
     """
     c = check_robot(robot, cls)
-    return S.to_last(_velocities(_evaluate(robot, q, x), S.from_last(_held(xd, c))))
+    qd, _ = _rates(_evaluate(robot, q, x), S.from_last(_held(xd, c)), c)
+    return S.to_last(qd)
 
 
 def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
     """qdd = J~^-1 xdd_c + (d/dt J~^-1) xd_c (eq. 7 on the class's coordinates): (..., m, n),
     from Phi_q qdd = -(Phi_x xdd + h) with h = (dPhi_q/dt) qd + (dPhi_x/dt) xd (exact)."""
     c = check_robot(robot, cls)
-    lp, pp = leg_params(robot), platform_params(robot)
-    qs, xs = _q_soa(robot, q), _x_soa(x)
-    ev = evaluate_constraints_soa(lp, pp, qs, xs)
-    xds, xdds = S.from_last(_held(xd, c)), S.from_last(_held(xdd, c))
-    h = constraint_second_derivative_soa(lp, pp, qs, _velocities(ev, xds), xs, xds, ev)
-    xl = S.against_legs(xdds)
-    rhs = tuple(-(sum(ev.phi_x[r][k] * xl[k] for k in range(6)) + h[r]) for r in range(6))
-    return S.to_last(_solve_legs(ev, rhs))
+    return S.to_last(_motion(robot, q, x, xd, xdd, c)[2])
+
+
+def platform_rates(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
+    """The platform's velocity and acceleration (..., 6) each: the class's coordinates as
+    given, the held ones zero, the free ones (3T2R: the rotation about the tool axis) as the
+    structure moves them."""
+    c = check_robot(robot, cls)
+    _, _, _, xds, xdds = _motion(robot, q, x, xd, xdd, c)
+    return S.to_last(xds), S.to_last(xdds)
+
+
+def free_rate_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):
+    """d xd_f / d xd_c: (..., len(free), k), zero-sized without free coordinates."""
+    c = check_robot(robot, cls)
+    _, _, frees = _least_squares(_evaluate(robot, q, x), c)
+    if not c.free:
+        return jnp.zeros(jnp.shape(x)[:-1] + (0, c.dof), jnp.asarray(x).dtype)
+    return jnp.stack([jnp.stack([s[i][..., 0] for s in frees], -1)
+                      for i in range(len(c.free))], -2)
 
 
 MOBILITY_TOL = {"phi": 1e-6, "phi_dot": 1e-6, "held": 1e-6, "cond": 1e3}
@@ -270,71 +342,26 @@ def mobility_check(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass,
     ev = _evaluate(robot, q, x)
     phi = jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1) for r in ev.phi]), 0)
     xds = S.from_last(_held(xd, c))
-    qd = _velocities(ev, xds)
-    xl = S.against_legs(xds)
+    qd, xdf = _rates(ev, xds, c)
+    xl = S.against_legs(xdf)
     res = [sum(ev.phi_q[r][j] * qd[j] for j in range(len(qd)))
            + sum(ev.phi_x[r][k] * xl[k] for k in range(6)) for r in range(6)]
     speed = jnp.sqrt(sum(v * v for v in xds))
     phi_dot = jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1) for r in res]), 0) / jnp.maximum(
         speed, jnp.finfo(speed.dtype).tiny)
-    held_dirs = tuple(k for k in range(6) if k not in c.coordinates)
+    held_dirs = tuple(k for k in range(6) if k not in c.coordinates + c.free)
     if held_dirs:
-        _, hres = _least_squares(ev, c._replace(coordinates=held_dirs))
-        # columns: one held direction each; rows: every leg's six residual rows
-        N = jnp.stack([jnp.concatenate([S.to_last(r) for r in res_h], -1) for res_h in hres],
-                      -1)  # (..., m, 6, h)
-        N = N.reshape(*N.shape[:-3], -1, len(held_dirs))
-        held = jnp.sqrt(jnp.maximum(jnp.linalg.eigvalsh(jnp.swapaxes(N, -1, -2) @ N)[..., 0],
-                                    0.0))
+        _, hres, _ = _least_squares(ev, c._replace(coordinates=held_dirs))
+        # columns: one held direction each; rows: every leg's six residual rows.  The
+        # singular values without LAPACK: its kernels block in programs sharded over
+        # several CPU devices (pkmjax.math.singular)
+        res_b = [jnp.broadcast_arrays(*r) for r in hres]
+        m = res_b[0][0].shape[-1]
+        rows = tuple(tuple(r[row][..., i] for r in res_b) for i in range(m) for row in range(6))
+        held = functools.reduce(jnp.minimum, singular.singular_values_soa(rows))
     else:
         held = jnp.full(phi.shape, jnp.inf, phi.dtype)
     Jinv = actuated_inverse_jacobian(robot, q, x, c)  # (..., m, k)
     cond = singular.condition_number_soa(S.mat_from_last(Jinv))
     mobile = (phi <= t["phi"]) & (phi_dot <= t["phi_dot"]) & (held >= t["held"])
     return MobilityCheck(phi, phi_dot, held, cond, mobile, mobile & (cond <= t["cond"]))
-
-
-def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MobilityClass,
-                  settings: IKSettings = IKSettings(max_iter=30, tol_trans=1e-10,
-                                                    tol_rot=1e-10),
-                  fail_tol: float = 1e-3) -> TrajectoryIKResult:
-    """IK along a trajectory for a robot of the class: a lean scan over the samples, each
-    solved by the pose IK's damped least squares on the six rows of every leg, started from
-    the linear extrapolation of the two previous solutions (revolute steps taken modulo
-    2 pi, since the pose IK wraps angles); then one vectorised pass for the exact qd and qdd
-    of the class (eq. 5, 7 on its coordinates: :func:`joint_velocities`,
-    :func:`joint_accelerations`).
-
-    Args:
-      robot: a robot of the class.
-      path: x, xd, xdd (T, 6) at dt (a :class:`~pkmjax.task.tasks.Task` serves); the
-        coordinates the class holds keep their values in x, their rates are ignored.
-      q0: (m, n) joint values of the first sample (e.g. from :func:`~pkmjax.kinematics.ik.pose_ik`).
-      fail_tol: largest |Phi| of a successful sample (the reference's 1e-3).
-
-    Returns:
-      :class:`~pkmjax.kinematics.ik_trajectory.TrajectoryIKResult` (q, qd, qdd (T, m, n), ...).
-    """
-    c = check_robot(robot, cls)
-    dtype = robot.dh_a.dtype
-    x, xd, xdd = (jnp.asarray(v, dtype) for v in (path.x, path.xd, path.xdd))
-    if x.ndim != 2 or x.shape[-1] != 6 or x.shape != xd.shape or x.shape != xdd.shape:
-        raise ValueError(f"trajectory x, xd, xdd must all have shape (T, 6); got {x.shape}, "
-                         f"{xd.shape}, {xdd.shape}")
-    q0 = jnp.asarray(q0, dtype)
-    revolute = 1.0 - jnp.asarray(robot.prismatic, dtype)
-
-    def step(carry, xk):
-        q, q_prev = carry
-        d = q - q_prev
-        d = jnp.where(revolute > 0, jnp.arctan2(jnp.sin(d), jnp.cos(d)), d)
-        r = pose_ik(robot, xk, q + d, settings=settings)
-        return (r.q, q), (r.q, jnp.max(jnp.abs(r.phi)), jnp.max(r.iterations))
-
-    _, (q, phi_abs, its) = jax.lax.scan(step, (q0, q0), x)
-    qd = joint_velocities(robot, q, x, xd, c)
-    qdd = joint_accelerations(robot, q, x, xd, xdd, c)
-    finite = jnp.all(jnp.isfinite(jnp.stack([q, qd, qdd])), axis=(0, 2, 3))
-    phi_max, ok, first = failure_flags(phi_abs, finite, fail_tol)
-    clean = lambda v: jnp.where(jnp.isfinite(v), v, 0.0)
-    return TrajectoryIKResult(clean(q), clean(qd), clean(qdd), phi_max, ok, first, its)

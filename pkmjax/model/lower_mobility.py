@@ -1,6 +1,7 @@
 """Robots of lower mobility with known closed forms: the Delta (3T0R), Tsai's 3-UPU (3T0R),
-the orthogonal 3-PRRR Tripteron (3T0R), the planar 3-RPR (2T1R) and a four-legged
-Schoenflies robot with vertical axes (3T1R).
+the orthogonal 3-PRRR Tripteron (3T0R), the planar 3-RPR (2T1R), a four-legged
+Schoenflies robot with vertical axes (3T1R), and the five-legged 5-RPUR (3T2R) with the
+5-UPU that lacks that mobility.
 
 Each constructor returns a :class:`~pkmjax.model.robot.ParallelRobot` whose legs have fewer
 than six joints; its platform coordinates are those of its class
@@ -20,7 +21,7 @@ import numpy as np
 from pkmjax.model.robot import LegChain, ParallelRobot, make_robot, with_inertia
 
 __all__ = ["delta_ruu", "tsai_upu", "tripteron_prrr", "planar_rpr", "schoenflies_prrr_rrpr",
-           "with_uniform_links", "star_frames"]
+           "rpur_3t2r", "upu_5", "with_uniform_links", "star_frames"]
 
 _THIRDS = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
 
@@ -112,6 +113,45 @@ def schoenflies_prrr_rrpr(r_base=0.5, r_platform=0.15, l1=0.35, l2=0.35,
     lo[1:, 2], hi[1:, 2] = z_range
     return make_robot([slide, arm, arm, arm], (base, eye), (plf, eye), actuated=0,
                       q_min=lo, q_max=hi)
+
+
+def _five_legs(r_base, r_platform):
+    psi = np.arange(5) * 2 * np.pi / 5
+    ring = np.stack([np.cos(psi), np.sin(psi), 0 * psi], -1)
+    e = np.eye(3)
+    base_rot = np.tile(np.stack([e[2], e[0], e[1]], -1), (5, 1, 1))  # z along world y
+    plf_rot = np.tile(np.stack([e[1], e[2], e[0]], -1), (5, 1, 1))  # z along platform x
+    return (r_base * ring, base_rot), (r_platform * ring, plf_rot)
+
+
+def rpur_3t2r(r_base=0.4, r_platform=0.3, link=0.3, stroke=3.0) -> ParallelRobot:
+    """The 5-RPUR (3T2R): every leg a base R about the world y axis, the actuated slide
+    (joint 1, |q| <= stroke, m), a U whose first axis is parallel to the base R and whose
+    second is the platform's x axis, a link of ``link`` m and a platform R about the
+    platform's x axis.  Each leg's revolute axes are parallel to y or to x_P, so its
+    constraint is a couple along y x x_P, the same for all legs: the platform turns about
+    y and then about its own x (R = Ry(b) Rx(a)), and its rotation about the tool axis is
+    whatever that gimbal gives (the free coordinate).  Legs i at azimuth 72 i deg; a leg
+    reaches its platform point only while the points' y offset stays below ``link``."""
+    leg = LegChain("RPUR", ("R", "P", "R", "R", "R"),
+                   alpha=(0, -np.pi / 2, np.pi / 2, np.pi / 2, 0), a=(0, 0, 0, 0, link),
+                   theta=(0,) * 5, d=(0,) * 5, kinds="RPUUR")
+    base, plf = _five_legs(r_base, r_platform)
+    lim = np.tile([np.pi, stroke, np.pi, np.pi, np.pi], (5, 1))
+    return make_robot(leg, base, plf, actuated=1, q_min=-lim, q_max=lim)
+
+
+def upu_5(r_base=0.4, r_platform=0.3, stroke=3.0) -> ParallelRobot:
+    """A 5-UPU with the 5-RPUR's couplings: a base U (first axis world y), the actuated
+    slide, a platform U (last axis the platform's x).  Its legs' four revolute axes have no
+    common normal, so their constraints are not one couple: it lacks 3T2R mobility (Huang
+    and Li 2002), which :func:`pkmjax.kinematics.mobility.mobility_check` reports."""
+    leg = LegChain("UPU", ("R", "R", "P", "R", "R"),
+                   alpha=(0, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2), a=(0,) * 5,
+                   theta=(0,) * 5, d=(0,) * 5, kinds="UUPUU")
+    base, plf = _five_legs(r_base, r_platform)
+    lim = np.tile([np.pi, np.pi, stroke, np.pi, np.pi], (5, 1))
+    return make_robot(leg, base, plf, actuated=2, q_min=-lim, q_max=lim)
 
 
 def with_uniform_links(robot: ParallelRobot, link_mass=1.0, platform_mass=2.0,

@@ -4,7 +4,7 @@ few physical parameters, the hierarchical fitness of the class, and the paper's 
 The fitness of one design (vmapped over the swarm: one batched call per generation):
 
 1. the start pose's IK with random restarts (stage 3: mean |Phi| of the failed legs);
-2. the class's trajectory IK (:func:`pkmjax.kinematics.mobility.trajectory_ik`, stage 5);
+2. the class's trajectory IK (:func:`pkmjax.kinematics.mobility_ik.trajectory_ik`, stage 5);
 3. the mobility check at every sample (:func:`pkmjax.kinematics.mobility.mobility_check`:
    the held coordinates blocked, no parasitic velocity; stage
    :data:`~pkmjax.synthesis.ladder.MOBILITY_STAGE`, "mobility");
@@ -33,7 +33,8 @@ from pkmjax.backend import precision
 from pkmjax.dynamics import mobility as DM
 from pkmjax.dynamics.unified import grid_energy
 from pkmjax.kinematics import mobility as MB
-from pkmjax.kinematics.ik import IKSettings, pose_ik
+from pkmjax.kinematics import mobility_ik as MIK
+from pkmjax.kinematics.ik import IKSettings
 from pkmjax.model import lower_mobility as LM
 from pkmjax.model import mass
 from pkmjax.synthesis.checks import range_excess
@@ -121,13 +122,14 @@ def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> 
     cls = MB.mobility_class(space.cls)
     robot = space.build(space.physical(u))
     T = task.x.shape[0]
-    start = pose_ik(robot, task.x[0], None, key=design_key(u, settings.seed),
-                    n_restarts=settings.n_restarts, settings=settings.start_ik)
+    start = MIK.pose_ik(robot, task.x[0], None, cls, key=design_key(u, settings.seed),
+                        n_restarts=settings.n_restarts, settings=settings.start_ik)
     start_err = jnp.max(jnp.abs(start.phi), -1)  # (m,)
     start_failed = jnp.any(start_err > settings.fail_tol)
-    tr = MB.trajectory_ik(robot, task, start.q, cls, settings.trajectory_ik, settings.fail_tol)
+    tr = MIK.trajectory_ik(robot, task, start.q, cls, settings.trajectory_ik,
+                           settings.fail_tol, x0=start.x)
     traj_failed = tr.first_failure < T
-    check = MB.mobility_check(robot, tr.q, task.x, task.xd, cls)
+    check = MB.mobility_check(robot, tr.q, tr.x, tr.xd, cls)
     ran = jnp.arange(T) < tr.first_failure  # the samples the IK solved
     mob_ok = jnp.where(ran, check.mobile, False)
     rho6 = range_excess(robot, tr.q)
@@ -135,7 +137,7 @@ def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> 
     qd_a = jnp.abs(tr.qd[:, act[0], act[1]]) / robot.qd_max[act]
     rho7 = jnp.max(qd_a) - 1.0
     cond = jnp.max(jnp.where(jnp.isfinite(check.cond), check.cond, 1e300))
-    dyn = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd, cls)
+    dyn = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd, cls)
     energy = grid_energy(dyn.power, task.dt)
     finite = jnp.isfinite(energy)
     energy = jnp.where(finite, energy, jnp.inf)

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import energy_rate
+from conftest import energy_rate, gimbal_tool_rotation
 
 from pkmjax.dynamics import mobility as DM
 from pkmjax.kinematics import ik
@@ -134,3 +134,37 @@ def test_robots_that_do_not_fit_are_refused():
     z = jnp.zeros((3, 5))
     with pytest.raises(ValueError, match="a 3T1R robot has 4 legs, this one 3"):
         DM.inverse_dynamics(robot, z, z, z, jnp.zeros(6), jnp.zeros(6), jnp.zeros(6), "3T1R")
+
+
+def test_power_balance_of_the_3t2r_robot_along_its_trajectory_ik():
+    """The 5-RPUR along x(t) = x0 + amp sin(w t) in its five coordinates: the trajectory IK's
+    free rotation follows the gimbal's closed form (and its rate the closed form's central
+    difference), and the drive power equals the energy oracle's rate with that rotation."""
+    from pkmjax.kinematics import mobility_ik as MIK
+    from pkmjax.kinematics.ik_trajectory import PosePath
+    robot = LM.with_uniform_links(LM.rpur_3t2r(), seed=4)
+    dt = 0.01
+    t = np.arange(0.0, 1.0 + dt / 2, dt)[:, None]
+    x0 = np.array([0.0, 0.0, 0.6, 0.15, -0.12, 0.0])
+    amp, w = np.array([0.04, -0.03, 0.05, 0.08, 0.06, 0.0]), 2.0
+    path = PosePath(*(jnp.asarray(v) for v in (x0 + amp * np.sin(w * t),
+                                               amp * w * np.cos(w * t),
+                                               -amp * w**2 * np.sin(w * t))), dt)
+    start = MIK.pose_ik(robot, path.x[0], None, "3T2R", key=jax.random.PRNGKey(0),
+                        n_restarts=24, settings=TIGHT)
+    assert np.all(np.asarray(start.success))
+    tr = jax.jit(lambda r, p, q0, x0: MIK.trajectory_ik(r, p, q0, "3T2R", x0=x0))(
+        robot, path, start.q, start.x)
+    assert int(tr.first_failure) == t.shape[0]
+    gimbal = lambda tt: np.asarray([gimbal_tool_rotation(*(x0[3:5] + amp[3:5] * np.sin(w * s)))
+                                    for s in np.ravel(tt)])
+    np.testing.assert_allclose(np.asarray(tr.x[:, 5]), gimbal(t), atol=1e-9)
+    h = 1e-5
+    np.testing.assert_allclose(np.asarray(tr.xd[:, 5]), (gimbal(t + h) - gimbal(t - h)) / (2 * h),
+                               atol=1e-6)
+    d = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd, "3T2R")
+    dE = energy_rate(robot, tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd)
+    assert d.tau_a.shape == (t.shape[0], 5) and float(jnp.max(jnp.abs(d.power))) > 0.1
+    np.testing.assert_allclose(np.asarray(d.power), np.asarray(dE), rtol=0,
+                               atol=1e-8 * float(jnp.max(jnp.abs(dE))))
+

@@ -12,8 +12,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import gimbal_tool_rotation
 
 from pkmjax.kinematics import ik
+from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.model import lower_mobility as LM
 
 TIGHT = ik.IKSettings(max_iter=80, tol_trans=1e-12, tol_rot=1e-12)
@@ -171,10 +173,9 @@ def test_six_joint_legs_give_eq_5s_inverse_jacobian():
 
 def test_mobility_classes_name_what_they_allow():
     from pkmjax.kinematics import mobility as MB
-    with pytest.raises(ValueError, match=r"unknown name '3T4R'.*Known: 2T1R, 3T0R, 3T1R, 3T3R"):
+    with pytest.raises(ValueError,
+                       match=r"unknown name '3T4R'.*Known: 2T1R, 3T0R, 3T1R, 3T2R, 3T3R"):
         MB.mobility_class("3T4R")
-    with pytest.raises(ValueError, match="3T2R, with task redundancy, is not available yet"):
-        MB.mobility_class("3T2R")
     with pytest.raises(ValueError, match="a 3T1R robot has 4 legs, this one 3"):
         MB.check_robot(delta_robot(), "3T1R")
     with pytest.raises(ValueError, match="a 2T1R robot's legs have 3 joints, these 5"):
@@ -313,7 +314,6 @@ def test_delta_trajectory_ik_follows_the_closed_form_along_a_pick_and_place_cycl
     """The class's trajectory IK along the 25 / 305 / 25 mm cycle: at every sample the crank
     angles are Williams' roots of one branch per leg (to 1e-9 rad), and the crank rates equal
     the chain rule through the closed form, d theta/dp . xd (central differences)."""
-    from pkmjax.kinematics import mobility as MB
     from pkmjax.task import tasks
     from pkmjax.task.trajectory import pick_and_place_corners
     robot = delta_robot()
@@ -323,7 +323,7 @@ def test_delta_trajectory_ik_follows_the_closed_form_along_a_pick_and_place_cycl
     q0 = np.zeros((3, 5))
     q0[:, 0] = th[:, 0] + 0.05
     start = _delta_ik(robot, x0, jnp.asarray(q0))
-    tr = MB.trajectory_ik(robot, task, start.q, "3T0R")
+    tr = MIK.trajectory_ik(robot, task, start.q, "3T0R")
     assert int(tr.first_failure) == task.n_samples
     x, xd = np.asarray(task.x), np.asarray(task.xd)
     closed = np.stack([williams(p) for p in x[:, :3]])  # (T, 3 legs, 2 roots)
@@ -389,3 +389,59 @@ def test_schoenflies_3t1r_ik_and_inverse_jacobian_equal_the_closed_forms():
     assert bool(c.ok) and float(c.held) > 0.1
     with pytest.raises(ValueError, match="a 3T3R robot has 6 legs, this one 4"):
         MB.check_robot(robot, "3T3R")
+
+
+# ----------------------------------------------------- 3T2R: the free rotation about the tool
+
+_ik_3t2r = jax.jit(lambda robot, x, q0: MIK.pose_ik(robot, x, q0, "3T2R", settings=TIGHT))
+
+
+def test_5rpur_free_rotation_equals_the_gimbal_closed_form():
+    """At random tilted poses the coupled IK closes all six rows of every leg, with the free
+    rotation about the tool axis equal to the gimbal's closed form (1e-10 rad); J^-1 (5 x 5)
+    and d gamma/d x_c equal central differences of re-solved IK poses; the robot passes the
+    mobility check."""
+    from pkmjax.kinematics import mobility as MB
+    robot = LM.rpur_3t2r()
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        x = np.r_[rng.uniform(-0.05, 0.05, 2), rng.uniform(0.55, 0.65),
+                  rng.uniform(0.1, 0.25, 2) * rng.choice([-1, 1], 2), 0.0]
+        r = MIK.pose_ik(robot, jnp.asarray(x), None, "3T2R", key=jax.random.PRNGKey(0),
+                        n_restarts=24, settings=TIGHT)
+        assert np.all(np.asarray(r.success)) and float(jnp.max(jnp.abs(r.phi))) < 1e-11
+        assert float(r.x[5]) == pytest.approx(gimbal_tool_rotation(x[3], x[4]), abs=1e-10)
+        Jinv = np.asarray(MB.actuated_inverse_jacobian(robot, r.q, r.x, "3T2R"))
+        F = np.asarray(MB.free_rate_jacobian(robot, r.q, r.x, "3T2R"))
+        h = 1e-6
+        fd, fg = np.zeros((5, 5)), np.zeros(5)
+        for k in range(5):
+            sol = [_ik_3t2r(robot, r.x.at[k].add(s * h), r.q) for s in (1, -1)]
+            assert all(np.all(np.asarray(v.success)) for v in sol)
+            fd[:, k] = (np.asarray(sol[0].q)[:, 1] - np.asarray(sol[1].q)[:, 1]) / (2 * h)
+            fg[k] = (float(sol[0].x[5]) - float(sol[1].x[5])) / (2 * h)
+        np.testing.assert_allclose(Jinv, fd, rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(F[0], fg, atol=1e-8)
+        c = MB.mobility_check(robot, r.q, r.x, jnp.asarray([0.1, 0.2, -0.1, 0.3, 0.2, 0]),
+                              "3T2R")
+        assert bool(c.ok) and float(c.phi_dot) < 1e-10
+
+
+def test_5upu_lacks_3t2r_mobility():
+    """Huang and Li (2002): the 5-UPU is no 3T2R robot.  Where it assembles (the home pose),
+    its legs cannot follow the class's motions (parasitic velocity); at a tilted pose it does
+    not assemble with any rotation about the tool axis."""
+    from pkmjax.kinematics import mobility as MB
+    robot = LM.upu_5()
+    xd = jnp.asarray([0.1, 0.2, -0.1, 0.3, 0.2, 0])
+    for x, assembles in (([0.0, 0.0, 0.6, 0, 0, 0], True), ([0.03, -0.02, 0.6, 0.15, -0.1, 0],
+                                                             False)):
+        r = MIK.pose_ik(robot, jnp.asarray(x), None, "3T2R", key=jax.random.PRNGKey(0),
+                        n_restarts=24, settings=TIGHT)
+        c = MB.mobility_check(robot, r.q, r.x, xd, "3T2R")
+        assert not bool(c.mobile)
+        if assembles:
+            assert np.all(np.asarray(r.success)) and float(c.phi) < 1e-10
+            assert float(c.phi_dot) > 1e-2
+        else:
+            assert float(c.phi) > 1e-2

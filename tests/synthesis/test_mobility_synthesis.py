@@ -10,7 +10,7 @@ from conftest import energy_rate
 
 from pkmjax.backend.compile import jit
 from pkmjax.dynamics.unified import grid_energy
-from pkmjax.kinematics import mobility as MB
+from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.kinematics.ik import pose_ik
 from pkmjax.model import lower_mobility as LM
 from pkmjax.model import mass
@@ -44,7 +44,7 @@ def test_swarm_finds_valid_delta_designs_with_the_oracles_energy(delta_run):
     robot = space.build(space.physical(u))
     start = pose_ik(robot, task.x[0], None, key=design_key(u), n_restarts=8,
                     settings=SM.ClassSettings().start_ik)
-    tr = MB.trajectory_ik(robot, task, start.q, "3T0R")
+    tr = MIK.trajectory_ik(robot, task, start.q, "3T0R")
     assert int(tr.first_failure) == task.n_samples
     power = energy_rate(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
     want = float(grid_energy(power, task.dt))
