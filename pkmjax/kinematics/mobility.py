@@ -285,9 +285,9 @@ def free_rate_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):
 
 MOBILITY_TOL = {"phi": 1e-6, "phi_dot": 1e-6, "held": 1e-6, "cond": 1e3}
 """Defaults of :func:`mobility_check`: the largest constraint residual |Phi| (m, rad), the
-largest parasitic velocity |Phi_dot| per unit platform speed (m/s, rad/s per m/s or rad/s of
-xd), the smallest singular value that blocks the held coordinates, and the largest condition
-number of J^-1 (the paper's stage-9 limit)."""
+largest parasitic velocity |Phi_dot| of a unit velocity of a class coordinate (m/s, rad/s
+per m/s or rad/s), the smallest singular value that blocks the held coordinates, and the
+largest condition number of J^-1 (the paper's stage-9 limit)."""
 
 
 class MobilityCheck(NamedTuple):
@@ -295,9 +295,9 @@ class MobilityCheck(NamedTuple):
 
     phi (...): the largest |Phi| over legs and all six rows: the pose is assembled with the
       coordinates the class holds where it is ~0.
-    phi_dot (...): the largest |Phi_q qd + Phi_x xd| of the least-squares joint velocities,
-      divided by |xd|: the parasitic motion the legs impose on the class's motion (~0 where
-      every leg follows it).
+    phi_dot (...): the largest |Phi_q qd + Phi_x e| of the least-squares joint velocities
+      for unit velocities e of the class's coordinates: the parasitic motion the legs
+      impose on the class's motions (~0 where every leg follows each of them).
     held (...): the smallest singular value of the legs' joint residuals for unit velocities
       in the coordinates the class holds (the stacked least-squares residuals of every leg):
       ~0 where the legs together let the platform move in a held direction, i.e. the
@@ -315,17 +315,19 @@ class MobilityCheck(NamedTuple):
     ok: object
 
 
-def mobility_check(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass,
+def mobility_check(robot: ParallelRobot, q, x, cls: str | MobilityClass,
                    tol: dict | None = None) -> MobilityCheck:
-    """The mobility check (a named stage where a structure lacks its class's mobility): along
-    the samples the full six-dimensional constraints hold, the legs follow the platform's
-    motion without parasitic velocity, and the actuated Jacobian keeps full rank.
+    """The mobility check (a named stage where a structure lacks its class's mobility): at
+    the samples the full six-dimensional constraints hold, the legs follow every direction
+    of the class's coordinates without parasitic velocity, the legs together block the held
+    coordinates, and the actuated Jacobian keeps full rank.  Structural: it tests every
+    class direction, not only the motion a task asks for.
 
     Args:
       robot: a robot of the class with one actuated joint per DoF.
-      q: (..., m, n) joint values from the IK at x; x, xd: (..., 6) pose and velocity (the
-        entries the class holds are ignored in xd).
-      tol: overrides of :data:`MOBILITY_TOL` (keys ``phi``, ``phi_dot``, ``cond``).
+      q: (..., m, n) joint values from the IK at x (..., 6) (for 3T2R the pose with its free
+        coordinate solved, :func:`pkmjax.kinematics.mobility_ik.pose_ik`).
+      tol: overrides of :data:`MOBILITY_TOL` (keys ``phi``, ``phi_dot``, ``held``, ``cond``).
 
     Returns:
       :class:`MobilityCheck`.
@@ -340,15 +342,11 @@ def mobility_check(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass,
         raise ValueError(f"the rank check needs one actuated leg per DoF: {c.name} has "
                          f"{c.dof} DoF, the robot {robot.n_legs} legs")
     ev = _evaluate(robot, q, x)
-    phi = jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1) for r in ev.phi]), 0)
-    xds = S.from_last(_held(xd, c))
-    qd, xdf = _rates(ev, xds, c)
-    xl = S.against_legs(xdf)
-    res = [sum(ev.phi_q[r][j] * qd[j] for j in range(len(qd)))
-           + sum(ev.phi_x[r][k] * xl[k] for k in range(6)) for r in range(6)]
-    speed = jnp.sqrt(sum(v * v for v in xds))
-    phi_dot = jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1) for r in res]), 0) / jnp.maximum(
-        speed, jnp.finfo(speed.dtype).tiny)
+    worst = lambda rows: jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1)
+                                            for r in jnp.broadcast_arrays(*rows)]), 0)
+    phi = worst(ev.phi)
+    _, res, _ = _least_squares(ev, c)
+    phi_dot = functools.reduce(jnp.maximum, [worst(r) for r in res])
     held_dirs = tuple(k for k in range(6) if k not in c.coordinates + c.free)
     if held_dirs:
         _, hres, _ = _least_squares(ev, c._replace(coordinates=held_dirs))

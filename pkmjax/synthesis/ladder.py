@@ -30,12 +30,14 @@ positions, and the bands of stages 4 and 8 are shared with them (:func:`ladder_r
   25 installation space, trajectory      1.5e6 - 2e6         ``trajectory_stride``-th
   26 obstacles along the trajectory      1e6 - 1.5e6         sample)
 
-Robots of lower mobility (:mod:`pkmjax.synthesis.mobility`: 2T1R, 3T0R, 3T1R) have no
-leg-length, reach, flip or stress stage; they check the start pose, the trajectory, and
-then their class's mobility along it (:func:`class_ladder_rows`), in the band of stage 5:
+Robots of lower mobility (:mod:`pkmjax.synthesis.mobility`: 2T1R, 3T0R, 3T1R, 3T2R) have
+no leg-length, reach, flip or stress stage; after the start pose they check their class's
+mobility on the samples the trajectory IK solved, then the trajectory itself
+(:func:`class_ladder_rows`), in the band of stage 5: a structure without the class's
+mobility is named so even where its IK also fails later on the path.
 
-  5  IK fails along the trajectory       10^7.5 - 1e8       linear in 1 - k_err/n_t
-  27 mobility lost along the trajectory  1e7 - 10^7.5       linear in 1 - k_ok/n_t
+  27 mobility lost (solved samples)      10^7.5 - 1e8       share of them without it
+  5  IK fails along the trajectory       1e7 - 10^7.5       linear in 1 - k_err/n_t
 
 The collision stages' rho are in m, scaled by ``CollisionModel.depth_scale``.  Stage
 numbers (``Diagnostics.stage``, :data:`STAGE_NAMES`) are the same in both ladders.
@@ -103,12 +105,12 @@ MOBILITY_STAGE = len(STAGE_NAMES)  # stage number of the lower-mobility check
 
 def class_ladder_rows() -> tuple:
     """The stages of a lower-mobility robot, in the order they are checked: (stage number,
-    lo, hi, scale) as :func:`ladder_rows`: the start pose's IK (3), the trajectory's IK (5,
-    upper half of its band), the class's mobility (:data:`MOBILITY_STAGE`, lower half), the
-    joint ranges (6), the active joints' speed (7) and the condition number (9)."""
+    lo, hi, scale) as :func:`ladder_rows`: the start pose's IK (3), the class's mobility
+    (:data:`MOBILITY_STAGE`, upper half of stage 5's band), the trajectory's IK (5, lower
+    half), the joint ranges (6), the active joints' speed (7) and the condition number (9)."""
     rows = {i + 1: (i + 1, s.lo, s.hi, s.scale) for i, s in enumerate(LADDER)}
     split = 10.0 ** 7.5
-    return (rows[3], (5, split, 1e8, None), (MOBILITY_STAGE, 1e7, split, None), rows[6],
+    return (rows[3], (MOBILITY_STAGE, split, 1e8, None), (5, 1e7, split, None), rows[6],
             rows[7], rows[9])
 
 

@@ -4,10 +4,11 @@ few physical parameters, the hierarchical fitness of the class, and the paper's 
 The fitness of one design (vmapped over the swarm: one batched call per generation):
 
 1. the start pose's IK with random restarts (stage 3: mean |Phi| of the failed legs);
-2. the class's trajectory IK (:func:`pkmjax.kinematics.mobility_ik.trajectory_ik`, stage 5);
-3. the mobility check at every sample (:func:`pkmjax.kinematics.mobility.mobility_check`:
-   the held coordinates blocked, no parasitic velocity; stage
-   :data:`~pkmjax.synthesis.ladder.MOBILITY_STAGE`, "mobility");
+2. the class's trajectory IK (:func:`pkmjax.kinematics.mobility_ik.trajectory_ik`) and the
+   mobility check at every sample it solved (:func:`pkmjax.kinematics.mobility.mobility_check`:
+   assembled, the held coordinates blocked, no parasitic velocity; stage
+   :data:`~pkmjax.synthesis.ladder.MOBILITY_STAGE`, "mobility", checked first), then the
+   trajectory IK's own stage 5;
 4. joint ranges (stage 6) and the active joints' speed (stage 7) along the trajectory;
 5. the condition number of J^-1 (stage 9, limit 1e3);
 6. valid designs: the grid energy of the actuator forces
@@ -18,8 +19,9 @@ The bands are the paper's (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`). 
 is evaluated through every stage (masked, no early exit); the restarts of a design are seeded
 from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so the fitness is a pure
 function of u.  The example spaces: :func:`delta_space` (3T0R pick-and-place),
-:func:`schoenflies_space` (3T1R pick-and-place with a turn) and :func:`planar_rpr_space`
-(2T1R).
+:func:`schoenflies_space` (3T1R pick-and-place with a turn), :func:`rpur_space` (3T2R:
+the paper's cube with tilted tool axes, the rotation about the tool axis free) and
+:func:`planar_rpr_space` (2T1R).
 """
 from __future__ import annotations
 
@@ -50,7 +52,7 @@ from pkmjax.task.scenario import get_scenario
 from pkmjax.task.tasks import Task
 
 __all__ = ["ClassSpace", "ClassSettings", "ClassDiagnostics", "class_fitness",
-           "delta_space", "planar_rpr_space", "schoenflies_space"]
+           "delta_space", "planar_rpr_space", "schoenflies_space", "rpur_space"]
 
 
 class ClassSpace(NamedTuple):
@@ -105,8 +107,8 @@ class ClassDiagnostics(NamedTuple):
     """Per design: fitness, stage (0 valid, else the first violated stage's number,
     :data:`~pkmjax.synthesis.ladder.STAGE_NAMES`), energy (J), max_cond, mass (kg, moving),
     actuator_force (largest |tau_a|, N or N m), first_failure (sample index, T if none),
-    mobility_ok (share of samples passing the mobility check), active_velocity (largest
-    |qd_a| / qd_max)."""
+    mobility_ok (share of the solved samples passing the mobility check), active_velocity
+    (largest |qd_a| / qd_max)."""
     fitness: jax.Array
     stage: jax.Array
     energy: jax.Array
@@ -129,9 +131,10 @@ def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> 
     tr = MIK.trajectory_ik(robot, task, start.q, cls, settings.trajectory_ik,
                            settings.fail_tol, x0=start.x)
     traj_failed = tr.first_failure < T
-    check = MB.mobility_check(robot, tr.q, tr.x, tr.xd, cls)
+    check = MB.mobility_check(robot, tr.q, tr.x, cls)
     ran = jnp.arange(T) < tr.first_failure  # the samples the IK solved
-    mob_ok = jnp.where(ran, check.mobile, False)
+    lost = ran & ~check.mobile
+    n_ran = jnp.maximum(jnp.sum(ran), 1)
     rho6 = range_excess(robot, tr.q)
     act = (jnp.arange(robot.n_legs), jnp.asarray(robot.actuated))
     qd_a = jnp.abs(tr.qd[:, act[0], act[1]]) / robot.qd_max[act]
@@ -144,7 +147,7 @@ def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> 
     by_stage = {
         3: (start_failed, jnp.mean(jnp.where(start_err > settings.fail_tol, start_err, 0.0))),
         5: (traj_failed, 1.0 - tr.first_failure / T),
-        MOBILITY_STAGE: (jnp.any(~mob_ok), 1.0 - jnp.mean(mob_ok)),
+        MOBILITY_STAGE: (jnp.any(lost), jnp.sum(lost) / (n_ran + 1)),  # below 1: in band
         6: (rho6 > 0, rho6),
         7: (rho7 > 0, rho7),
         9: (cond > settings.cond_limit, jnp.log(cond)),
@@ -157,7 +160,8 @@ def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> 
     objective = VALID_BELOW * f_norm(energy, settings.energy_scale)
     fitness, stage = first_violated(flags, values, objective, [s for s, *_ in rows])
     return ClassDiagnostics(fitness, stage, energy, cond, mass.total_moving_mass(robot),
-                            jnp.max(jnp.abs(dyn.tau_a)), tr.first_failure, jnp.mean(mob_ok),
+                            jnp.max(jnp.abs(dyn.tau_a)), tr.first_failure,
+                            1.0 - jnp.sum(lost) / n_ran,
                             jnp.max(qd_a))
 
 
@@ -271,5 +275,28 @@ def schoenflies_space(r_base=(0.2, 0.8), r_platform=(0.05, 0.25), l1=(0.2, 0.6),
     bounds = (r_base, r_platform, l1, l2, depth)
     return ClassSpace("Schoenflies 1-PRRR 3-RRPR", "3T1R",
                       ("r_base_m", "r_platform_m", "l1_m", "l2_m", "depth_m"),
+                      tuple(float(v[0]) for v in bounds), tuple(float(v[1]) for v in bounds),
+                      build)
+
+
+def rpur_space(r_base=(0.2, 0.8), r_platform=(0.1, 0.6), link=(0.2, 0.8),
+               depth=(0.2, 1.2)) -> ClassSpace:
+    """The 5-RPUR (3T2R, :func:`pkmjax.model.lower_mobility.rpur_3t2r`) over its base and
+    platform radii, the link between its U and platform R, and the base's depth below the
+    task's first corner (m; the base centred under it)."""
+    template = _scenario_limits(LM.rpur_3t2r())
+    psi = np.arange(5) * 2 * np.pi / 5
+    ring = np.stack([np.cos(psi), np.sin(psi), 0 * psi], -1)
+
+    def build(p):
+        rb, rp, link, h = (p[i] for i in range(4))
+        a = jnp.zeros((5, 5), p.dtype).at[:, 4].set(link)
+        ring_ = jnp.asarray(ring, p.dtype)
+        robot = template.replace(dh_a=a, base_pos=rb * ring_, plf_pos=rp * ring_,
+                                 world_pos=jnp.stack([0 * h, 0 * h, -h]))
+        return mass.with_mass_model(robot, rp)
+
+    bounds = (r_base, r_platform, link, depth)
+    return ClassSpace("5-RPUR", "3T2R", ("r_base_m", "r_platform_m", "link_m", "depth_m"),
                       tuple(float(v[0]) for v in bounds), tuple(float(v[1]) for v in bounds),
                       build)

@@ -268,8 +268,7 @@ def _check_at(robot, cls, x, n_restarts=12):
     x = jnp.asarray(x)
     r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=n_restarts,
                    settings=TIGHT)
-    xd = jnp.asarray([0.1, -0.2, 0.05, 0.3, 0.3, 0.3])  # held entries ignored
-    return r, MB.mobility_check(robot, r.q, x, xd, cls)
+    return r, MB.mobility_check(robot, r.q, x, cls)
 
 
 def test_mobility_check_passes_the_classes_structures():
@@ -307,7 +306,7 @@ def test_mobility_check_fails_structures_without_the_class_mobility():
     _, c = _check_at(turned, "3T0R", [0.04, -0.05, -0.45, 0, 0, 0], 24)
     assert float(c.phi) > 1e-2 and not bool(c.ok)
     with pytest.raises(ValueError, match=r"unknown \['speed'\]; use phi, phi_dot, held, cond"):
-        MB.mobility_check(good, r.q, jnp.asarray(x), jnp.zeros(6), "3T0R", tol={"speed": 1})
+        MB.mobility_check(good, r.q, jnp.asarray(x), "3T0R", tol={"speed": 1})
 
 
 def test_delta_trajectory_ik_follows_the_closed_form_along_a_pick_and_place_cycle():
@@ -385,7 +384,7 @@ def test_schoenflies_3t1r_ik_and_inverse_jacobian_equal_the_closed_forms():
         up, dn = _schoenflies_shoulders(robot, pose + e), _schoenflies_shoulders(robot, pose - e)
         fd[1:, k] = wrap(up[np.arange(3), root] - dn[np.arange(3), root]) / (2 * h)
     np.testing.assert_allclose(Jinv, fd, rtol=1e-7, atol=1e-8)
-    c = MB.mobility_check(robot, r.q, x, jnp.ones(6), "3T1R")
+    c = MB.mobility_check(robot, r.q, x, "3T1R")
     assert bool(c.ok) and float(c.held) > 0.1
     with pytest.raises(ValueError, match="a 3T3R robot has 6 legs, this one 4"):
         MB.check_robot(robot, "3T3R")
@@ -422,8 +421,7 @@ def test_5rpur_free_rotation_equals_the_gimbal_closed_form():
             fg[k] = (float(sol[0].x[5]) - float(sol[1].x[5])) / (2 * h)
         np.testing.assert_allclose(Jinv, fd, rtol=1e-6, atol=1e-8)
         np.testing.assert_allclose(F[0], fg, atol=1e-8)
-        c = MB.mobility_check(robot, r.q, r.x, jnp.asarray([0.1, 0.2, -0.1, 0.3, 0.2, 0]),
-                              "3T2R")
+        c = MB.mobility_check(robot, r.q, r.x, "3T2R")
         assert bool(c.ok) and float(c.phi_dot) < 1e-10
 
 
@@ -433,12 +431,11 @@ def test_5upu_lacks_3t2r_mobility():
     not assemble with any rotation about the tool axis."""
     from pkmjax.kinematics import mobility as MB
     robot = LM.upu_5()
-    xd = jnp.asarray([0.1, 0.2, -0.1, 0.3, 0.2, 0])
     for x, assembles in (([0.0, 0.0, 0.6, 0, 0, 0], True), ([0.03, -0.02, 0.6, 0.15, -0.1, 0],
                                                              False)):
         r = MIK.pose_ik(robot, jnp.asarray(x), None, "3T2R", key=jax.random.PRNGKey(0),
                         n_restarts=24, settings=TIGHT)
-        c = MB.mobility_check(robot, r.q, r.x, xd, "3T2R")
+        c = MB.mobility_check(robot, r.q, r.x, "3T2R")
         assert not bool(c.mobile)
         if assembles:
             assert np.all(np.asarray(r.success)) and float(c.phi) < 1e-10
