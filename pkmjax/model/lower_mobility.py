@@ -90,9 +90,10 @@ def planar_rpr(base_points, platform_points, stroke=(0.1, 20.0)) -> ParallelRobo
 
 def schoenflies_prrr_rrpr(r_base=0.5, r_platform=0.15, l1=0.35, l2=0.35,
                           z_range=(0.05, 2.0)) -> ParallelRobot:
-    """A 3T1R (Schoenflies) robot of four 4-joint legs with vertical axes: leg 1, at the
-    base's centre, a vertical actuated slide (P) and a planar RRR chain (links l1, l2, m) to
-    the platform's centre: it sets the height and nothing else; legs 2-4, at radius r_base
+    """A 3T1R (Schoenflies) robot of four 4-joint legs with vertical axes: leg 1, at
+    r_base on the base's -y axis (beside a workspace above the centre), a vertical actuated
+    slide (P) and a planar RRR chain (links l1, l2, m) to the platform's centre: it sets the
+    height and nothing else; legs 2-4, at radius r_base
     (azimuths 90, 210, 330 deg) to platform points at r_platform, a planar two-link arm
     (actuated shoulder R, elbow R, links l1, l2) carrying a vertical passive slide (P) and a
     vertical R at the platform: they set x, y and the rotation about z.  Every axis is
@@ -104,7 +105,7 @@ def schoenflies_prrr_rrpr(r_base=0.5, r_platform=0.15, l1=0.35, l2=0.35,
                    theta=(0,) * 4, d=(0,) * 4)
     ang = np.deg2rad([90.0, 210.0, 330.0])
     ring = np.stack([np.cos(ang), np.sin(ang), 0 * ang], -1)
-    base = np.concatenate([np.zeros((1, 3)), r_base * ring])
+    base = np.concatenate([[[0.0, -r_base, 0.0]], r_base * ring])
     plf = np.concatenate([np.zeros((1, 3)), r_platform * ring])
     eye = np.tile(np.eye(3), (4, 1, 1))
     lo = np.tile([-np.pi] * 4, (4, 1))

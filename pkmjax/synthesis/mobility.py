@@ -260,15 +260,16 @@ def schoenflies_space(r_base=(0.2, 0.8), r_platform=(0.05, 0.25), l1=(0.2, 0.6),
     depth below the task's frame (m)."""
     template = _scenario_limits(LM.schoenflies_prrr_rrpr())
     ang = np.deg2rad([90.0, 210.0, 330.0])
-    ring = np.concatenate([np.zeros((1, 3)), np.stack([np.cos(ang), np.sin(ang), 0 * ang],
-                                                      -1)])
+    ring = np.stack([np.cos(ang), np.sin(ang), 0 * ang], -1)
+    base_ring = np.concatenate([[[0.0, -1.0, 0.0]], ring])  # the slide beside the path
+    plf_ring = np.concatenate([np.zeros((1, 3)), ring])
 
     def build(p):
         rb, rp, a1, a2, h = (p[i] for i in range(5))
         z = jnp.zeros((), p.dtype)
         a = jnp.stack([jnp.stack([z, z, a1, a2])] + [jnp.stack([z, a1, a2, z])] * 3)
-        ring_ = jnp.asarray(ring, p.dtype)
-        robot = template.replace(dh_a=a, base_pos=rb * ring_, plf_pos=rp * ring_,
+        robot = template.replace(dh_a=a, base_pos=rb * jnp.asarray(base_ring, p.dtype),
+                                 plf_pos=rp * jnp.asarray(plf_ring, p.dtype),
                                  world_pos=jnp.stack([z, z, -h]))
         return mass.with_mass_model(robot, rp)
 
