@@ -83,15 +83,16 @@ def _coupled(robot: ParallelRobot, c: MB.MobilityClass, q, x, settings: ik.IKSet
     return q, x, phi_of(q, x), k
 
 
-def pose_ik(robot: ParallelRobot, x, q0=None, cls: str | MB.MobilityClass = "3T3R", key=None,
+def pose_ik(robot: ParallelRobot, x, q0, cls: str | MB.MobilityClass, key=None,
             n_restarts: int = 0, settings: ik.IKSettings = ik.IKSettings(),
             coupled_iter: int = 30) -> ClassPoseIK:
     """IK at poses x (..., 6) for a robot of the class.
 
     Args:
       x: (..., 6) poses; for 3T2R, x[..., 5] is the start of the free rotation.
-      q0: (..., m, n) initial joint values (default zeros); key, n_restarts: random starts
+      q0: (..., m, n) initial joint values (None: zeros); key, n_restarts: random starts
         per leg (:func:`pkmjax.kinematics.ik.pose_ik`).
+      cls: the mobility class.
       coupled_iter: the largest number of joint Gauss-Newton steps on the legs and the free
         coordinate (classes with one).
 
