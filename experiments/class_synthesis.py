@@ -6,10 +6,10 @@ paper's particle swarm on the class's hierarchical fitness, one batched call per
 
 Spaces: ``delta`` (3T0R, the 25 / 305 / 25 mm pick-and-place cycle, start 152.5 mm left of
 the base's axis), ``schoenflies`` (3T1R, the same cycle turning the platform by 30 deg about
-z at the place pose), ``rpur`` (3T2R, the 5-RPUR on the paper's cube path, tilt
-``--tilt`` deg, default 15, with the rotation about the tool axis free: the corners' third
-Euler angle is only the start of the IK) and ``planar_rpr`` (2T1R, a 0.2 m square turning
-the platform by +-20 deg).
+z at the place pose), ``rpur`` (3T2R, the 5-RPUR on the paper's cube path, tilt ``--tilt``
+deg (default 15) and edge ``--edge`` m (default 0.3), the rotation about the tool axis free:
+the corners' third Euler angle only starts the IK) and ``planar_rpr`` (2T1R, a 0.2 m square
+turning the platform by +-20 deg).
 Writes ``result.json`` into ``--out``: the best design (normalised and physical, with names
 and units), its diagnostics (stage, energy J, condition number, moving mass kg, largest
 actuator force), the share of valid designs per generation, the wall times (generation 0
@@ -38,6 +38,8 @@ def parse_args(argv=None):
                         "0.02 (planar_rpr)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tilt", type=float, default=15.0, help="rpur: the cube's tilt (deg)")
+    p.add_argument("--edge", type=float, default=0.3,
+                   help="rpur: the cube's edge (m; 0.3 the paper's)")
     p.add_argument("--out", default=None, help="folder (default results/class_synthesis/SPACE)")
     p.add_argument("--cache-dir", default="~/.cache/pkmjax-jax")
     a = p.parse_args(argv)
@@ -45,10 +47,12 @@ def parse_args(argv=None):
         p.error("--particles must be >= 2 and --generations >= 1")
     if a.ts is not None and not a.ts > 0:
         p.error("--ts must be positive")
+    if not a.edge > 0:
+        p.error("--edge must be positive")
     return a
 
 
-def space_and_task(name: str, ts: float | None, tilt: float = 15.0):
+def space_and_task(name: str, ts: float | None, tilt: float = 15.0, edge: float = 0.3):
     """The example space and its task (:func:`pkmjax.task.trajectory.pick_and_place_corners`,
     :func:`~pkmjax.task.trajectory.planar_corners`)."""
     from pkmjax.synthesis import mobility as SM
@@ -58,7 +62,7 @@ def space_and_task(name: str, ts: float | None, tilt: float = 15.0):
         corners = TR.pick_and_place_corners(start=(-0.1525, 0.0, 0.0))
         return SM.delta_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
     if name == "rpur":
-        corners = TR.cube_corners(tilt, start=(0.0, 0.0, 0.0), edge=0.3)
+        corners = TR.cube_corners(tilt, start=(0.0, 0.0, 0.0), edge=edge)
         corners[:, :3] -= corners[:, :3].mean(0) * [1, 1, 0]  # centred over the base
         return SM.rpur_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
     if name == "schoenflies":
@@ -78,7 +82,7 @@ def main(argv=None):
     from pkmjax.synthesis import mobility as SM
     from pkmjax.synthesis.ladder import STAGE_NAMES
 
-    space, task = space_and_task(a.space, a.ts, a.tilt)
+    space, task = space_and_task(a.space, a.ts, a.tilt, a.edge)
     fitness = SM.class_fitness(space, task)
     config = O.OptimiserConfig(population_size=a.particles, generations=a.generations,
                                seed=a.seed)
@@ -94,7 +98,7 @@ def main(argv=None):
     phys = np.asarray(space.physical(jnp.asarray(res.best_x)))
     out = {
         "space": space.name, "class": space.cls, "particles": a.particles,
-        "generations": a.generations, "seed": a.seed, "tilt_deg": a.tilt,
+        "generations": a.generations, "seed": a.seed, "tilt_deg": a.tilt, "edge_m": a.edge,
         "n_samples": int(task.n_samples),
         "dt": task.dt, "corners": np.asarray(task.corners).tolist(),
         "best_u": np.asarray(res.best_x).tolist(),
