@@ -99,25 +99,20 @@ def test_class_spaces_refuse_robots_of_another_class():
                          tasks.make_task(corners=pick_and_place_corners(), ts=0.1))
 
 
-def test_5upu_fails_the_mobility_stage_and_5rpur_passes_it():
+def test_5upu_fails_the_mobility_stage():
     """On a 3T2R task (the pick-and-place cycle: translations, the tool axis vertical, its
-    rotation free) the 5-UPU assembles at the start but its legs cannot follow: stage
-    'mobility'; the 5-RPUR keeps its mobility at every sample (it fails later stages or
-    none)."""
+    rotation free) the 5-UPU assembles at the start but its legs cannot follow the class's
+    tilts: stage 'mobility'.  (That the 5-RPUR keeps its mobility is checked by the
+    kinematics tests; a second program here would double this test's compile time.)"""
     task = tasks.make_task(corners=pick_and_place_corners(start=(-0.05, 0.0, 0.0),
                                                           across=0.1), ts=0.1)
-    for make, lost in ((LM.upu_5, True), (LM.rpur_3t2r, False)):
-        template = make()
+    template = LM.upu_5()
 
-        def build(p, template=template):
-            return mass.with_mass_model(template.replace(
-                world_pos=jnp.stack([0 * p[0], 0 * p[0], -p[0]])), 0.3)
+    def build(p):
+        return mass.with_mass_model(template.replace(
+            world_pos=jnp.stack([0 * p[0], 0 * p[0], -p[0]])), 0.3)
 
-        space = SM.ClassSpace(make.__name__, "3T2R", ("depth_m",),
-                              (0.6,), (0.6,), build)
-        fit, diag = jit(SM.class_fitness(space, task))(jnp.asarray([[0.5]]))
-        stage = int(diag.stage[0])
-        assert (stage == MOBILITY_STAGE) == lost, STAGE_NAMES[stage - 1] if stage else "valid"
-        if not lost:
-            assert float(diag.mobility_ok[0]) == 1.0
-            assert int(diag.first_failure[0]) == task.n_samples
+    space = SM.ClassSpace("5-UPU", "3T2R", ("depth_m",), (0.6,), (0.6,), build)
+    fit, diag = jit(SM.class_fitness(space, task))(jnp.asarray([[0.5]]))
+    assert int(diag.stage[0]) == MOBILITY_STAGE, STAGE_NAMES[int(diag.stage[0]) - 1]
+    assert 10**7.5 <= float(fit[0]) < 1e8
