@@ -168,3 +168,25 @@ def test_power_balance_of_the_3t2r_robot_along_its_trajectory_ik():
     np.testing.assert_allclose(np.asarray(d.power), np.asarray(dE), rtol=0,
                                atol=1e-8 * float(jnp.max(jnp.abs(dE))))
 
+
+
+@pytest.mark.parametrize("case, acting", [("delta 3T0R", ()), ("vertical-axes 3T1R", ("zz",))])
+def test_only_the_classes_platform_inertia_acts(case, acting):
+    """The reference's list of platform inertial parameters that act per class: with the
+    orientation held (3T0R) no entry of the platform's inertia tensor changes the actuator
+    forces; with a rotation about z only (3T1R) only I_zz does."""
+    make, cls, x0, amp = CASES[case]
+    robot = make()
+    q, qd, qdd, x, xd, xdd = _path(robot, cls, x0, amp, n=5)
+    base = DM.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd, cls).tau_a
+    scale = float(jnp.max(jnp.abs(base)))
+    entries = {"xx": (0, 0), "xy": (0, 1), "xz": (0, 2), "yy": (1, 1), "yz": (1, 2), "zz": (2, 2)}
+    for name, (i, j) in entries.items():
+        dI = jnp.zeros((3, 3)).at[i, j].set(0.05).at[j, i].set(0.05)
+        tau = DM.inverse_dynamics(robot.replace(plf_inertia=robot.plf_inertia + dI),
+                                  q, qd, qdd, x, xd, xdd, cls).tau_a
+        change = float(jnp.max(jnp.abs(tau - base)))
+        if name in acting:
+            assert change > 1e-4 * scale, name
+        else:
+            assert change < 1e-12 * scale, (name, change)
