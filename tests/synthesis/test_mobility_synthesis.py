@@ -116,3 +116,28 @@ def test_5upu_fails_the_mobility_stage():
     fit, diag = jit(SM.class_fitness(space, task))(jnp.asarray([[0.5]]))
     assert int(diag.stage[0]) == MOBILITY_STAGE, STAGE_NAMES[int(diag.stage[0]) - 1]
     assert 10**7.5 <= float(fit[0]) < 1e8
+
+
+def test_class_synthesis_command_line_checks_its_arguments_and_builds_its_tasks(capsys):
+    """experiments.class_synthesis: bad numbers stop with argparse's error naming the option;
+    every space's task moves only in its class's coordinates (the rpur cube centred over the
+    base, its edge as asked)."""
+    from experiments import class_synthesis as CS
+    for argv, option in ((["delta", "--particles", "1"], "--particles"),
+                         (["rpur", "--edge", "-0.1"], "--edge"), (["delta", "--ts", "0"], "--ts"),
+                         (["hexapod"], "invalid choice")):
+        with pytest.raises(SystemExit):
+            CS.parse_args(argv)
+        assert option in capsys.readouterr().err
+    assert CS.parse_args(["schoenflies"]).generations == 20
+    for name in CS.SPACES:  # each task moves only in its class's coordinates (and free ones)
+        space, task = CS.space_and_task(name, 0.1, 15.0, 0.2)
+        c = SM.MB.mobility_class(space.cls)
+        held = [k for k in range(6) if k not in c.coordinates + c.free]
+        x = np.asarray(task.x)
+        assert task.dt == 0.1 and np.all(x[:, held] == x[0, held]), name
+        assert np.ptp(x[:, list(c.coordinates)], axis=0).max() > 0.05, name
+    _, task = CS.space_and_task("rpur", 0.1, 15.0, 0.2)
+    c = np.asarray(task.corners)
+    np.testing.assert_allclose((c[:, :2].max(0) + c[:, :2].min(0)) / 2, 0.0, atol=0.2 / 17)
+    np.testing.assert_allclose(c[:, :3].max(0) - c[:, :3].min(0), 0.2, rtol=1e-12)
