@@ -3,6 +3,7 @@ paper's particle swarm on the class's hierarchical fitness, one batched call per
 
     python -m experiments.class_synthesis delta --out studies/mobility/delta
     python -m experiments.class_synthesis planar_rpr --particles 30 --generations 10
+    python -m experiments.class_synthesis delta --limit actuator_force=50
 
 Spaces: ``delta`` (3T0R, the 25 / 305 / 25 mm pick-and-place cycle, start 152.5 mm left of
 the base's axis), ``schoenflies`` (3T1R, the same cycle turning the platform by 30 deg about
@@ -37,6 +38,9 @@ def parse_args(argv=None):
                    help="sample time (s); default 0.01 (delta, schoenflies, rpur), "
                         "0.02 (planar_rpr)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--limit", action="append", default=[], metavar="NAME=VALUE",
+                   help="a largest physical value: energy (J), mass (kg), actuator_force "
+                        "(N or N m), condition; repeatable")
     p.add_argument("--tilt", type=float, default=15.0, help="rpur: the cube's tilt (deg)")
     p.add_argument("--edge", type=float, default=0.3,
                    help="rpur: the cube's edge (m; 0.3 the paper's)")
@@ -49,6 +53,14 @@ def parse_args(argv=None):
         p.error("--ts must be positive")
     if not a.edge > 0:
         p.error("--edge must be positive")
+    limits = []
+    for item in a.limit:
+        name, _, value = item.partition("=")
+        try:
+            limits.append((name.strip(), float(value)))
+        except ValueError:
+            p.error(f"--limit {item!r}: use NAME=VALUE, e.g. actuator_force=50")
+    a.limits = tuple(limits)
     return a
 
 
@@ -83,7 +95,10 @@ def main(argv=None):
     from pkmjax.synthesis.ladder import STAGE_NAMES
 
     space, task = space_and_task(a.space, a.ts, a.tilt, a.edge)
-    fitness = SM.class_fitness(space, task)
+    try:
+        fitness = SM.class_fitness(space, task, SM.ClassSettings(limits=a.limits))
+    except ValueError as e:
+        raise SystemExit(f"python -m experiments.class_synthesis: {e}") from None
     config = O.OptimiserConfig(population_size=a.particles, generations=a.generations,
                                seed=a.seed)
     print(f"{space.name} ({space.cls}): {a.particles} x {a.generations}, "
@@ -99,6 +114,7 @@ def main(argv=None):
     out = {
         "space": space.name, "class": space.cls, "particles": a.particles,
         "generations": a.generations, "seed": a.seed, "tilt_deg": a.tilt, "edge_m": a.edge,
+        "limits": dict(a.limits),
         "n_samples": int(task.n_samples),
         "dt": task.dt, "corners": np.asarray(task.corners).tolist(),
         "best_u": np.asarray(res.best_x).tolist(),

@@ -10,7 +10,8 @@ The fitness of one design (vmapped over the swarm: one batched call per generati
    :data:`~pkmjax.synthesis.ladder.MOBILITY_STAGE`, "mobility", checked first), then the
    trajectory IK's own stage 5;
 4. joint ranges (stage 6) and the active joints' speed (stage 7) along the trajectory;
-5. the condition number of J^-1 (stage 9, limit 1e3);
+5. the condition number of J^-1 (stage 9, limit 1e3), then the user's limits on physical
+   values (``ClassSettings.limits``, the paper's stages 11-19);
 6. valid designs: the grid energy of the actuator forces
    (:func:`pkmjax.dynamics.mobility.inverse_dynamics`, eq. 19-21) normalised as the paper's
    objective (eq. 23, 26).
@@ -43,15 +44,17 @@ from pkmjax.synthesis.checks import range_excess
 from pkmjax.synthesis.fitness import design_key
 from pkmjax.synthesis.ladder import (
     MOBILITY_STAGE,
+    STAGES,
     band_value,
     class_ladder_rows,
     first_violated,
 )
-from pkmjax.synthesis.objectives import VALID_BELOW, f_norm
+from pkmjax.synthesis.objectives import OBJECTIVES, VALID_BELOW, f_norm, limit_band
 from pkmjax.task.scenario import get_scenario
 from pkmjax.task.tasks import Task
 
-__all__ = ["ClassSpace", "ClassSettings", "ClassDiagnostics", "class_fitness",
+__all__ = ["ClassSpace", "ClassSettings", "ClassDiagnostics", "CLASS_LIMITS", "limit_rows",
+           "class_fitness",
            "delta_space", "planar_rpr_space", "schoenflies_space", "rpur_space"]
 
 
@@ -93,6 +96,8 @@ class ClassSettings(NamedTuple):
       cond_limit: largest condition number of J^-1 (stage 9).
       energy_scale: J, the objective's f_norm scale.
       seed: the restarts' seed (with each design's hash).
+      limits: ((name, largest value), ...) on the physical values of :data:`CLASS_LIMITS`
+        (e.g. ``(("actuator_force", 50.0),)``): the paper's limit stages, after stage 9.
     """
     n_restarts: int = 8
     start_ik: IKSettings = IKSettings(max_iter=50, tol_trans=1e-10, tol_rot=1e-10)
@@ -101,6 +106,45 @@ class ClassSettings(NamedTuple):
     cond_limit: float = 1e3
     energy_scale: float = 100.0
     seed: int = 0
+    limits: tuple = ()
+
+
+CLASS_LIMITS = ("energy", "mass", "actuator_force", "condition")
+"""The physical values a lower-mobility synthesis can limit (names of
+:data:`pkmjax.synthesis.objectives.OBJECTIVES`, their units there)."""
+
+
+def limit_rows(values: dict, limits: tuple):
+    """The limit stages of ``limits`` ((name, largest value), ...) on ``values`` (name ->
+    physical value): (flags, fitness values, stage numbers), in the catalogue's order with
+    its bands (:func:`~pkmjax.synthesis.objectives.limit_band`, stage 11 + catalogue index),
+    the violation value / limit - 1 normalised as the paper's (eq. 23, scale 1)."""
+    names = list(OBJECTIVES)
+    flags, out, ids = [], [], []
+    for name, limit in sorted(limits, key=lambda nl: names.index(nl[0])):
+        i = names.index(name)
+        lo, hi = limit_band(i)
+        rho = values[name] / limit - 1.0
+        flags.append(rho > 0)
+        out.append(band_value(lo, hi, 1.0, jnp.where(jnp.isfinite(rho), rho, 1e6)))
+        ids.append(len(STAGES) + 1 + i)
+    return flags, out, ids
+
+
+def _check_limits(limits) -> tuple:
+    try:
+        pairs = tuple((str(n), float(v)) for n, v in limits)
+    except (TypeError, ValueError):
+        raise ValueError(f"limits must be (name, largest value) pairs, got {limits!r}") from None
+    for name, value in pairs:
+        if name not in CLASS_LIMITS:
+            raise ValueError(f"limit {name!r}: a lower-mobility synthesis limits "
+                             f"{', '.join(CLASS_LIMITS)}")
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"limit {name!r} must be a positive number, got {value}")
+    if len({n for n, _ in pairs}) != len(pairs):
+        raise ValueError(f"limits name a value twice: {[n for n, _ in pairs]}")
+    return pairs
 
 
 class ClassDiagnostics(NamedTuple):
@@ -157,10 +201,14 @@ def _evaluate_one(space: ClassSpace, task: Task, settings: ClassSettings, u) -> 
     values = [band_value(lo, hi, scale, jnp.where(jnp.isfinite(by_stage[s][1]),
                                                   by_stage[s][1], 1e6))
               for s, lo, hi, scale in rows]
+    moving_mass = mass.total_moving_mass(robot)
+    force = jnp.max(jnp.abs(dyn.tau_a))
+    lf, lv, lids = limit_rows({"energy": energy, "mass": moving_mass, "actuator_force": force,
+                               "condition": cond}, settings.limits)
     objective = VALID_BELOW * f_norm(energy, settings.energy_scale)
-    fitness, stage = first_violated(flags, values, objective, [s for s, *_ in rows])
-    return ClassDiagnostics(fitness, stage, energy, cond, mass.total_moving_mass(robot),
-                            jnp.max(jnp.abs(dyn.tau_a)), tr.first_failure,
+    fitness, stage = first_violated(flags + lf, values + lv, objective,
+                                    [s for s, *_ in rows] + lids)
+    return ClassDiagnostics(fitness, stage, energy, cond, moving_mass, force, tr.first_failure,
                             1.0 - jnp.sum(lost) / n_ran,
                             jnp.max(qd_a))
 
@@ -173,9 +221,11 @@ def class_fitness(space: ClassSpace, task: Task, settings: ClassSettings = Class
       :func:`pkmjax.optim.optimise.run` (one batched call per generation).
 
     Raises:
-      ValueError: for an unknown class, or a robot of the space that does not fit it.
+      ValueError: for an unknown class, a robot of the space that does not fit it, or a limit
+        on a value not in :data:`CLASS_LIMITS` or not positive.
     """
     precision.apply_default()
+    settings = settings._replace(limits=_check_limits(settings.limits))
     cls = MB.mobility_class(space.cls)
     probe = space.build(space.physical(jnp.full(space.n_dims, 0.5)))
     MB.check_robot(probe, cls)

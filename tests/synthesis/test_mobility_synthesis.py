@@ -141,3 +141,25 @@ def test_class_synthesis_command_line_checks_its_arguments_and_builds_its_tasks(
     c = np.asarray(task.corners)
     np.testing.assert_allclose((c[:, :2].max(0) + c[:, :2].min(0)) / 2, 0.0, atol=0.2 / 17)
     np.testing.assert_allclose(c[:, :3].max(0) - c[:, :3].min(0), 0.2, rtol=1e-12)
+
+
+def test_limits_on_physical_values_take_the_papers_limit_bands():
+    """ClassSettings.limits: a value above its limit lands in that limit's band (stage
+    11 + catalogue index, value / limit - 1 normalised), below it no stage; limits on
+    unknown or stage-owned values, or not positive, are refused."""
+    from pkmjax.synthesis.objectives import OBJECTIVES, f_norm, limit_band
+    values = {"energy": jnp.asarray(3.0), "actuator_force": jnp.asarray(120.0)}
+    flags, vals, ids = SM.limit_rows(values, (("actuator_force", 50.0), ("energy", 5.0)))
+    i = list(OBJECTIVES).index("actuator_force")
+    assert ids == [11, 11 + i]  # catalogue order: energy first
+    assert [bool(f) for f in flags] == [False, True]
+    lo, hi = limit_band(i)
+    assert float(vals[1]) == pytest.approx(lo + (hi - lo) * float(f_norm(120.0 / 50.0 - 1.0)))
+    assert STAGE_NAMES[ids[1] - 1] == "limit_actuator_force"
+    task = tasks.make_task(corners=pick_and_place_corners(), ts=0.1)
+    for limits, msg in (((("stress_ratio", 1.0),), "limits energy, mass, actuator_force"),
+                        ((("mass", -1.0),), "must be a positive number"),
+                        ((("mass", 1.0), ("mass", 2.0)), "name a value twice"),
+                        (("mass",), "pairs")):
+        with pytest.raises(ValueError, match=msg):
+            SM.class_fitness(SM.delta_space(), task, SM.ClassSettings(limits=limits))
