@@ -56,6 +56,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import pkmjax as pk  # noqa: E402
+from pkmjax.model import leg_chains as LC  # noqa: E402
 from pkmjax.model import robot as R  # noqa: E402
 
 
@@ -118,7 +119,7 @@ def ups_robot(r_base=1.0, r_plf=0.5, inertia=True, seed=0):
     plf = (ppos, prot)
     qmin = np.tile([-np.pi, -np.pi, 0.3, -np.pi, -np.pi, -np.pi], (6, 1))
     qmax = np.tile([np.pi, np.pi, 3.0, np.pi, np.pi, np.pi], (6, 1))
-    rob = R.make_robot(R.leg_UPS(), base, plf, actuated=2, q_min=qmin, q_max=qmax)
+    rob = R.make_robot(LC.leg_UPS(), base, plf, actuated=2, q_min=qmin, q_max=qmax)
     if inertia:
         rng = np.random.default_rng(seed)
         lm, lc, li = random_inertia(rng, 6, 6)

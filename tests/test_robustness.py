@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 import pkmjax as pk
 from pkmjax import paper
 from pkmjax.io.study import check_study
+from pkmjax.model import leg_chains as LC
 from pkmjax.model import robot as R
 from pkmjax.task.trajectory import cube_corners, multipoint_trajectory
 
@@ -28,7 +29,7 @@ def test_dh_table_of_wrong_shape():
 def _ups_parts():
     base = pk.model.couplings.base_circular(1.0)
     plf = pk.model.couplings.platform_circular(0.5)
-    return R.LEG_CHAINS["UPS"](), base, plf
+    return LC.LEG_CHAINS["UPS"](), base, plf
 
 
 def test_actuated_index_out_of_range():

@@ -16,8 +16,8 @@ varies, with their bounds.  Its variables, in order:
 
 Every leg uses the same chain with the same values.  :func:`DesignSpace.to_robot` is pure jnp
 and vmappable; the paper's four robots are four instances (:mod:`pkmjax.paper`), and
-:data:`pkmjax.synthesis.chains.LEG_CATALOGUE` holds ready chains with their usual free entries (the paper's chains,
-6-UPS, 6-RUS, 6-PUS).
+:data:`pkmjax.synthesis.chains.LEG_CATALOGUE` holds ready chains with their usual free
+entries (the paper's chains, 6-UPS, 6-RUS, 6-PUS).
 
 Example:
     >>> space = DesignSpace.create("RUS", base="G1", platform="P1", free=(
@@ -40,23 +40,18 @@ from pkmjax.model import mass as M
 from pkmjax.model import robot as R
 from pkmjax.model.couplings import base_coupling, platform_coupling
 from pkmjax.sections.tubes import SectionDesign, sections_from_unit, with_tubes
-from pkmjax.synthesis.chains import LEG_CATALOGUE, free_entries
+from pkmjax.synthesis.chains import (
+    DH_COLUMNS,
+    LEG_CATALOGUE,
+    LENGTH_COLUMNS,
+    free_entries,
+    parse_entry,
+)
 from pkmjax.synthesis.types import RobotLimits
 
-__all__ = ["DesignSpace", "DH_COLUMNS"]
+__all__ = ["DesignSpace"]
 
 PI = np.pi
-DH_COLUMNS = ("alpha", "a", "theta", "d")
-LENGTH_COLUMNS = ("a", "d")
-
-
-def _entry(name: str):
-    """('a', 3) for 'a3': MDH column and 1-based joint number; a ValueError otherwise."""
-    for col in sorted(DH_COLUMNS, key=len, reverse=True):
-        if name.startswith(col) and name[len(col):].isdigit():
-            return col, int(name[len(col):])
-    raise ValueError(f"free MDH entry {name!r}: expected a column ({', '.join(DH_COLUMNS)}) "
-                     f"followed by a 1-based joint number, e.g. 'a2' or 'alpha3'")
 
 
 def _pair(v, what):
@@ -179,7 +174,7 @@ class DesignSpace:
                     raise ValueError(f"free entry {f!r}: give a name like 'a2' or a triple "
                                      f"(name, lo, hi)") from None
                 lo, hi = _pair((lo, hi), f"free entry {nm!r}")
-            col, j = _entry(nm)
+            col, j = parse_entry(nm)
             if not 1 <= j <= n:
                 raise ValueError(f"free entry {nm!r}: the chain {leg.name!r} has joints 1..{n}")
             entries.append((nm, float(lo), float(hi)))
@@ -321,7 +316,7 @@ class DesignSpace:
         out = dict(raw)
         scale = raw.get("p_scale")
         for nm, _, _ in self.free:
-            if _entry(nm)[0] in LENGTH_COLUMNS and scale is not None:
+            if parse_entry(nm)[0] in LENGTH_COLUMNS and scale is not None:
                 out[nm] = raw[nm] * scale
         for nm, radius in (("base_pair", "r_base"), ("plf_pair", "r_plf")):
             if nm in raw:
@@ -386,7 +381,7 @@ class DesignSpace:
 
     def _unit(self, nm: str) -> tuple:
         """(unit of the bound, unit of the physical value) of variable ``nm``."""
-        if nm in dict((e[0], 0) for e in self.free) and _entry(nm)[0] in LENGTH_COLUMNS \
+        if nm in dict((e[0], 0) for e in self.free) and parse_entry(nm)[0] in LENGTH_COLUMNS \
                 and self.p_scale is not None:
             return "x p_scale", "m"
         if nm.endswith("_pair"):

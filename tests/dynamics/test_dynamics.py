@@ -18,6 +18,7 @@ from conftest import (
 import pkmjax as pk
 from pkmjax import paper
 from pkmjax.dynamics import unified as D
+from pkmjax.model import leg_chains as LC
 from pkmjax.model import mass
 from pkmjax.model import robot as R
 from pkmjax.synthesis import fitness as F
@@ -46,7 +47,7 @@ def test_leg_rnea_matches_pinocchio(rng, types):
 
 def test_tube_inertia_matches_numerical_integration():
     mm = mass.PUBLISHED
-    leg = R.leg_S6RRRRRR10(alpha=(0.3, -1.0, 0.5), a=(0.2, 0.4, 0.1, 0.05, 0.02), d=(0.1, -0.3, 0.2, 0.07))
+    leg = LC.leg_S6RRRRRR10(alpha=(0.3, -1.0, 0.5), a=(0.2, 0.4, 0.1, 0.05, 0.02), d=(0.1, -0.3, 0.2, 0.07))
     robot = R.make_robot(leg, pk.model.couplings.base_circular(1.0), pk.model.couplings.platform_circular(0.3))
     m, com, inertia = mass.tube_inertia(robot, mm)
     Ro, Ri = mm.tube_diameter / 2, mm.tube_diameter / 2 - mm.tube_wall
