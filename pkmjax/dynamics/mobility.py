@@ -77,15 +77,14 @@ def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd,
     q, qd, qdd, x, xd, xdd = (jnp.asarray(v) for v in (q, qd, qdd, x, xd, xdd))
     # the held coordinates do not move; the free ones move as the structure makes them
     xd, xdd = MB.platform_rates(robot, q, x, xd, xdd, c)
-    Jt = MB.reduced_inverse_jacobian(robot, q, x, c)  # (..., m, n, k)
+    Jt, F = MB.inverse_jacobians(robot, q, x, c)  # (..., m, n, k), (..., f, k)
     tau_legs = leg_rnea(robot, q, qd, qdd)[0]
     tau_P = S.to_last(platform_generalised_force_soa(
         robot, S.from_last(x), S.from_last(xd), S.from_last(xdd), robot.gravity))
     tau_c = jnp.einsum("...mjk,...mj->...k", Jt, tau_legs) + tau_P[..., list(c.coordinates)]
     if c.free:  # virtual work of the free coordinates: xd_f = F xd_c
-        F = MB.free_rate_jacobian(robot, q, x, c)  # (..., f, k)
         tau_c = tau_c + jnp.einsum("...fk,...f->...k", F, tau_P[..., list(c.free)])
-    Jinv = Jt[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated), :]  # (..., m, k)
+    Jinv = MB.actuated_rows(robot, Jt)  # (..., m, k)
     # (J^-1)^T tau_a = tau_c by the unrolled LU: no LAPACK call, whose kernels block in
     # programs sharded over several CPU devices
     tau_a = S.to_last(linalg.lu_solve_transpose(linalg.lu_factor(S.mat_from_last(Jinv)),

@@ -44,7 +44,8 @@ from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
-           "joint_accelerations", "platform_rates", "free_rate_jacobian", "mobility_residual",
+           "joint_accelerations", "class_motion", "platform_rates", "inverse_jacobians",
+           "free_rate_jacobian", "actuated_rows", "mobility_residual",
            "MobilityCheck", "mobility_check", "MOBILITY_TOL"]
 
 
@@ -162,16 +163,39 @@ def reduced_inverse_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClas
     Returns:
       (..., m, n, k) with k the class's DoF, columns in the order of ``cls.coordinates``.
     """
+    return inverse_jacobians(robot, q, x, cls)[0]
+
+
+def inverse_jacobians(robot: ParallelRobot, q, x, cls: str | MobilityClass):
+    """J~^-1 (..., m, n, k) (:func:`reduced_inverse_jacobian`) and d xd_f / d xd_c
+    (..., len(free), k) (:func:`free_rate_jacobian`) from one least-squares solve."""
     c = check_robot(robot, cls)
-    cols, _, _ = _least_squares(_evaluate(robot, q, x), c)
-    n = robot.n_joints
-    return jnp.stack([jnp.stack([cols[k][j] for k in range(c.dof)], -1) for j in range(n)], -2)
+    Jt, F, _ = _jacobians(_evaluate(robot, q, x), c)
+    return Jt, F
+
+
+def _jacobians(ev, c: MobilityClass):
+    """(J~^-1 (..., m, n, k), d xd_f / d xd_c (..., f, k), the residuals of
+    :func:`_least_squares`) at a constraint evaluation."""
+    cols, res, frees = _least_squares(ev, c)
+    n = len(ev.phi_q[0])
+    Jt = jnp.stack([jnp.stack(jnp.broadcast_arrays(*[cols[k][j] for k in range(c.dof)]), -1)
+                    for j in range(n)], -2)
+    batch = Jt.shape[:-3]
+    F = jnp.stack([jnp.stack([jnp.broadcast_to(s[i][..., 0], batch) for s in frees], -1)
+                   for i in range(len(c.free))], -2) if c.free else \
+        jnp.zeros(batch + (0, c.dof), Jt.dtype)
+    return Jt, F, res
+
+
+def actuated_rows(robot: ParallelRobot, Jt):
+    """J^-1 = P_a J~^-1 (eq. 6): each leg's actuated row of J~^-1 (..., m, n, k)."""
+    return Jt[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated), :]
 
 
 def actuated_inverse_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):
     """J^-1 = P_a J~^-1 (eq. 6) on the class's coordinates: (..., m, k), qd_a = J^-1 xd_c."""
-    Jt = reduced_inverse_jacobian(robot, q, x, cls)
-    return Jt[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated), :]
+    return actuated_rows(robot, reduced_inverse_jacobian(robot, q, x, cls))
 
 
 def mobility_residual(robot: ParallelRobot, q, x, cls: str | MobilityClass,
@@ -257,30 +281,31 @@ def joint_velocities(robot: ParallelRobot, q, x, xd, cls: str | MobilityClass):
     return S.to_last(qd)
 
 
+def class_motion(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
+    """The whole motion at once: qd, qdd (..., m, n) (eq. 5, 7 on the class's coordinates)
+    and the platform's velocity and acceleration xd, xdd (..., 6) with the held coordinates
+    zero and the free ones filled in (:func:`platform_rates`)."""
+    c = check_robot(robot, cls)
+    _, qd, qdd, xds, xdds = _motion(robot, q, x, xd, xdd, c)
+    return tuple(S.to_last(v) for v in (qd, qdd, xds, xdds))
+
+
 def joint_accelerations(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
     """qdd = J~^-1 xdd_c + (d/dt J~^-1) xd_c (eq. 7 on the class's coordinates): (..., m, n),
     from Phi_q qdd = -(Phi_x xdd + h) with h = (dPhi_q/dt) qd + (dPhi_x/dt) xd (exact)."""
-    c = check_robot(robot, cls)
-    return S.to_last(_motion(robot, q, x, xd, xdd, c)[2])
+    return class_motion(robot, q, x, xd, xdd, cls)[1]
 
 
 def platform_rates(robot: ParallelRobot, q, x, xd, xdd, cls: str | MobilityClass):
     """The platform's velocity and acceleration (..., 6) each: the class's coordinates as
     given, the held ones zero, the free ones (3T2R: the rotation about the tool axis) as the
     structure moves them."""
-    c = check_robot(robot, cls)
-    _, _, _, xds, xdds = _motion(robot, q, x, xd, xdd, c)
-    return S.to_last(xds), S.to_last(xdds)
+    return class_motion(robot, q, x, xd, xdd, cls)[2:]
 
 
 def free_rate_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):
     """d xd_f / d xd_c: (..., len(free), k), zero-sized without free coordinates."""
-    c = check_robot(robot, cls)
-    _, _, frees = _least_squares(_evaluate(robot, q, x), c)
-    if not c.free:
-        return jnp.zeros(jnp.shape(x)[:-1] + (0, c.dof), jnp.asarray(x).dtype)
-    return jnp.stack([jnp.stack([s[i][..., 0] for s in frees], -1)
-                      for i in range(len(c.free))], -2)
+    return inverse_jacobians(robot, q, x, cls)[1]
 
 
 MOBILITY_TOL = {"phi": 1e-6, "phi_dot": 1e-6, "held": 1e-6, "cond": 1e3}
@@ -345,7 +370,7 @@ def mobility_check(robot: ParallelRobot, q, x, cls: str | MobilityClass,
     worst = lambda rows: jnp.max(jnp.stack([jnp.max(jnp.abs(r), -1)
                                             for r in jnp.broadcast_arrays(*rows)]), 0)
     phi = worst(ev.phi)
-    _, res, _ = _least_squares(ev, c)
+    Jt, _, res = _jacobians(ev, c)
     phi_dot = functools.reduce(jnp.maximum, [worst(r) for r in res])
     held_dirs = tuple(k for k in range(6) if k not in c.coordinates + c.free)
     if held_dirs:
@@ -359,7 +384,6 @@ def mobility_check(robot: ParallelRobot, q, x, cls: str | MobilityClass,
         held = functools.reduce(jnp.minimum, singular.singular_values_soa(rows))
     else:
         held = jnp.full(phi.shape, jnp.inf, phi.dtype)
-    Jinv = actuated_inverse_jacobian(robot, q, x, c)  # (..., m, k)
-    cond = singular.condition_number_soa(S.mat_from_last(Jinv))
+    cond = singular.condition_number_soa(S.mat_from_last(actuated_rows(robot, Jt)))
     mobile = (phi <= t["phi"]) & (phi_dot <= t["phi_dot"]) & (held >= t["held"])
     return MobilityCheck(phi, phi_dot, held, cond, mobile, mobile & (cond <= t["cond"]))

@@ -118,7 +118,7 @@ def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MB.Mobili
     modulo 2 pi, since the pose IK wraps angles; the free coordinate likewise), by the pose
     IK's damped least squares per leg (held classes) or the coupled Gauss-Newton on the legs
     and the free coordinate; then one vectorised pass for the exact qd, qdd and the platform's rates
-    (eq. 5, 7 on the class's coordinates: :func:`~pkmjax.kinematics.mobility.platform_rates`).
+    (eq. 5, 7 on the class's coordinates: :func:`~pkmjax.kinematics.mobility.class_motion`).
 
     Args:
       robot: a robot of the class.
@@ -158,9 +158,7 @@ def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MB.Mobili
         return (qn, q, xs * free, xf), (qn, xs, jnp.max(jnp.abs(phi)), its)
 
     _, (q, xs, phi_abs, its) = jax.lax.scan(step, (q0, q0, xf0, xf0), x)
-    xdf, xddf = MB.platform_rates(robot, q, xs, xd, xdd, c)
-    qd = MB.joint_velocities(robot, q, xs, xdf, c)
-    qdd = MB.joint_accelerations(robot, q, xs, xdf, xddf, c)
+    qd, qdd, xdf, xddf = MB.class_motion(robot, q, xs, xd, xdd, c)
     finite = jnp.all(jnp.isfinite(jnp.stack([q, qd, qdd])), axis=(0, 2, 3))
     phi_max, ok, first = failure_flags(phi_abs, finite, fail_tol)
     clean = lambda v: jnp.where(jnp.isfinite(v), v, 0.0)
