@@ -39,8 +39,9 @@ def parse_args(argv=None):
                         "0.02 (planar_rpr)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--limit", action="append", default=[], metavar="NAME=VALUE",
-                   help="a largest physical value: energy (J), mass (kg), actuator_force "
-                        "(N or N m), condition; repeatable")
+                   help="a largest physical value (pkmjax.synthesis.mobility."
+                        "CLASS_OBJECTIVES, in their units: energy J, mass kg, actuator_force "
+                        "N or N m, condition, ...); repeatable")
     p.add_argument("--tilt", type=float, default=15.0, help="rpur: the cube's tilt (deg)")
     p.add_argument("--edge", type=float, default=0.3,
                    help="rpur: the cube's edge (m; 0.3 the paper's)")
@@ -67,21 +68,21 @@ def parse_args(argv=None):
 def space_and_task(name: str, ts: float | None, tilt: float = 15.0, edge: float = 0.3):
     """The example space and its task (:func:`pkmjax.task.trajectory.pick_and_place_corners`,
     :func:`~pkmjax.task.trajectory.planar_corners`)."""
-    from pkmjax.synthesis import mobility as SM
+    from pkmjax.synthesis import class_spaces as EX
     from pkmjax.task import tasks
     from pkmjax.task import trajectory as TR
     if name == "delta":
         corners = TR.pick_and_place_corners(start=(-0.1525, 0.0, 0.0))
-        return SM.delta_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
+        return EX.delta_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
     if name == "rpur":
         corners = TR.cube_corners(tilt, start=(0.0, 0.0, 0.0), edge=edge)
         corners[:, :3] -= corners[:, :3].mean(0) * [1, 1, 0]  # centred over the base
-        return SM.rpur_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
+        return EX.rpur_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
     if name == "schoenflies":
         corners = TR.pick_and_place_corners(start=(-0.1525, 0.0, 0.0), rotation_deg=30.0)
-        return SM.schoenflies_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
+        return EX.schoenflies_space(), tasks.make_task(corners=corners, ts=ts or 0.01)
     corners = TR.planar_corners(start=(-0.1, -0.1))
-    return SM.planar_rpr_space(), tasks.make_task(corners=corners, ts=ts or 0.02)
+    return EX.planar_rpr_space(), tasks.make_task(corners=corners, ts=ts or 0.02)
 
 
 def main(argv=None):
@@ -96,7 +97,7 @@ def main(argv=None):
 
     space, task = space_and_task(a.space, a.ts, a.tilt, a.edge)
     try:
-        fitness = SM.class_fitness(space, task, SM.ClassSettings(limits=a.limits))
+        fitness = SM.class_fitness(space, task, limits=dict(a.limits))
     except ValueError as e:
         raise SystemExit(f"python -m experiments.class_synthesis: {e}") from None
     config = O.OptimiserConfig(population_size=a.particles, generations=a.generations,
@@ -110,7 +111,7 @@ def main(argv=None):
     best = res.best_aux
     stage = int(best.stage)
     valid_share = np.mean(np.asarray(res.aux.stage) == 0, axis=1)
-    phys = np.asarray(space.physical(jnp.asarray(res.best_x)))
+    phys = np.asarray(space.values(jnp.asarray(res.best_x)))
     out = {
         "space": space.name, "class": space.cls, "particles": a.particles,
         "generations": a.generations, "seed": a.seed, "tilt_deg": a.tilt, "edge_m": a.edge,
@@ -123,7 +124,7 @@ def main(argv=None):
         "stage_name": "valid" if stage == 0 else STAGE_NAMES[stage - 1],
         "energy_J": float(best.energy), "max_cond": float(best.max_cond),
         "moving_mass_kg": float(best.mass), "actuator_force": float(best.actuator_force),
-        "active_velocity_ratio": float(best.active_velocity),
+        "active_velocity": float(best.active_velocity),
         "valid_share_per_generation": valid_share.tolist(),
         "wall_s": wall, "wall_per_generation_s": np.asarray(res.wall_times).tolist(),
     }

@@ -2,9 +2,10 @@
 model in a small TOML or JSON file (``experiments.synthesise``; examples in ``examples/``).
 
 Tables: ``[robot]`` (leg chain from the catalogue or ``[robot.chain]`` with an MDH table,
+its mobility class (3T3R, or 2T1R, 3T0R, 3T1R, 3T2R: :mod:`pkmjax.synthesis.mobility`),
 couplings, free entries and bounds, the robot's limits, ``[robot.mass]`` for the mass model),
-``[task]`` (scenario, tilt angle or corner poses, sample time), ``[objectives]`` (name =
-weight), ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
+``[task]`` (scenario, path: the cube at a tilt angle, the pick-and-place cycle or a planar
+square, :data:`PATHS`; or corner poses; sample time), ``[objectives]`` (name = weight), ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
 fields of :class:`pkmjax.collision.capsules.CollisionModel`; ``enabled = false`` turns the
 collision stages off).  Every malformed entry is a :class:`ConfigError` naming the file, the
 key and what is allowed; :func:`defaults_used` lists what the file leaves to defaults.
@@ -28,9 +29,10 @@ from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
 from pkmjax.synthesis.problem import Problem
 from pkmjax.task.scenario import get_scenario
 from pkmjax.task.tasks import make_task, placement
-from pkmjax.task.trajectory import cube_corners
+from pkmjax.task.trajectory import cube_corners, pick_and_place_corners, planar_corners
 
-__all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "TASK_KEYS", "OPTIMISER_KEYS",
+__all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "PATHS", "TASK_KEYS",
+           "OPTIMISER_KEYS",
            "OPTIMISER_DEFAULTS", "load_config", "build_problem", "defaults_used",
            "optimiser_settings", "FIELDS_BASE", "result_fields", "repetition_seed",
            "one_repetition"]
@@ -39,7 +41,8 @@ __all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "TASK_KEYS", "OP
 TABLES = {"robot", "task", "objectives", "limits", "optimiser", "collision"}
 
 
-ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", "r_base",
+ROBOT_KEYS = {"name", "label", "chain", "mobility", "actuated", "free", "base", "platform",
+              "r_base",
               "r_plf", "base_parameters", "platform_parameters", "p_scale", "n_legs", "mass",
               "prismatic_limits", "qd_max_revolute", "qd_max_prismatic",
               "range_revolute_active", "range_revolute_passive", "base_below"}
@@ -48,7 +51,11 @@ ROBOT_KEYS = {"name", "label", "chain", "actuated", "free", "base", "platform", 
 CHAIN_KEYS = {"name", "joints", "alpha", "a", "theta", "d", "offset", "kinds"}
 
 
-TASK_KEYS = {"scenario", "tilt_deg", "ts", "corners"}
+# the task's path and the keys each path takes (besides scenario, ts, corners)
+PATHS = {"cube": ("tilt_deg", "edge"),
+         "pick_and_place": ("start", "up", "across", "direction_deg", "rotation_deg"),
+         "planar": ("start", "edge", "rotation_deg")}
+TASK_KEYS = {"scenario", "ts", "corners", "path"} | {k for v in PATHS.values() for k in v}
 
 
 OPTIMISER_KEYS = {"method", "particles", "generations", "seed", "repetitions"}
@@ -107,17 +114,7 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     ts = float(ts_override if ts_override is not None else task_cfg.get("ts", sc.ts))
     if not ts > 0:
         raise ConfigError(f"{path}: [task] ts must be > 0 s, got {ts}")
-    if "corners" in task_cfg:
-        corners = wrap("[task] corners", lambda: np.asarray(task_cfg["corners"], dtype=float))
-        if corners.ndim != 2 or corners.shape[1] != 6 or len(corners) < 2:
-            raise ConfigError(f"{path}: [task] corners must be a list of >= 2 poses "
-                              f"[x, y, z, rx, ry, rz] (m, rad), got shape {corners.shape}")
-        tilt = None
-    else:
-        tilt = wrap("[task] tilt_deg", lambda: float(task_cfg.get("tilt_deg", 0.0)))
-        if not 0 <= tilt <= 90:
-            raise ConfigError(f"{path}: [task] tilt_deg must lie in [0, 90], got {tilt}")
-        corners = cube_corners(tilt, sc.cube_start, sc.cube_edge)
+    corners, tilt = _task_corners(path, task_cfg, sc, wrap)
     task = wrap("[task]", lambda: make_task(0.0, sc, ts=ts, corners=corners))
     Lref, world_pos = placement(corners, float(rob.get("base_below", sc.base_below_task)))
 
@@ -159,6 +156,13 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     if not isinstance(enabled, bool):
         raise ConfigError(f"{path}: [collision] enabled must be true or false")
     coll = wrap("[collision]", lambda: collision_model(**coll)) if enabled else None
+    if "mobility" in rob:
+        kw["mobility"] = rob["mobility"]
+    lower = (rob.get("mobility") not in (None, "3T3R") if "mobility" in rob else
+             isinstance(rob["chain"], str) and rob["chain"] in chains.LEG_CATALOGUE
+             and chains.LEG_CATALOGUE[rob["chain"]].mobility != "3T3R")
+    if lower and "collision" not in cfg:
+        coll = None  # the lower classes have no collision stages (yet): none by default
     space = wrap("[robot]", lambda: design.DesignSpace.create(
         chain, reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
         mass_model=mm, collision=coll, **kw))
@@ -167,13 +171,44 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     problem = wrap("[objectives]/[limits]", lambda: Problem(space, task, objectives, limits,
                                                             scenario=sc))
     defaults = defaults_used(cfg, space, sc, ts, tilt)
-    settings = dict(robot=space.label, variables=list(space.variables), objectives=objectives,
+    settings = dict(robot=space.label, mobility=space.mobility,
+                    variables=list(space.variables), objectives=objectives,
                     limits=limits, scenario=sc.name, ts=ts, tilt_deg=tilt,
+                    path=task_cfg.get("path", "cube"),
                     corners=np.asarray(corners).tolist(),
                     collision=None if coll is None else {
                         k: v for k, v in coll._asdict().items()},
                     defaults=defaults)
     return problem, settings
+
+
+def _task_corners(path, task_cfg: dict, sc, wrap):
+    """(corners (K, 6), tilt in deg or None) of the [task] table: explicit ``corners``, or
+    the ``path`` (:data:`PATHS`: the scenario's cube at ``tilt_deg``, the pick-and-place
+    cycle, the planar square) with its keys."""
+    name = task_cfg.get("path", "cube")
+    if name not in PATHS:
+        raise ConfigError(f"{path}: [task] path {name!r}: one of {', '.join(PATHS)}")
+    others = sorted(k for k in task_cfg if k in TASK_KEYS - {"scenario", "ts", "corners",
+                                                            "path"} - set(PATHS[name]))
+    if others:
+        raise ConfigError(f"{path}: [task] {', '.join(others)} do(es) not apply to the path "
+                          f"{name!r} (its keys: {', '.join(PATHS[name])})")
+    if "corners" in task_cfg:
+        corners = wrap("[task] corners", lambda: np.asarray(task_cfg["corners"], dtype=float))
+        if corners.ndim != 2 or corners.shape[1] != 6 or len(corners) < 2:
+            raise ConfigError(f"{path}: [task] corners must be a list of >= 2 poses "
+                              f"[x, y, z, rx, ry, rz] (m, rad), got shape {corners.shape}")
+        return corners, None
+    if name == "cube":
+        tilt = wrap("[task] tilt_deg", lambda: float(task_cfg.get("tilt_deg", 0.0)))
+        if not 0 <= tilt <= 90:
+            raise ConfigError(f"{path}: [task] tilt_deg must lie in [0, 90], got {tilt}")
+        edge = task_cfg.get("edge", sc.cube_edge)
+        return wrap("[task] edge", lambda: cube_corners(tilt, sc.cube_start, edge)), tilt
+    keys = {k: task_cfg[k] for k in PATHS[name] if k in task_cfg}
+    fn = pick_and_place_corners if name == "pick_and_place" else planar_corners
+    return wrap(f"[task] path {name!r}", lambda: fn(**keys)), None
 
 
 def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
@@ -196,13 +231,19 @@ def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
         out.append(f"[task] scenario = {sc.name!r}")
     if "ts" not in task:
         out.append(f"[task] ts = {ts} s")
-    if "corners" not in task and "tilt_deg" not in task:
+    if "corners" not in task and "path" not in task:
+        out.append("[task] path = 'cube'")
+    if "corners" not in task and task.get("path", "cube") == "cube" and "tilt_deg" not in task:
         out.append(f"[task] tilt_deg = {tilt}")
+    if "mobility" not in rob:
+        out.append(f"[robot] mobility = {space.mobility!r}")
     if "objectives" not in cfg:
         out.append("[objectives] energy = 1.0")
-    if "collision" not in cfg:
+    if "collision" not in cfg and space.collision is not None:
         out.append("[collision] the default CollisionModel (self-collision checks with the "
                    "tubes' radius)")
+    elif "collision" not in cfg:
+        out.append(f"[collision] none ({space.mobility} robots have no collision stages)")
     oc = cfg.get("optimiser", {})
     out += [f"[optimiser] {k} = {v!r}" for k, v in OPTIMISER_DEFAULTS.items() if k not in oc]
     return out

@@ -10,16 +10,28 @@ radial or tilted towards the centre (``conical``, by the elevation ``alpha_pyr``
   base  G1 circle, vertical       G2 circle, tangential     G3 circle, radial
         G4 circle, conical        G5 pairs, vertical        G6 pairs, tangential
         G7 pairs, radial          G8 pairs, conical (pyramid; the paper's robots I, II)
+        G9 circle, all first axes parallel in the base plane (along the base's y axis)
   platform  P1 circle             P2 circle, conical        P3 pairs     P4 pairs, conical
+            P5 circle, tangential P6 circle, radial         P8 circle, all axes parallel
+                                                               in the platform plane (x_P)
+
+G1-G9 carry the reference's numbers.  The platform types P1-P4 are numbered by pkmjax
+(circle and pairs, with frames like the platform's or conical); P5, P6 and P8 are the
+reference's platform methods 2, 3 and 8 (circle with tangential and radial last axes, all
+last axes parallel in the platform plane), which lower-mobility legs need:
+a Delta's leg keeps its crank's tangential direction up to the platform (G2 with P5), a
+5-RPUR's legs end on parallel axes (G9 with P8).
 
 Angles: leg i of a circle sits at beta_i = 2 pi (i - 1) / m; pair k of a pairwise coupling
 at gamma_k = 2 pi (k - 1) / (m / 2), its legs 2k-1, 2k at -d_pair / 2, +d_pair / 2 along
 the tangent.  Every base frame is rotz(pi/2 + angle) (x tangential, y pointing inwards)
 followed by the axis turn of its type: none (vertical), roty(pi/2) (z tangential),
 rotx(-pi/2) (z radial, pointing inwards), rotx(-alpha_pyr) (conical; alpha_pyr = 0 is
-vertical, pi/2 radial).  Platform frames of P1 and P3 are oriented like P; P2 and P4 are
+vertical, pi/2 radial); G9's frames are all alike: z along the base's y axis, x along
+its z axis.  Platform frames of P1 and P3 are oriented like P; P2 and P4 are
 turned like a conical base (the first axis of a spherical coupling joint then points to the
-platform centre).
+platform centre); P5 and P6 are turned like G2 and G3 (z tangential, z radial inwards);
+P8's frames are all alike: z along the platform's x axis, x along its y axis.
 
 :data:`BASE_COUPLINGS` and :data:`PLATFORM_COUPLINGS` list each type with its parameters:
 the radius (absolute, m), a pair distance (relative to the radius) and the elevation (rad).
@@ -37,7 +49,7 @@ from pkmjax.math.rotations import rotx, roty, rotz
 __all__ = [
     "base_circular", "base_pairwise_pyramid", "platform_circular", "platform_pairwise",
     "base_coupling", "platform_coupling", "CouplingType", "BASE_COUPLINGS",
-    "PLATFORM_COUPLINGS",
+    "PLATFORM_COUPLINGS", "PAIRWISE",
 ]
 
 PI = np.pi
@@ -110,7 +122,7 @@ class CouplingType(NamedTuple):
     """A coupling type of the catalogue.
 
     Attributes:
-        name: "G1".."G8" or "P1".."P4".
+        name: "G1".."G9" or "P1".."P6", "P8".
         description: one line.
         parameters: names of its parameters besides the radius, in order
             (``pair`` distance relative to the radius, ``alpha_pyr`` elevation in rad).
@@ -135,6 +147,25 @@ def _base(axis, pairwise):
             pos, angle = _circle(r, m)
             rest = p
         return pos, _turn(angle, axis, rest[0] if rest else None)
+    return frames
+
+
+def _parallel(columns):
+    """Frames all alike, their axes the given columns of the identity (x, y, z)."""
+    e = np.eye(3)
+    rot = np.stack([e[i] for i in columns], -1)
+
+    def frames(r, m=6):
+        pos, _ = _circle(r, m)
+        return pos, jnp.broadcast_to(jnp.asarray(rot), (m, 3, 3)) + 0 * jnp.asarray(r)
+    return frames
+
+
+def _platform_axis(axis):
+    """Platform frames turned like the base frames of ``axis`` (tangential, radial)."""
+    def frames(r, m=6):
+        pos, angle = _circle(r, m)
+        return pos, _turn(angle, axis)
     return frames
 
 
@@ -171,6 +202,8 @@ BASE_COUPLINGS = {
     "G8": CouplingType("G8", "pairs, first axes tilted inwards by alpha_pyr (pyramid)",
                        ("pair", "alpha_pyr"), _PAIR + _ELEV,
                        lambda r, d, a, m=6: base_pairwise_pyramid(r, d, a, m // 2)),
+    "G9": CouplingType("G9", "circle, first axes parallel in the base plane (along y)", (),
+                       (), _parallel((2, 0, 1))),
 }
 PLATFORM_COUPLINGS = {
     "P1": CouplingType("P1", "circle, frames like the platform", (), (),
@@ -181,7 +214,16 @@ PLATFORM_COUPLINGS = {
                        lambda r, d, m=6: platform_pairwise(r, d, m // 2)),
     "P4": CouplingType("P4", "pairs, frames turned inwards by alpha_pyr",
                        ("pair", "alpha_pyr"), _PAIR + _ELEV, _platform(True, True)),
+    "P5": CouplingType("P5", "circle, last axes tangential", (), (),
+                       _platform_axis("tangential")),
+    "P6": CouplingType("P6", "circle, last axes radial (inwards)", (), (),
+                       _platform_axis("radial")),
+    "P8": CouplingType("P8", "circle, last axes parallel in the platform plane (along x_P)",
+                       (), (), _parallel((1, 2, 0))),
 }
+
+PAIRWISE = ("G5", "G6", "G7", "G8", "P3", "P4")
+"""The pairwise types: they need an even number of legs."""
 
 
 def _lookup(table, name, what):
@@ -191,10 +233,11 @@ def _lookup(table, name, what):
 
 
 def base_coupling(name: str) -> CouplingType:
-    """The base coupling type ``name`` ("G1".."G8"); a clear error for unknown names."""
+    """The base coupling type ``name`` ("G1".."G9"); a clear error for unknown names."""
     return _lookup(BASE_COUPLINGS, name, "base")
 
 
 def platform_coupling(name: str) -> CouplingType:
-    """The platform coupling type ``name`` ("P1".."P4"); a clear error for unknown names."""
+    """The platform coupling type ``name`` ("P1".."P6", "P8"); a clear error for unknown
+    names."""
     return _lookup(PLATFORM_COUPLINGS, name, "platform")

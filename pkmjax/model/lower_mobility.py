@@ -20,7 +20,8 @@ import numpy as np
 
 from pkmjax.model.robot import LegChain, ParallelRobot, make_robot, with_inertia
 
-__all__ = ["delta_ruu", "tsai_upu", "tripteron_prrr", "planar_rpr", "schoenflies_prrr_rrpr",
+__all__ = ["delta_leg", "upu_leg", "rpr_leg", "rpur_leg",
+           "delta_ruu", "tsai_upu", "tripteron_prrr", "planar_rpr", "schoenflies_prrr_rrpr",
            "rpur_3t2r", "upu_5", "with_uniform_links", "star_frames"]
 
 _THIRDS = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
@@ -35,15 +36,42 @@ def star_frames(azimuth):
     return radial, np.stack([radial, np.cross(tangent, radial), tangent], -1)
 
 
+def delta_leg(upper_arm=0.3, forearm=0.5) -> LegChain:
+    """The Delta's R-U-U leg (5 joints, :func:`delta_ruu`): crank, elbow U, forearm, platform
+    U; arm lengths in m (MDH a2, a4)."""
+    return LegChain("RUU", ("R",) * 5, alpha=(0, 0, np.pi / 2, 0, -np.pi / 2),
+                    a=(0, upper_arm, 0, forearm, 0), theta=(0,) * 5, d=(0,) * 5,
+                    kinds="RUUUU")
+
+
+def upu_leg() -> LegChain:
+    """Tsai's U-P-U leg (:func:`tsai_upu`): the prismatic joint is joint 2."""
+    return LegChain("UPU", ("R", "R", "P", "R", "R"),
+                    alpha=(0, np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2), a=(0,) * 5,
+                    theta=(0,) * 5, d=(0,) * 5, kinds="UUPUU")
+
+
+def rpr_leg() -> LegChain:
+    """The planar R-P-R leg (:func:`planar_rpr`): R about z, P along the leg, R about z."""
+    return LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
+                    theta=(0, 0, 0), d=(0, 0, 0))
+
+
+def rpur_leg(link=0.3) -> LegChain:
+    """The 5-RPUR's R-P-U-R leg (:func:`rpur_3t2r`); ``link`` (m, MDH a5) between the U and
+    the platform R."""
+    return LegChain("RPUR", ("R", "P", "R", "R", "R"),
+                    alpha=(0, -np.pi / 2, np.pi / 2, np.pi / 2, 0), a=(0, 0, 0, 0, link),
+                    theta=(0,) * 5, d=(0,) * 5, kinds="RPUUR")
+
+
 def delta_ruu(r_base=0.2, r_platform=0.15, upper_arm=0.3, forearm=0.5) -> ParallelRobot:
     """Delta robot, legs R-U-U (5 joints): the actuated crank (joint 0) about the tangential
     axis, the elbow U with its first axis parallel to the crank, the forearm, the platform U
     mirrored, so that the platform keeps the base's orientation: the parallelogram's
     kinematics with one forearm per leg.  Radii and lengths in m; crank angles below the
     horizontal are positive."""
-    leg = LegChain("RUU", ("R",) * 5, alpha=(0, 0, np.pi / 2, 0, -np.pi / 2),
-                   a=(0, upper_arm, 0, forearm, 0), theta=(0,) * 5, d=(0,) * 5,
-                   kinds="RUUUU")
+    leg = delta_leg(upper_arm, forearm)
     radial, rot = star_frames(_THIRDS)
     return make_robot(leg, (r_base * radial, rot), (r_platform * radial, rot), actuated=0)
 
@@ -52,9 +80,7 @@ def tsai_upu(r_base=0.5, r_platform=0.2, stroke=3.0) -> ParallelRobot:
     """Tsai's translational 3-UPU: the base U's first axis parallel to the platform U's last,
     the two inner axes parallel; the actuated prismatic joint (joint 2) is the leg length
     (|q| <= stroke, m)."""
-    leg = LegChain("UPU", ("R", "R", "P", "R", "R"),
-                   alpha=(0, np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2), a=(0,) * 5,
-                   theta=(0,) * 5, d=(0,) * 5, kinds="UUPUU")
+    leg = upu_leg()
     radial, rot = star_frames(_THIRDS)
     lim = np.tile([np.pi, np.pi, stroke, np.pi, np.pi], (3, 1))
     return make_robot(leg, (r_base * radial, rot), (r_platform * radial, rot), actuated=2,
@@ -80,8 +106,7 @@ def planar_rpr(base_points, platform_points, stroke=(0.1, 20.0)) -> ParallelRobo
     length in ``stroke`` m), R about z.  base_points, platform_points: (3, 2) or (3, 3), m."""
     pts = [np.asarray(p, dtype=float) for p in (base_points, platform_points)]
     pts = [np.concatenate([p, np.zeros((3, 1))], -1) if p.shape[-1] == 2 else p for p in pts]
-    leg = LegChain("RPR", ("R", "P", "R"), alpha=(0, -np.pi / 2, np.pi / 2), a=(0, 0, 0),
-                   theta=(0, 0, 0), d=(0, 0, 0))
+    leg = rpr_leg()
     eye = np.tile(np.eye(3), (3, 1, 1))
     return make_robot(leg, (pts[0], eye), (pts[1], eye), actuated=1,
                       q_min=np.tile([-np.pi, stroke[0], -np.pi], (3, 1)),
@@ -134,9 +159,7 @@ def rpur_3t2r(r_base=0.4, r_platform=0.3, link=0.3, stroke=3.0) -> ParallelRobot
     y and then about its own x (R = Ry(b) Rx(a)), and its rotation about the tool axis is
     whatever that gimbal gives (the free coordinate).  Legs i at azimuth 72 i deg; a leg
     reaches its platform point only while the points' y offset stays below ``link``."""
-    leg = LegChain("RPUR", ("R", "P", "R", "R", "R"),
-                   alpha=(0, -np.pi / 2, np.pi / 2, np.pi / 2, 0), a=(0, 0, 0, 0, link),
-                   theta=(0,) * 5, d=(0,) * 5, kinds="RPUUR")
+    leg = rpur_leg(link)
     base, plf = _five_legs(r_base, r_platform)
     lim = np.tile([np.pi, stroke, np.pi, np.pi, np.pi], (5, 1))
     return make_robot(leg, base, plf, actuated=1, q_min=-lim, q_max=lim)

@@ -36,9 +36,10 @@ import numpy as np
 from pkmjax.backend import precision
 from pkmjax.backend.messages import suggest
 from pkmjax.collision.capsules import CollisionModel, collision_model
+from pkmjax.kinematics.mobility import mobility_class
 from pkmjax.model import mass as M
 from pkmjax.model import robot as R
-from pkmjax.model.couplings import base_coupling, platform_coupling
+from pkmjax.model.couplings import PAIRWISE, base_coupling, platform_coupling
 from pkmjax.sections.tubes import SectionDesign, sections_from_unit, with_tubes
 from pkmjax.synthesis.chains import (
     DH_COLUMNS,
@@ -96,6 +97,10 @@ class DesignSpace:
             design by the nested cross-section optimisation (mode 'nested') or as design
             variables D_<class>, wall_<class> (mode 'joint'), or None: the mass model's
             tube.
+        mobility: the platform's mobility class (:data:`pkmjax.kinematics.mobility.CLASSES`):
+            "3T3R" (six legs of six joints, the paper's fitness) or a lower class (2T1R,
+            3T0R, 3T1R, 3T2R: one leg per platform DoF, the class's fitness,
+            :mod:`pkmjax.synthesis.mobility`).
     """
 
     name: str
@@ -122,16 +127,17 @@ class DesignSpace:
     range_revolute_passive: float = 2 * PI
     collision: CollisionModel | None = None
     sections: SectionDesign | None = None
+    mobility: str = "3T3R"
 
     @classmethod
-    def create(cls, chain="RRRS", *, free=None, actuated=None, base="G1", platform="P1",
+    def create(cls, chain="RRRS", *, free=None, actuated=None, base=None, platform=None,
                r_base=(1.0, 2.0), r_plf=(0.3, 1.0), base_parameters=None,
                platform_parameters=None, p_scale=(1e-3, 3.0), reference_length=1.0,
-               n_legs=6, mass_model=M.PUBLISHED, world_pos=(0.0, 0.0, 0.0),
+               n_legs=None, mass_model=M.PUBLISHED, world_pos=(0.0, 0.0, 0.0),
                gravity=(0.0, 0.0, -9.81), prismatic_limits=(-0.5, 100.0),
                qd_max_revolute=8.0, qd_max_prismatic=5.0, range_revolute_active=1.5 * PI,
-               range_revolute_passive=2 * PI, collision=CollisionModel(),
-               sections=None, name=None, label=None):
+               range_revolute_passive=2 * PI, collision="default",
+               sections=None, mobility=None, name=None, label=None):
         """A validated design space.
 
         Args:
@@ -139,12 +145,16 @@ class DesignSpace:
             free: free MDH entries as names (catalogue bounds: angles [-pi, pi], lengths
                 [-1, 1] p_scale) or (name, lo, hi) triples; default: the catalogue's.
             actuated: actuated joint (0-based); default: the catalogue's, else 0.
-            base, platform: coupling type names ("G1".."G8", "P1".."P4").
+            base, platform: coupling type names (:mod:`pkmjax.model.couplings`); default:
+                the catalogue's, else G1 and P1.
+            mobility: the mobility class; default: the catalogue's, else "3T3R".
+            n_legs: default the class's (six for 3T3R).
             base_parameters, platform_parameters: bounds of the coupling parameters (in the
                 order of the type's ``parameters``); default: the catalogue's.
             collision: a :class:`~pkmjax.collision.capsules.CollisionModel`, a dict of its fields,
                 or None (no collision stages); default: self-collision checks with the
-                tubes' radius.
+                tubes' radius (3T3R), none for the lower classes (their fitness has no
+                collision stages yet).
             Other arguments: see the class attributes.
         """
         precision.apply_default()
@@ -154,10 +164,15 @@ class DesignSpace:
                                  + " Or pass a pkmjax.model.robot.LegChain.")
             entry = LEG_CATALOGUE[chain]
             leg, default_free, default_act = entry.chain, entry.free, entry.actuated
+            defaults = (entry.mobility, entry.base, entry.platform)
         elif isinstance(chain, R.LegChain):
             leg, default_free, default_act = chain, (), 0
+            defaults = ("3T3R", "G1", "P1")
         else:
             raise TypeError(f"chain must be a catalogue name or a LegChain, got {chain!r}")
+        mobility = defaults[0] if mobility is None else mobility
+        base = defaults[1] if base is None else base
+        platform = defaults[2] if platform is None else platform
         n = leg.n_joints
         act = default_act if actuated is None else actuated
         if not (isinstance(act, (int, np.integer)) and 0 <= act < n):
@@ -194,16 +209,31 @@ class DesignSpace:
             return tuple(_pair(b, f"{what} coupling {ctype.name} {p}")
                          for b, p in zip(given, ctype.parameters))
 
-        # the fitness solves each leg's six constraint equations (eq. 2-4) for its joints and
-        # the platform's six coordinates from one actuated joint per leg: both systems are
-        # square only for 3T3R robots of six legs of six joints
-        if n_legs != 6:
-            raise ValueError(f"n_legs={n_legs}: pkmjax synthesises 3T3R robots with 6 legs "
-                             f"(one actuated joint each for the platform's 6 DoF)")
-        if n != 6:
-            raise ValueError(f"the leg chain {leg.name!r} has {n} joints: pkmjax synthesises "
-                             f"3T3R robots whose legs have 6 joints (6 constraint equations "
-                             f"per leg)")
+        mc = mobility_class(mobility)
+        n_legs = mc.legs if n_legs is None else n_legs
+        # one actuated joint per leg drives the platform's DoF: as many legs as the class
+        # has DoF, each with the class's joints (3T3R: six legs of six joints, so that the
+        # paper's fitness solves square systems, eq. 2-4)
+        lo_j, hi_j = mc.joints
+        joints = f"{lo_j}" if lo_j == hi_j else f"{lo_j} to {hi_j}"
+        if n_legs != mc.legs:
+            raise ValueError(f"n_legs={n_legs}: a {mc.name} robot has {mc.legs} legs (one "
+                             f"actuated joint each for the platform's {mc.legs} DoF)")
+        if not lo_j <= n <= hi_j:
+            raise ValueError(f"the leg chain {leg.name!r} has {n} joints: the legs of a "
+                             f"{mc.name} robot have {joints} joints")
+        for nm in (base, platform):
+            if nm in PAIRWISE and n_legs % 2:
+                raise ValueError(f"coupling {nm} places the legs in pairs: it needs an even "
+                                 f"number of legs, a {mc.name} robot has {n_legs}")
+        if isinstance(collision, str) and collision == "default":
+            collision = CollisionModel() if mc.name == "3T3R" else None
+        if mc.name != "3T3R" and collision is not None:
+            raise ValueError(f"collision stages are not available for {mc.name} robots yet: "
+                             f"pass collision=None")
+        if mc.name != "3T3R" and sections is not None:
+            raise ValueError(f"cross-section design is not available for {mc.name} robots "
+                             f"yet (it needs the cut wrenches): pass sections=None")
         for nm, v in (("qd_max_revolute", qd_max_revolute),
                       ("qd_max_prismatic", qd_max_prismatic)):
             if not (np.isfinite(float(v)) and float(v) > 0):
@@ -229,7 +259,8 @@ class DesignSpace:
                    range_revolute_passive=float(range_revolute_passive),
                    collision=(None if collision is None else collision_model(
                        **(collision if isinstance(collision, dict) else collision._asdict()))),
-                   sections=None if sections is None else sections.validate(n))
+                   sections=None if sections is None else sections.validate(n),
+                   mobility=mc.name)
 
     def replace(self, **kw) -> "DesignSpace":
         return dataclasses.replace(self, **kw)
@@ -400,9 +431,9 @@ class DesignSpace:
     def describe(self) -> str:
         """A table of the variables: name, bounds and their unit, and the unit of the
         physical value (:meth:`physical`, run records) where the bound is relative."""
-        lines = [f"{self.label}: {self.n_legs} x {''.join(self.chain.joint_types)} "
-                 f"(actuated joint {self.actuated + 1}), base {self.base}, platform "
-                 f"{self.platform}; {self.n_dims} variables"]
+        lines = [f"{self.label} ({self.mobility}): {self.n_legs} x "
+                 f"{''.join(self.chain.joint_types)} (actuated joint {self.actuated + 1}), "
+                 f"base {self.base}, platform {self.platform}; {self.n_dims} variables"]
         for nm, lo, hi in self._table():
             bound, value = self._unit(nm)
             note = f" (physical value in {value})" if bound.startswith("x ") else ""

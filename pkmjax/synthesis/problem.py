@@ -33,6 +33,7 @@ from pkmjax.optim import multiobjective as mo
 from pkmjax.optim.config import OptimiserConfig
 from pkmjax.sections import catalogue as TC
 from pkmjax.sections import tubes as CS
+from pkmjax.synthesis import mobility as SM
 from pkmjax.synthesis import stages
 from pkmjax.synthesis.design import DesignSpace
 from pkmjax.synthesis.fitness import Fitness, check_space, design_key, make_design_evaluator
@@ -88,7 +89,10 @@ class Problem:
             (:data:`pkmjax.synthesis.objectives.OBJECTIVES`).
         limits: dict objective name -> largest allowed physical value (e.g. ``{"mass": 15}``).
         scenario: the scenario of the default task and of the energy's scale.
-        settings: :class:`pkmjax.synthesis.fitness.FitnessSettings` (solver numerics, chunking).
+        settings: :class:`pkmjax.synthesis.fitness.FitnessSettings` (solver numerics,
+            chunking), or for a lower-mobility space (``space.mobility`` 2T1R, 3T0R, 3T1R,
+            3T2R: :mod:`pkmjax.synthesis.mobility`, a task of its class required)
+            :class:`~pkmjax.synthesis.mobility.ClassSettings`; default: the kind's default.
 
     The problem computes in float64 unless ``PKMJAX_PRECISION=float32``
     (:mod:`pkmjax.backend.precision`; ``precision``: the one in effect).
@@ -96,31 +100,40 @@ class Problem:
 
     def __init__(self, space: DesignSpace, task: Task | None = None,
                  objectives="energy", limits: dict | None = None,
-                 scenario: Scenario | str = "paper",
-                 settings: FitnessSettings = FitnessSettings()):
+                 scenario: Scenario | str = "paper", settings=None):
         self.precision = precision.apply_default()
         self.scenario = get_scenario(scenario)
-        self.space = check_space(space)
+        self.mobility = getattr(space, "mobility", "3T3R")
+        self.space = check_space(space) if self.mobility == "3T3R" else SM.class_space(space)
         # validates the names, weights and values (ValueError naming the known objectives)
         self.limits = default_limits(objectives, limits)
         self.objective_names = tuple(n for n, w in zip(OBJECTIVES, self.limits.objective_weights)
                                      if w > 0)
         self.limit_names = tuple(n for n, v in zip(OBJECTIVES, self.limits.objective_limits)
                                  if np.isfinite(v))
+        if self.mobility != "3T3R":
+            SM.check_class_objectives(self.objective_names + self.limit_names,
+                                      "objective/limit")
         needs = [n for n in self.objective_names + self.limit_names
                  if n == "collision_distance"]
         if needs and self.space.collision is None:
             raise ValueError(f"objective/limit {needs[0]!r} needs a collision model: the design "
                              f"space {self.space.name} has none (paper robots: "
                              f"pkmjax.paper.design_space(name, collision=True))")
-        self.settings = settings
+        if self.mobility == "3T3R":
+            self.settings = FitnessSettings() if settings is None else settings
+            make = make_design_evaluator
+        else:
+            self.settings = SM.ClassSettings() if settings is None else settings
+            make = SM.class_evaluator
+        if task is None and self.mobility != "3T3R":
+            raise ValueError(f"a {self.mobility} problem needs a task of its class (e.g. "
+                             f"pkmjax.task.trajectory.pick_and_place_corners)")
         self.task = make_task(0.0, self.scenario) if task is None else task
-        self._evaluate = make_design_evaluator(self.space, self.scenario, settings,
-                                               with_solution=False)
+        self._evaluate = make(self.space, self.scenario, self.settings, with_solution=False)
         # one design's evaluation always returns the joint trajectory as well: one compiled
         # program serves evaluate() with and without it
-        self._evaluate_q = make_design_evaluator(self.space, self.scenario, settings,
-                                                 with_solution=True)
+        self._evaluate_q = make(self.space, self.scenario, self.settings, with_solution=True)
 
         self.fitness = Fitness(self._evaluate, self.task, self.limits)
         """``fitness(pop (P, n), task=None, limits=None) -> (fitness (P,), Diagnostics)``:
@@ -262,6 +275,7 @@ class Problem:
             raise ValueError(f"design must have shape ({self.num_dims},) for {self.space.name}, "
                              f"got {u.shape}")
         task = self.task if task is None else task
+        self._only_3t3r("motion")
         phys = self.space.physical(u)
         robot = self.space.robot(phys)
         if getattr(self, "_motion", None) is None:
@@ -296,6 +310,11 @@ class Problem:
                              else CS.single_class(n))
         return TC.choose_tubes(robot, motion, kin, section_space.validate(n), task.dt,
                                materials, objective, sizes, self.space.mass_model)
+
+    def _only_3t3r(self, what: str):
+        if self.mobility != "3T3R":
+            raise ValueError(f"{what} needs the cut wrenches of the 3T3R dynamics: not "
+                             f"available for {self.mobility} robots yet")
 
     def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}

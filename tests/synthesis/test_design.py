@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pkmjax import paper
+from pkmjax.kinematics.mobility import CLASSES
 from pkmjax.model import couplings as C
 from pkmjax.synthesis.chains import LEG_CATALOGUE
 from pkmjax.synthesis.design import DesignSpace
@@ -46,7 +47,11 @@ def test_base_couplings_closed_form(name):
     tangent = np.stack([-np.sin(angle), np.cos(angle), 0 * angle], -1)
     z = rot[:, :, 2]  # first joint axis in the base frame
     kind = C.BASE_COUPLINGS[name].description
-    if "vertical" in kind:
+    if "parallel" in kind:  # G9: every first axis along the base's y axis, x vertical
+        expect = np.broadcast_to([0.0, 1.0, 0.0], z.shape)
+        np.testing.assert_allclose(rot[:, :, 0], np.broadcast_to([0.0, 0.0, 1.0], z.shape),
+                                   atol=1e-15)
+    elif "vertical" in kind:
         expect = np.broadcast_to([0.0, 0.0, 1.0], z.shape)
     elif "tangential" in kind:
         expect = tangent
@@ -67,8 +72,25 @@ def test_platform_couplings_closed_form(name):
                                    atol=1e-14)
     else:
         np.testing.assert_allclose(np.linalg.norm(pos, axis=1), 0.4, atol=1e-14)
+    kind = C.PLATFORM_COUPLINGS[name].description
+    angle = 2 * np.pi * np.arange(6) / 6
+    z = rot[:, :, 2]  # last joint axis in the platform frame
+    np.testing.assert_allclose(rot @ np.swapaxes(rot, 1, 2), np.broadcast_to(np.eye(3), rot.shape),
+                               atol=1e-14)
     if "alpha_pyr" in params:
         np.testing.assert_allclose(rot[:, 2, 2], np.cos(ALPHA), atol=1e-14)
+    elif "tangential" in kind:  # P5: the frames of G2 (the reference's platform method 2)
+        np.testing.assert_allclose(z, np.stack([-np.sin(angle), np.cos(angle), 0 * angle], -1),
+                                   atol=1e-14)
+        np.testing.assert_allclose(rot, _frames(C.BASE_COUPLINGS, "G2", r=0.4)[1], atol=1e-15)
+    elif "radial" in kind:  # P6: the frames of G3
+        np.testing.assert_allclose(z, -np.stack([np.cos(angle), np.sin(angle), 0 * angle], -1),
+                                   atol=1e-14)
+        np.testing.assert_allclose(rot, _frames(C.BASE_COUPLINGS, "G3", r=0.4)[1], atol=1e-15)
+    elif "parallel" in kind:  # P8: every last axis along x_P, x along y_P
+        np.testing.assert_allclose(z, np.broadcast_to([1.0, 0.0, 0.0], z.shape), atol=1e-15)
+        np.testing.assert_allclose(rot[:, :, 0], np.broadcast_to([0.0, 1.0, 0.0], z.shape),
+                                   atol=1e-15)
     else:
         np.testing.assert_allclose(rot, np.broadcast_to(np.eye(3), rot.shape), atol=1e-15)
 
@@ -108,6 +130,10 @@ def test_every_catalogue_chain_builds():
         robot = space.to_robot(jnp.full(space.n_dims, 0.5))
         assert robot.n_joints == entry.chain.n_joints
         assert set(robot.actuated) == {entry.actuated}
+        assert space.mobility == entry.mobility and robot.n_legs == CLASSES[entry.mobility].legs
+        assert (space.base, space.platform) == (entry.base, entry.platform)
+        # the lower classes have no collision stages: none by default
+        assert (space.collision is None) == (entry.mobility != "3T3R")
 
 
 def test_paper_robots_are_design_space_instances():
@@ -118,8 +144,15 @@ def test_paper_robots_are_design_space_instances():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(base="G9"), r"base coupling: unknown name 'G9'.*Known: G1, G2"),
+    (dict(base="G10"), r"base coupling: unknown name 'G10'.*Known: G1, G2"),
     (dict(platform="P7"), r"platform coupling: unknown name 'P7'"),
+    (dict(n_legs=3), r"n_legs=3: a 3T3R robot has 6 legs"),
+    (dict(mobility="3T5R"), r"mobility class: unknown name '3T5R'.*3T0R"),
+    (dict(mobility="3T0R"), r"'RUS' has 6 joints: the legs of a 3T0R robot have 3 to 5"),
+    (dict(chain="RUU", n_legs=4), r"n_legs=4: a 3T0R robot has 3 legs"),
+    (dict(chain="RPUR", base="G5"), r"G5 places the legs in pairs: it needs an even number"),
+    (dict(chain="RUU", collision={}), r"collision stages are not available for 3T0R"),
+    (dict(chain="RRR", mobility="3T0R", n_legs=3, base="G1"), None),
     (dict(chain="RUSS"), r"leg chain: unknown name 'RUSS'.*Did you mean 'RUS'"),
     (dict(free=("a7",)), r"free entry 'a7': the chain 'RUS' has joints 1..6"),
     (dict(free=("b2",)), r"free MDH entry 'b2': expected a column"),
@@ -132,6 +165,9 @@ def test_paper_robots_are_design_space_instances():
 ])
 def test_bad_design_space_input(kwargs, match):
     kw = dict(chain="RUS") | kwargs
+    if match is None:  # a valid combination (a planar chain in a 3T0R space): no error
+        assert DesignSpace.create(**kw).mobility == "3T0R"
+        return
     with pytest.raises(ValueError, match=match):
         DesignSpace.create(**kw)
 

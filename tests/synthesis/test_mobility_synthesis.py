@@ -1,49 +1,58 @@
-"""Synthesis of lower-mobility robots (pkmjax.synthesis.mobility): the paper's swarm finds
-valid Delta designs on the pick-and-place cycle, whose energy equals the grid energy of an
-independent power (the rate of the links' kinetic and potential energy, conftest's oracle);
-an unreachable design fails the start pose's IK stage; a structure without the class's
-mobility fails the named mobility stage."""
+"""Synthesis of lower-mobility robots (pkmjax.synthesis.mobility): the Delta of
+``examples/delta.toml`` (a DesignSpace of the catalogue chain RUU) as a Problem: the paper's
+swarm finds valid designs on the pick-and-place cycle, whose energy equals the grid energy of
+an independent power (the rate of the links' kinetic and potential energy, conftest's
+oracle); an unreachable design fails the start pose's IK stage; limits on physical values
+take their bands; a structure without the class's mobility fails the named mobility
+stage; the synthesis command line runs the example file."""
+from pathlib import Path
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import energy_rate
 
-from pkmjax.backend.compile import jit
 from pkmjax.dynamics.unified import grid_energy
+from pkmjax.io import synthesis_file as sf
 from pkmjax.kinematics import mobility_ik as MIK
-from pkmjax.kinematics.ik import pose_ik
 from pkmjax.model import lower_mobility as LM
 from pkmjax.model import mass
 from pkmjax.optim import optimise as O
+from pkmjax.synthesis import class_spaces as CSP
 from pkmjax.synthesis import mobility as SM
 from pkmjax.synthesis.fitness import design_key
 from pkmjax.synthesis.ladder import MOBILITY_STAGE, STAGE_NAMES, class_ladder_rows
+from pkmjax.synthesis.objectives import OBJECTIVES, f_norm, limit_band
+from pkmjax.synthesis.settings import default_limits
 from pkmjax.task import tasks
 from pkmjax.task.trajectory import pick_and_place_corners
+
+DELTA = Path(__file__).resolve().parents[2] / "examples" / "delta.toml"
+TS = 0.04  # the tests' sample time (the file's is 0.01)
 
 
 @pytest.fixture(scope="module")
 def delta_run():
-    space = SM.delta_space()
-    task = tasks.make_task(corners=pick_and_place_corners(start=(-0.1525, 0.0, 0.0)), ts=0.04)
-    fitness = SM.class_fitness(space, task)
-    # generation 0 evaluates an unreachable design first: the shortest arms, the highest base
-    unreachable = [0.5, 0.5, 0.0, 0.0, 1.0]
-    res = O.run(fitness, space.n_dims, O.OptimiserConfig(population_size=8, generations=2,
-                                                         seed=3), initial=[unreachable])
-    return space, task, res
+    problem, _ = sf.build_problem(DELTA, sf.load_config(DELTA), ts_override=TS)
+    # generation 0 evaluates an unreachable design first: the shortest arms
+    unreachable = [0.5, 0.5, 0.0, 0.0]
+    res = problem.run(O.OptimiserConfig(population_size=8, generations=2, seed=3),
+                      initial=[unreachable])
+    return problem, res
 
 
 def test_swarm_finds_valid_delta_designs_with_the_oracles_energy(delta_run):
-    space, task, res = delta_run
+    problem, res = delta_run
+    space, task = problem.space, problem.task
+    assert space.mobility == "3T0R" and (space.base, space.platform) == ("G2", "P5")
     stage = np.asarray(res.aux.stage)
     assert int(res.best_aux.stage) == 0 and (stage == 0).sum() >= 4
     assert float(res.best_fitness) < 1e3
     # the best design re-evaluated outside the fitness, its power from the energy oracle
     u = jnp.asarray(res.best_x)
-    robot = space.build(space.physical(u))
-    start = pose_ik(robot, task.x[0], None, key=design_key(u), n_restarts=8,
-                    settings=SM.ClassSettings().start_ik)
+    robot = space.to_robot(u)
+    start = MIK.pose_ik(robot, task.x[0], None, "3T0R", key=design_key(u), n_restarts=8,
+                        settings=SM.ClassSettings().start_ik)
     tr = MIK.trajectory_ik(robot, task, start.q, "3T0R")
     assert int(tr.first_failure) == task.n_samples
     power = energy_rate(robot, tr.q, tr.qd, tr.qdd, task.x, task.xd, task.xdd)
@@ -51,10 +60,33 @@ def test_swarm_finds_valid_delta_designs_with_the_oracles_energy(delta_run):
     assert want > 1.0
     np.testing.assert_allclose(float(res.best_aux.energy), want, rtol=1e-7)
     assert float(res.best_aux.mass) == pytest.approx(float(mass.total_moving_mass(robot)))
+    report = problem.report(res)
+    assert report.valid and report.objectives["energy"] == pytest.approx(want, rel=1e-7)
+    assert set(report.physical) == {"r_base", "r_plf", "a2", "a4"}
+
+
+def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
+    """A limit below the best design's actuator torque puts it in that limit's band (stage
+    11 + catalogue index, value / limit - 1 normalised), traced: the same program; limits
+    on values the class fitness does not compute, or not positive, are refused."""
+    problem, res = delta_run
+    force = float(res.best_aux.actuator_force)
+    lim = default_limits("energy", {"actuator_force": force / 2})
+    fit, diag = problem.fitness(jnp.asarray(res.best_x)[None], limits=lim)
+    i = list(OBJECTIVES).index("actuator_force")
+    assert STAGE_NAMES[int(diag.stage[0]) - 1] == "limit_actuator_force"
+    lo, hi = limit_band(i)
+    assert float(fit[0]) == pytest.approx(lo + (hi - lo) * float(f_norm(1.0)), rel=1e-9)
+    task = problem.task
+    for limits, msg in (({"stress_ratio": 1.0}, "a lower-mobility synthesis computes energy"),
+                        ({"collision_distance": 0.01}, "computes energy"),
+                        ({"mass": -1.0}, "limit 'mass': give a finite number > 0")):
+        with pytest.raises(ValueError, match=msg):
+            SM.class_fitness(problem.space, task, limits=limits)
 
 
 def test_unreachable_delta_fails_the_start_pose_stage(delta_run):
-    _, _, res = delta_run
+    _, res = delta_run
     assert STAGE_NAMES[int(res.aux.stage[0, 0]) - 1] == "ik_corners"
     lo, hi = class_ladder_rows()[0][1:3]
     assert lo <= float(res.fitness[0, 0]) < hi
@@ -85,17 +117,17 @@ def test_structure_without_the_class_mobility_fails_the_mobility_stage():
     space = SM.ClassSpace("3-UPU frames", "3T0R", ("spread",), (0.0,), (1.0,), build)
     task = tasks.make_task(corners=pick_and_place_corners(start=(-0.05, 0.0, 0.0),
                                                           across=0.1), ts=0.1)
-    fit, diag = jit(SM.class_fitness(space, task))(jnp.asarray([[0.0], [1.0]]))
+    fit, diag = SM.class_fitness(space, task)(jnp.asarray([[0.0], [1.0]]))
     assert STAGE_NAMES[int(diag.stage[0]) - 1] == "mobility"
     assert int(diag.stage[0]) == MOBILITY_STAGE
     assert 10**7.5 <= float(fit[0]) < 1e8
     assert int(diag.first_failure[0]) == task.n_samples  # it did assemble along the task
-    assert int(diag.stage[1]) == 0 and float(diag.mobility_ok[1]) == 1.0
+    assert int(diag.stage[1]) == 0
 
 
 def test_class_spaces_refuse_robots_of_another_class():
     with pytest.raises(ValueError, match="a 3T1R robot has 4 legs, this one 3"):
-        SM.class_fitness(SM.delta_space()._replace(cls="3T1R"),
+        SM.class_fitness(CSP.delta_space()._replace(cls="3T1R"),
                          tasks.make_task(corners=pick_and_place_corners(), ts=0.1))
 
 
@@ -113,7 +145,7 @@ def test_5upu_fails_the_mobility_stage():
             world_pos=jnp.stack([0 * p[0], 0 * p[0], -p[0]])), 0.3)
 
     space = SM.ClassSpace("5-UPU", "3T2R", ("depth_m",), (0.6,), (0.6,), build)
-    fit, diag = jit(SM.class_fitness(space, task))(jnp.asarray([[0.5]]))
+    fit, diag = SM.class_fitness(space, task)(jnp.asarray([[0.5]]))
     assert int(diag.stage[0]) == MOBILITY_STAGE, STAGE_NAMES[int(diag.stage[0]) - 1]
     assert 10**7.5 <= float(fit[0]) < 1e8
 
@@ -143,23 +175,21 @@ def test_class_synthesis_command_line_checks_its_arguments_and_builds_its_tasks(
     np.testing.assert_allclose(c[:, :3].max(0) - c[:, :3].min(0), 0.2, rtol=1e-12)
 
 
-def test_limits_on_physical_values_take_the_papers_limit_bands():
-    """ClassSettings.limits: a value above its limit lands in that limit's band (stage
-    11 + catalogue index, value / limit - 1 normalised), below it no stage; limits on
-    unknown or stage-owned values, or not positive, are refused."""
-    from pkmjax.synthesis.objectives import OBJECTIVES, f_norm, limit_band
-    values = {"energy": jnp.asarray(3.0), "actuator_force": jnp.asarray(120.0)}
-    flags, vals, ids = SM.limit_rows(values, (("actuator_force", 50.0), ("energy", 5.0)))
-    i = list(OBJECTIVES).index("actuator_force")
-    assert ids == [11, 11 + i]  # catalogue order: energy first
-    assert [bool(f) for f in flags] == [False, True]
-    lo, hi = limit_band(i)
-    assert float(vals[1]) == pytest.approx(lo + (hi - lo) * float(f_norm(120.0 / 50.0 - 1.0)))
-    assert STAGE_NAMES[ids[1] - 1] == "limit_actuator_force"
-    task = tasks.make_task(corners=pick_and_place_corners(), ts=0.1)
-    for limits, msg in (((("stress_ratio", 1.0),), "limits energy, mass, actuator_force"),
-                        ((("mass", -1.0),), "must be a positive number"),
-                        ((("mass", 1.0), ("mass", 2.0)), "name a value twice"),
-                        (("mass",), "pairs")):
-        with pytest.raises(ValueError, match=msg):
-            SM.class_fitness(SM.delta_space(), task, SM.ClassSettings(limits=limits))
+def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path):
+    """``python -m experiments.synthesise examples/delta.toml`` (in process, at the tests'
+    sample time: the fixture's program): a valid design, its row and run record with the
+    class, the physical parameters in m, no collision stages."""
+    import json
+
+    from experiments import synthesise as syn
+    from pkmjax.io.study import read_results
+    out = tmp_path / "delta"
+    assert syn.main([str(DELTA), "--particles", "8", "--generations", "1", "--ts", str(TS),
+                     "--out", str(out), "--no-figures"]) == 0
+    row = read_results(out / "results.csv")[0]
+    assert row["valid"] == "True" and float(row["energy_J"]) > 1.0
+    study = json.loads((out / "study.json").read_text())
+    assert study["mobility"] == "3T0R" and study["path"] == "pick_and_place"
+    assert study["collision"] is None
+    rec = json.loads((out / "runs" / "rep_0.json").read_text())
+    assert rec["physical_units"] == {"r_base": "m", "r_plf": "m", "a2": "m", "a4": "m"}
