@@ -36,33 +36,17 @@ import numpy as np
 from pkmjax.backend import precision
 from pkmjax.backend.messages import suggest
 from pkmjax.collision.capsules import CollisionModel, collision_model
-from pkmjax.kinematics.mobility import mobility_class
 from pkmjax.model import mass as M
 from pkmjax.model import robot as R
-from pkmjax.model.couplings import PAIRWISE, base_coupling, platform_coupling
+from pkmjax.model.couplings import base_coupling, platform_coupling
 from pkmjax.sections.tubes import SectionDesign, sections_from_unit, with_tubes
-from pkmjax.synthesis.chains import (
-    DH_COLUMNS,
-    LEG_CATALOGUE,
-    LENGTH_COLUMNS,
-    free_entries,
-    parse_entry,
-)
+from pkmjax.synthesis.chains import DH_COLUMNS, LEG_CATALOGUE, LENGTH_COLUMNS, parse_entry
+from pkmjax.synthesis.design_input import check_structure, free_variables, pair
 from pkmjax.synthesis.types import RobotLimits
 
 __all__ = ["DesignSpace"]
 
 PI = np.pi
-
-
-def _pair(v, what):
-    try:
-        lo, hi = (float(x) for x in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what}: bounds must be a pair (lo, hi) of numbers, got {v!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-        raise ValueError(f"{what}: bounds must be finite with lo <= hi, got ({lo}, {hi})")
-    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -178,25 +162,7 @@ class DesignSpace:
         if not (isinstance(act, (int, np.integer)) and 0 <= act < n):
             raise ValueError(f"actuated joint {act!r} is out of range 0..{n - 1} "
                              f"(0-based index into the {n} joints {''.join(leg.joint_types)})")
-        entries = []
-        for f in (default_free if free is None else free):
-            if isinstance(f, str):
-                nm, lo, hi = free_entries(f)[0]
-            else:
-                try:
-                    nm, lo, hi = f
-                except (TypeError, ValueError):
-                    raise ValueError(f"free entry {f!r}: give a name like 'a2' or a triple "
-                                     f"(name, lo, hi)") from None
-                lo, hi = _pair((lo, hi), f"free entry {nm!r}")
-            col, j = parse_entry(nm)
-            if not 1 <= j <= n:
-                raise ValueError(f"free entry {nm!r}: the chain {leg.name!r} has joints 1..{n}")
-            entries.append((nm, float(lo), float(hi)))
-        names = [e[0] for e in entries]
-        dup = sorted({x for x in names if names.count(x) > 1})
-        if dup:
-            raise ValueError(f"free entries given twice: {', '.join(dup)}")
+        entries = free_variables(leg, default_free if free is None else free)
         bt, pt = base_coupling(base), platform_coupling(platform)
 
         def params(given, ctype, what):
@@ -206,34 +172,11 @@ class DesignSpace:
             if len(given) != len(ctype.parameters):
                 raise ValueError(f"{what} coupling {ctype.name} has {len(ctype.parameters)} "
                                  f"parameter(s) {ctype.parameters}; got {len(given)} bounds")
-            return tuple(_pair(b, f"{what} coupling {ctype.name} {p}")
+            return tuple(pair(b, f"{what} coupling {ctype.name} {p}")
                          for b, p in zip(given, ctype.parameters))
 
-        mc = mobility_class(mobility)
-        n_legs = mc.legs if n_legs is None else n_legs
-        # one actuated joint per leg drives the platform's DoF: as many legs as the class
-        # has DoF, each with the class's joints (3T3R: six legs of six joints, so that the
-        # paper's fitness solves square systems, eq. 2-4)
-        lo_j, hi_j = mc.joints
-        joints = f"{lo_j}" if lo_j == hi_j else f"{lo_j} to {hi_j}"
-        if n_legs != mc.legs:
-            raise ValueError(f"n_legs={n_legs}: a {mc.name} robot has {mc.legs} legs (one "
-                             f"actuated joint each for the platform's {mc.legs} DoF)")
-        if not lo_j <= n <= hi_j:
-            raise ValueError(f"the leg chain {leg.name!r} has {n} joints: the legs of a "
-                             f"{mc.name} robot have {joints} joints")
-        for nm in (base, platform):
-            if nm in PAIRWISE and n_legs % 2:
-                raise ValueError(f"coupling {nm} places the legs in pairs: it needs an even "
-                                 f"number of legs, a {mc.name} robot has {n_legs}")
-        if isinstance(collision, str) and collision == "default":
-            collision = CollisionModel() if mc.name == "3T3R" else None
-        if mc.name != "3T3R" and collision is not None:
-            raise ValueError(f"collision stages are not available for {mc.name} robots yet: "
-                             f"pass collision=None")
-        if mc.name != "3T3R" and sections is not None:
-            raise ValueError(f"cross-section design is not available for {mc.name} robots "
-                             f"yet (it needs the cut wrenches): pass sections=None")
+        mc, n_legs, collision = check_structure(leg, mobility, n_legs, base, platform,
+                                                collision, sections)
         for nm, v in (("qd_max_revolute", qd_max_revolute),
                       ("qd_max_prismatic", qd_max_prismatic)):
             if not (np.isfinite(float(v)) and float(v) > 0):
@@ -245,14 +188,14 @@ class DesignSpace:
         lab = label or f"{n_legs}-{leg.name}"
         return cls(name=name or lab, label=lab, chain=leg, actuated=int(act),
                    free=tuple(entries), base=base, platform=platform,
-                   r_base=_pair(r_base, "r_base"), r_plf=_pair(r_plf, "r_plf"),
+                   r_base=pair(r_base, "r_base"), r_plf=pair(r_plf, "r_plf"),
                    base_parameters=params(base_parameters, bt, "base"),
                    platform_parameters=params(platform_parameters, pt, "platform"),
-                   p_scale=None if p_scale is None else _pair(p_scale, "p_scale"),
+                   p_scale=None if p_scale is None else pair(p_scale, "p_scale"),
                    reference_length=float(reference_length), n_legs=int(n_legs),
                    mass_model=mass_model, world_pos=tuple(float(v) for v in world_pos),
                    gravity=tuple(float(v) for v in gravity),
-                   prismatic_limits=_pair(prismatic_limits, "prismatic_limits"),
+                   prismatic_limits=pair(prismatic_limits, "prismatic_limits"),
                    qd_max_revolute=float(qd_max_revolute),
                    qd_max_prismatic=float(qd_max_prismatic),
                    range_revolute_active=float(range_revolute_active),
