@@ -45,6 +45,7 @@ def simulate_run(run: Path, space_file=None, dt: float = 2.5e-4,
     from pkmjax.io import mjcf, mujoco_check, simulate
     from pkmjax.io.design_export import export_design, exported_design
     from pkmjax.kinematics import closure as K
+    from pkmjax.kinematics import mobility as MB
     from pkmjax.paper.run_files import load_run
     from pkmjax.viz import mujoco_model
 
@@ -59,14 +60,22 @@ def simulate_run(run: Path, space_file=None, dt: float = 2.5e-4,
                                   and d.space.sections.mode == "nested" else None)
     robot = mjcf.exported_robot(designed)
     q0 = M.key_qpos[0].reshape(robot.n_legs, robot.n_joints)
-    ref = simulate.reference(robot, d_dt.task, q0)
+    cls = d.space.mobility
+    ref = simulate.reference(robot, d_dt.task, q0, cls, x_start=K.platform_pose(robot, q0))
     sim = simulate.simulate(M, ref)
-    row = dict(run=str(run), robot=d.what, dt=dt, samples=len(ref.x), **sim.summary(ref))
+    row = dict(run=str(run), robot=d.what, mobility=cls, dt=dt, samples=len(ref.x),
+               **sim.summary(ref))
     k = np.linspace(0, len(ref.x) - 1, 40).astype(int)
-    row["force_agreement"] = float(mujoco_check.inverse_dynamics_errors(
-        M, robot, ref.x[k], ref.q[k], ref.xd[k], ref.xdd[k])[0])
-    cond = np.asarray(Dy.condition_number(K.inverse_jacobian(robot, jnp.asarray(ref.q),
-                                                             jnp.asarray(ref.x))))
+    if cls == "3T3R":
+        row["force_agreement"] = float(mujoco_check.inverse_dynamics_errors(
+            M, robot, ref.x[k], ref.q[k], ref.xd[k], ref.xdd[k])[0])
+        cond = np.asarray(Dy.condition_number(K.inverse_jacobian(robot, jnp.asarray(ref.q),
+                                                                 jnp.asarray(ref.x))))
+    else:  # virtual work on the loops' admissible motions (overconstrained loops too)
+        row["force_agreement"] = float(mujoco_check.actuator_force_error(
+            M, ref.q[k], ref.qd[k], ref.qdd[k], ref.tau[k]))
+        cond = np.asarray(MB.mobility_check(robot, jnp.asarray(ref.q), jnp.asarray(ref.x),
+                                            cls).cond)
     row["condition"] = float(cond.max())
     row["cond_limit"] = float(d.limits.cond_limit)
     row["within_tolerances"] = bool(sim.within())

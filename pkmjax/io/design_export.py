@@ -9,9 +9,11 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
+from pkmjax.dynamics import mobility as DM
 from pkmjax.dynamics import unified as Dy
 from pkmjax.io import mjcf as export
 from pkmjax.kinematics import closure as K
+from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.model import mass as Ms
 from pkmjax.sections.tubes import with_tubes
 from pkmjax.synthesis.ladder import STAGE_NAMES
@@ -52,7 +54,8 @@ def export_design(space, task, u, out: Path, name: str, tubes=None,
     ``bandwidth_hz`` the PD loop's (:func:`pkmjax.io.mjcf.pd_gains`).  The CSV holds time
     (s), the platform pose (m, rad), every joint's value (MuJoCo's qpos order), the actuated
     joints' velocities and the actuator forces of the exported robot
-    (:func:`exported_design`)."""
+    (:func:`exported_design`); for a lower-mobility space those of its class
+    (:mod:`pkmjax.kinematics.mobility_ik`, :mod:`pkmjax.dynamics.mobility`)."""
     nested = space.sections is not None and space.sections.mode == "nested"
     if nested and tubes is None:
         raise ValueError("a design of a nested cross-section design needs its tubes "
@@ -76,15 +79,25 @@ def export_design(space, task, u, out: Path, name: str, tubes=None,
     radius = (0.5 * space.mass_model.tube_diameter if tubes is None
               else 0.5 * float(jnp.max(jnp.asarray(tubes)[:, 0])))
     robot = export.exported_robot(designed)
-    x, xd, xdd = (np.asarray(v)[:T] for v in (task.x, task.xd, task.xdd))
-    q = jnp.asarray(rep.q[:T])
-    qd = K.joint_velocities(robot, q, x, xd)
-    qdd = K.joint_accelerations(robot, q, x, xd, xdd)
-    tau = np.asarray(Dy.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd).tau_a)
-    gains = export.pd_gains(robot, q[0], x[0], **({} if bandwidth_hz is None
-                                                   else dict(bandwidth_hz=bandwidth_hz)))
+    cls = getattr(space, "mobility", "3T3R")
+    if cls == "3T3R":
+        x, xd, xdd = (np.asarray(v)[:T] for v in (task.x, task.xd, task.xdd))
+        q = jnp.asarray(rep.q[:T])
+        qd = K.joint_velocities(robot, q, x, xd)
+        qdd = K.joint_accelerations(robot, q, x, xd, xdd)
+        tau = np.asarray(Dy.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd).tau_a)
+    else:
+        # the class's motion from the synthesis's start configuration: x carries the free
+        # coordinates as the structure moves them (3T2R), from the pose leg 1 places
+        q0 = jnp.asarray(rep.q[0])
+        tr = MIK.trajectory_ik(robot, task, q0, cls, x0=K.platform_pose(robot, q0))
+        x, xd, xdd = (np.asarray(v)[:T] for v in (tr.x, tr.xd, tr.xdd))
+        q, qd, qdd = (v[:T] for v in (tr.q, tr.qd, tr.qdd))
+        tau = np.asarray(DM.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd, cls).tau_a)
+    kw = {} if bandwidth_hz is None else dict(bandwidth_hz=bandwidth_hz)
+    gains = export.pd_gains(robot, q[0], x[0], cls=cls, **kw)
     xml = export.write_mjcf(out, designed, np.asarray(q[0]), name=name, tube_radius=radius,
-                            gains=gains, timestep=timestep)
+                            gains=gains, timestep=timestep, cls=cls)
     path = out.with_name(out.stem + "_trajectory.csv")
     act = [(i, j) for i, j in enumerate(robot.actuated)]
     header = (["t", "x", "y", "z", "rx", "ry", "rz"] + export.joint_names(robot)

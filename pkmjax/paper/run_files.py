@@ -59,5 +59,7 @@ def load_run(run: Path, space_file: Path | None = None, ts: float | None = None)
         task = make_task(tilt, scenario, ts=ts if ts is not None else st.get("ts", 0.01))
         what = f"{space.label}, tilt {tilt:g} deg"
         limits = default_limits()
-    return RunDesign(space, task, rec["u"], rec.get("tubes_m"), f"{space.label}_{run.stem}",
+    # the label names files: no spaces in it
+    label = f"{space.label}_{run.stem}".replace(" ", "_")
+    return RunDesign(space, task, rec["u"], rec.get("tubes_m"), label,
                      what, limits)

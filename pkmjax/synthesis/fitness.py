@@ -89,9 +89,13 @@ def design_key(u, seed: int = 0):
 
 
 def check_space(space) -> DesignSpace:
-    """``space`` if it is a :class:`~pkmjax.synthesis.design.DesignSpace`, else a TypeError
-    that says how to get one."""
+    """``space`` if it is a 3T3R :class:`~pkmjax.synthesis.design.DesignSpace`, else a
+    TypeError that says how to get one (a ValueError for a lower class's space)."""
     if isinstance(space, DesignSpace):
+        if space.mobility != "3T3R":
+            raise ValueError(f"{space.name} is a {space.mobility} design space: the 3T3R "
+                             f"fitness and refinement do not apply (pkmjax.Problem evaluates "
+                             f"it with pkmjax.synthesis.mobility)")
         return space
     hint = (f"; for a paper robot: pkmjax.paper.design_space({space!r})"
             if isinstance(space, str) else "")

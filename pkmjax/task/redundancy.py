@@ -13,8 +13,12 @@ Two modes:
 
       delta'' = -stiffness dh/dx5 - damping delta',    |delta'| <= max_rate,
 
-  from rest at delta = 0, integrated at the task's step (semi-implicit Euler, so x5, its rate
-  and acceleration are one consistent motion and the trajectory IK keeps it smooth);
+  from rest at delta = 0, integrated at the task's step (semi-implicit Euler on the step's
+  rates r_k: delta_k+1 = delta_k + dt r_k+1); the task carries the centred rate
+  (r_k + r_k+1) / 2 and the acceleration (r_k+1 - r_k) / dt, the central first and second
+  differences of delta, so that x5, its rate and acceleration are one motion to second
+  order, as the ladder's flip check (central differences of q against J~^-1 xd) compares
+  them; the trajectory IK keeps it smooth;
   dh/dx5 = dh/dx[5] + sum_q dh/dq J~^-1[:, 5] along the IK solution (eq. 5), exact.
 
 :func:`free_rotation_task` returns a :class:`~pkmjax.task.tasks.Task` whose x[5] is the
@@ -132,7 +136,9 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
         acc = -st.stiffness * g - st.damping * rate
         new_rate = jnp.clip(rate + dt * acc, -st.max_rate, st.max_rate)
         acc = (new_rate - rate) / dt  # the acceleration the clipped rate implies
-        out = (delta, rate, acc, sol.q, h, jnp.max(jnp.abs(sol.phi)))
+        # the centred rate: the central difference of delta (the step's rate lags it by
+        # dt acc / 2, which the flip check would see as a joint-rate mismatch)
+        out = (delta, 0.5 * (rate + new_rate), acc, sol.q, h, jnp.max(jnp.abs(sol.phi)))
         return (delta + dt * new_rate, new_rate, sol.q), out
 
     zero = jnp.zeros((), dtype)

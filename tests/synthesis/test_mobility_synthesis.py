@@ -63,6 +63,12 @@ def test_swarm_finds_valid_delta_designs_with_the_oracles_energy(delta_run):
     report = problem.report(res)
     assert report.valid and report.objectives["energy"] == pytest.approx(want, rel=1e-7)
     assert set(report.physical) == {"r_base", "r_plf", "a2", "a4"}
+    # what needs the 3T3R dynamics says so
+    with pytest.raises(ValueError, match="not available for 3T0R robots yet"):
+        problem.motion(res.best_x)
+    from pkmjax.synthesis.refine import make_refiner
+    with pytest.raises(ValueError, match="3T0R design space: the 3T3R fitness and refinement"):
+        make_refiner(space)
 
 
 def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
@@ -193,3 +199,31 @@ def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path):
     assert study["collision"] is None
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert rec["physical_units"] == {"r_base": "m", "r_plf": "m", "a2": "m", "a4": "m"}
+    # the run exported as experiments.export does for any class: the MJCF's loops close at
+    # the trajectory the CSV holds (MuJoCo's welds at pkmjax's joint values), its forces
+    # those of the class's inverse dynamics (finite, not all zero)
+    mujoco = pytest.importorskip("mujoco")
+    import csv
+
+    from experiments import export as ex
+    from pkmjax.io import mujoco_check
+    xml = tmp_path / "delta.xml"
+    assert ex.main([str(out / "runs" / "rep_0.json"), "--space", str(DELTA),
+                    "--out", str(xml)]) == 0
+    M = mujoco.MjModel.from_xml_path(str(xml))
+    with open(tmp_path / "delta_trajectory.csv") as f:
+        rows = list(csv.reader(f))
+    head, data = rows[0], np.asarray(rows[1:], float)
+    qcols = [i for i, h in enumerate(head) if "_q" in h and "_qd" not in h]
+    assert len(qcols) == M.nq == 15 and len(data) == problem_samples(out)
+    x, q = data[::10, 1:7], data[::10][:, qcols].reshape(-1, 3, 5)
+    weld, pos, rot = mujoco_check.closure_errors(M, x, q)
+    assert weld < 1e-9 and pos < 1e-9 and rot < 1e-9
+    tau = data[:, [i for i, h in enumerate(head) if h.startswith("act")]]
+    assert tau.shape[1] == 3 and np.all(np.isfinite(tau)) and np.abs(tau).max() > 0.1
+
+
+def problem_samples(out):
+    import json
+    study = json.loads((out / "study.json").read_text())
+    return tasks.make_task(corners=np.asarray(study["corners"]), ts=study["ts"]).n_samples

@@ -63,12 +63,15 @@ def test_null_space_motion_lowers_the_criterion_and_keeps_the_prescribed_coordin
     assert float(opt.residual.max()) < 1e-9
     assert float(opt.criterion.max()) < 0.95 * float(fixed.criterion.max())
     assert float(opt.criterion.mean()) < float(fixed.criterion.mean())
-    # one motion: the semi-implicit step, rates within the limit
+    # one motion to second order: the rate is the central difference of the rotation, the
+    # acceleration its second difference (what the flip check compares), rates within the
+    # limit
     dt, d = task.dt, x[:, 5] - np.asarray(task.x[:, 5])
     r = xd[:, 5] - np.asarray(task.xd[:, 5])
-    np.testing.assert_allclose(np.diff(d), dt * r[1:], atol=1e-14)
-    np.testing.assert_allclose(np.diff(r), dt * (xdd[:-1, 5] - np.asarray(task.xdd[:-1, 5])),
-                               atol=1e-12)
+    a = xdd[:, 5] - np.asarray(task.xdd[:, 5])
+    np.testing.assert_allclose((d[2:] - d[:-2]) / (2 * dt), r[1:-1], atol=1e-12)
+    np.testing.assert_allclose((d[2:] - 2 * d[1:-1] + d[:-2]) / dt**2, a[1:-1], atol=1e-9)
+    np.testing.assert_allclose(np.diff(r), dt * (a[:-1] + a[1:]) / 2, atol=1e-12)
     assert np.abs(r).max() <= RD.RedundancySettings().max_rate + 1e-12
     # the 3T3R trajectory IK follows the new task, on the solutions the null-space pass found
     tr = jax.jit(IT.trajectory_ik, static_argnums=(5,))(robot, opt.task.x, opt.task.xd,

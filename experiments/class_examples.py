@@ -1,0 +1,118 @@
+"""Summary and drawings of the lower-mobility example syntheses (``examples/*.toml`` of each
+class, run by ``experiments.synthesise``).
+
+    for f in delta planar_3rrr 4-RRRRR 5-RPUR; do
+        python -m experiments.synthesise examples/$f.toml --repetitions 3 \\
+            --out studies/mobility/examples/$f
+    done
+    python -m experiments.class_examples studies/mobility/examples
+
+Writes ``summary.md`` (per example: class, valid repetitions, the best design's energy, moving
+mass, condition number and largest actuator force, the median energy of the valid ones, the
+wall time per repetition) and ``designs.png`` (each best design drawn at its start pose with
+the task's path) into the folder.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pkmjax.io.cli import run_command
+
+EXAMPLES = ("delta", "planar_3rrr", "4-RRRRR", "5-RPUR")
+
+
+def summarise(folder: Path, examples=EXAMPLES, files: Path = Path("examples")) -> list[dict]:
+    """One row per example folder found under ``folder`` (its results.csv and best run)."""
+    from pkmjax.io.study import read_results
+    rows = []
+    for name in examples:
+        out = folder / name
+        if not (out / "results.csv").exists():
+            continue
+        res = read_results(out / "results.csv")
+        study = json.loads((out / "study.json").read_text())
+        valid = [r for r in res if r["valid"] == "True"]
+        best = min(res, key=lambda r: float(r["best_fitness"]))
+        rec = json.loads((out / "runs" / f"rep_{best['repetition']}.json").read_text())
+        rows.append(dict(
+            name=name, file=str(files / f"{name}.toml"), robot=study["robot"],
+            mobility=study.get("mobility", "3T3R"), path=study.get("path", "cube"),
+            ts=study["ts"], repetitions=len(res), valid=len(valid),
+            best_stage=best["stage_name"], energy_J=float(best["energy_J"]),
+            mass_kg=float(best["mass_kg"]), condition=float(best["condition"]),
+            actuator_force=float(best["actuator_force_N_or_Nm"]),
+            median_energy_J=(float(np.median([float(r["energy_J"]) for r in valid]))
+                             if valid else None),
+            wall_s=float(np.mean([float(r["wall_s"]) for r in res])),
+            physical=rec["physical"], u=rec["u"], q_start=rec["q_start"],
+            particles=study["optimiser"]["particles"],
+            generations=study["optimiser"]["generations"]))
+    return rows
+
+
+def table(rows) -> str:
+    head = ("| example | class | task | valid | best energy | moving mass | max cond | "
+            "max actuator force (N or N m) | median energy (valid) | wall per repetition |")
+    lines = [head, "|" + "---|" * 10]
+    for r in rows:
+        med = "-" if r["median_energy_J"] is None else f"{r['median_energy_J']:.3f} J"
+        lines.append(f"| `{r['file']}` ({r['robot']}) | {r['mobility']} | {r['path']}, "
+                     f"Ts {r['ts']:g} s | {r['valid']} / {r['repetitions']} | "
+                     f"{r['energy_J']:.3f} J | {r['mass_kg']:.2f} kg | {r['condition']:.1f} | "
+                     f"{r['actuator_force']:.1f} | {med} | {r['wall_s']:.0f} s |")
+    return "\n".join(lines)
+
+
+def designs_figure(rows, path: Path, files: Path = Path("examples")) -> Path:
+    """Each example's best design at its start pose, with the task's path."""
+    import jax.numpy as jnp
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pkmjax.io import synthesis_file as sf
+    from pkmjax.kinematics.closure import platform_pose
+    from pkmjax.viz.robot import draw_robot
+    fig = plt.figure(figsize=(4 * len(rows), 4.2))
+    for k, r in enumerate(rows):
+        f = Path(r["file"])
+        problem, _ = sf.build_problem(f, sf.load_config(f), r["ts"])
+        robot = problem.space.to_robot(jnp.asarray(r["u"]))
+        q = jnp.asarray(r["q_start"])
+        ax = fig.add_subplot(1, len(rows), k + 1, projection="3d")
+        draw_robot(ax, robot, q, platform_pose(robot, q), trajectory=problem.task.x,
+                   title=f"{r['robot']} ({r['mobility']})\n{r['energy_J']:.2f} J, "
+                         f"cond {r['condition']:.0f}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.class_examples",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("folder", nargs="?", default="studies/mobility/examples")
+    p.add_argument("--cache-dir", default="~/.cache/pkmjax/jax")
+    a = p.parse_args(argv)
+    from pkmjax.backend.compile import init_jax
+    init_jax(a.cache_dir)
+    folder = Path(a.folder)
+    rows = summarise(folder)
+    if not rows:
+        raise SystemExit(f"{folder}: no example study (results.csv) found")
+    (folder / "summary.md").write_text(table(rows) + "\n")
+    (folder / "summary.json").write_text(json.dumps(
+        [{k: v for k, v in r.items() if k not in ("u", "q_start")} for r in rows],
+        indent=1) + "\n")
+    print(table(rows))
+    print("figure:", designs_figure(rows, folder / "designs.png"))
+    return 0
+
+
+if __name__ == "__main__":
+    run_command(main)
