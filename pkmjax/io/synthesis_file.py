@@ -171,14 +171,18 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     problem = wrap("[objectives]/[limits]", lambda: Problem(space, task, objectives, limits,
                                                             scenario=sc))
     defaults = defaults_used(cfg, space, sc, ts, tilt)
-    settings = dict(robot=space.label, mobility=space.mobility,
-                    variables=list(space.variables), objectives=objectives,
+    settings = dict(robot=space.label, variables=list(space.variables), objectives=objectives,
                     limits=limits, scenario=sc.name, ts=ts, tilt_deg=tilt,
-                    path=task_cfg.get("path", "cube"),
                     corners=np.asarray(corners).tolist(),
                     collision=None if coll is None else {
                         k: v for k, v in coll._asdict().items()},
                     defaults=defaults)
+    # the class and the path only where they are not the 3T3R cube's, so that a study
+    # written before they existed resumes with the same settings
+    if space.mobility != "3T3R":
+        settings["mobility"] = space.mobility
+    if task_cfg.get("path", "cube") != "cube":
+        settings["path"] = task_cfg["path"]
     return problem, settings
 
 
