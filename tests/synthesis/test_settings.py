@@ -68,7 +68,23 @@ SPACE_ARGS = {
 def test_every_argument_of_design_space_create_is_covered():
     import inspect
     args = [p for p in inspect.signature(DesignSpace.create).parameters if p != "cls"]
-    assert sorted(args) == sorted(list(SPACE_ARGS) + ["n_legs"])  # n_legs: only 6 (below)
+    # n_legs and mobility: the class's structure (below)
+    assert sorted(args) == sorted(list(SPACE_ARGS) + ["n_legs", "mobility"])
+
+
+def test_mobility_owns_the_class_and_its_default_leg_count():
+    """A chain fits several classes (a planar three-joint chain fits 2T1R and 3T0R): the
+    argument chooses the class, the class the number of legs and the fitness."""
+    from pkmjax.synthesis.problem import Problem
+    from pkmjax.task.tasks import make_task
+    from pkmjax.task.trajectory import planar_corners
+    default, other = DesignSpace.create("RRR"), DesignSpace.create("RRR", mobility="3T0R")
+    assert (default.mobility, other.mobility) == ("2T1R", "3T0R")
+    assert default.n_legs == other.n_legs == 3
+    assert DesignSpace.create("RRRRR", mobility="3T1R").n_legs == 4
+    task = make_task(corners=planar_corners(), ts=0.1)
+    assert Problem(other, task).mobility == "3T0R"
+    assert Problem(other, task)._evaluate.space.mobility == "3T0R"
 
 
 @pytest.mark.parametrize("arg", sorted(SPACE_ARGS))
@@ -133,7 +149,9 @@ energy = 1.0
 """
 # keys that need another key beside them (in the file with and without the key)
 CONTEXT = {("robot", "base_parameters"): 'base = "G4"',
-           ("robot", "platform_parameters"): 'platform = "P3"'}
+           ("robot", "platform_parameters"): 'platform = "P3"',
+           **{("task", k): 'path = "pick_and_place"'
+              for k in ("start", "up", "across", "direction_deg", "rotation_deg")}}
 
 # section -> key -> (value as TOML, how to read it from (problem, settings, optimiser))
 FILE_KEYS = {
@@ -165,6 +183,11 @@ FILE_KEYS = {
         "scenario": ('"paper-text"', lambda p, s, o: np.asarray(p.task.corners).tolist()),
         "corners": ("[[0.5, 0.5, 0.0, 0, 0, 0], [0.6, 0.5, 0.0, 0, 0, 0]]",
                     lambda p, s, o: np.asarray(p.task.corners).tolist()),
+        "path": ('"pick_and_place"', lambda p, s, o: np.asarray(p.task.corners).tolist()),
+        "edge": ("0.2", lambda p, s, o: np.asarray(p.task.corners).tolist()),
+        **{k: (v, lambda p, s, o: np.asarray(p.task.corners).tolist()) for k, v in
+           (("start", "[0.1, 0.0, 0.0]"), ("up", "0.05"), ("across", "0.2"),
+            ("direction_deg", "30"), ("rotation_deg", "10"))},
     },
     "objectives": {"mass": ("0.5", lambda p, s, o: np.asarray(p.limits.objective_weights))},
     "limits": {"mass": ("15.0", lambda p, s, o: np.asarray(p.limits.objective_limits))},
@@ -203,7 +226,8 @@ def test_each_synthesis_file_key_changes_what_it_owns(tmp_path, section, key):
 
 
 def test_every_robot_key_of_the_synthesis_file_is_covered():
-    assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass", "n_legs"}) == sorted(FILE_KEYS["robot"])
+    assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass", "n_legs", "mobility"}) == sorted(
+        FILE_KEYS["robot"])
     assert sorted(synthesise.TASK_KEYS) == sorted(FILE_KEYS["task"])
     assert sorted(synthesise.OPTIMISER_KEYS) == sorted(FILE_KEYS["optimiser"])
 
@@ -247,3 +271,12 @@ def test_a_file_without_a_chain_is_an_error_and_defaults_are_listed(tmp_path):
                 "[robot] base = 'G1'", "[task] ts = 0.01 s", "[optimiser] particles = 100"):
         assert key in text, key
     assert "[robot] chain" not in text and "[objectives]" not in text
+
+
+def test_the_file_key_mobility_chooses_the_class(tmp_path):
+    path = tmp_path / "planar.toml"
+    for line, want in (("", "2T1R"), ('mobility = "3T0R"', "3T0R")):
+        path.write_text(f'[robot]\nchain = "RRR"\n{line}\n[task]\npath = "planar"\n')
+        problem, settings = synthesise.build_problem(path, synthesise.load_config(path))
+        assert problem.space.mobility == settings["mobility"] == want
+        assert problem.space.collision is None and settings["path"] == "planar"
