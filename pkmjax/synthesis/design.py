@@ -17,7 +17,10 @@ varies, with their bounds.  Its variables, in order:
 Every leg uses the same chain with the same values.  :func:`DesignSpace.to_robot` is pure jnp
 and vmappable; the paper's four robots are four instances (:mod:`pkmjax.paper`), and
 :data:`pkmjax.synthesis.chains.LEG_CATALOGUE` holds ready chains with their usual free
-entries (the paper's chains, 6-UPS, 6-RUS, 6-PUS).
+entries (the paper's chains, 6-UPS, 6-RUS, 6-PUS, and lower-mobility legs with their class).
+The space's ``mobility`` class (3T3R by default; 2T1R, 3T0R, 3T1R, 3T2R with one leg per
+platform DoF) decides the fitness :class:`~pkmjax.synthesis.problem.Problem` evaluates it
+with (:mod:`pkmjax.synthesis.fitness`, :mod:`pkmjax.synthesis.mobility`).
 
 Example:
     >>> space = DesignSpace.create("RUS", base="G1", platform="P1", free=(
