@@ -156,13 +156,10 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     if not isinstance(enabled, bool):
         raise ConfigError(f"{path}: [collision] enabled must be true or false")
     coll = wrap("[collision]", lambda: collision_model(**coll)) if enabled else None
+    if "collision" not in cfg:
+        coll = "default"  # the design space's default for the structure's class
     if "mobility" in rob:
         kw["mobility"] = rob["mobility"]
-    lower = (rob.get("mobility") not in (None, "3T3R") if "mobility" in rob else
-             isinstance(rob["chain"], str) and rob["chain"] in chains.LEG_CATALOGUE
-             and chains.LEG_CATALOGUE[rob["chain"]].mobility != "3T3R")
-    if lower and "collision" not in cfg:
-        coll = None  # the lower classes have no collision stages (yet): none by default
     space = wrap("[robot]", lambda: design.DesignSpace.create(
         chain, reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
         mass_model=mm, collision=coll, **kw))
@@ -174,8 +171,8 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     settings = dict(robot=space.label, variables=list(space.variables), objectives=objectives,
                     limits=limits, scenario=sc.name, ts=ts, tilt_deg=tilt,
                     corners=np.asarray(corners).tolist(),
-                    collision=None if coll is None else {
-                        k: v for k, v in coll._asdict().items()},
+                    collision=None if space.collision is None else {
+                        k: v for k, v in space.collision._asdict().items()},
                     defaults=defaults)
     # the class and the path only where they are not the 3T3R cube's, so that a study
     # written before they existed resumes with the same settings
@@ -247,7 +244,8 @@ def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
         out.append("[collision] the default CollisionModel (self-collision checks with the "
                    "tubes' radius)")
     elif "collision" not in cfg:
-        out.append(f"[collision] none ({space.mobility} robots have no collision stages)")
+        out.append(f"[collision] none (the default for {space.mobility} robots, whose links "
+                   f"lie in layers: add a [collision] table for collision stages)")
     oc = cfg.get("optimiser", {})
     out += [f"[optimiser] {k} = {v!r}" for k, v in OPTIMISER_DEFAULTS.items() if k not in oc]
     return out

@@ -140,8 +140,7 @@ class DesignSpace:
                 order of the type's ``parameters``); default: the catalogue's.
             collision: a :class:`~pkmjax.collision.capsules.CollisionModel`, a dict of its fields,
                 or None (no collision stages); default: self-collision checks with the
-                tubes' radius (3T3R), none for the lower classes (their fitness has no
-                collision stages yet).
+                tubes' radius, except for planar robots (2T1R: links in layers).
             Other arguments: see the class attributes.
         """
         precision.apply_default()

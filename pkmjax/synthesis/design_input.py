@@ -55,9 +55,9 @@ def check_structure(leg: R.LegChain, mobility: str, n_legs, base: str, platform:
                     collision, sections) -> tuple[MobilityClass, int, object]:
     """(class, number of legs, collision model) of a structure after checking it against
     its mobility class: one leg per platform DoF with the class's joints per leg, pairwise
-    couplings only for an even number of legs, and for the lower classes no collision
-    model and no cross-section design (their fitness has neither).  ``n_legs`` None: the
-    class's; ``collision`` "default": the self-collision checks for 3T3R, none else."""
+    couplings only for an even number of legs, and for the lower classes no cross-section
+    design (their fitness has no cut wrenches).  ``n_legs`` None: the class's; ``collision``
+    "default": the self-collision checks, except for the planar class 2T1R."""
     n = leg.n_joints
     mc = mobility_class(mobility)
     n_legs = mc.legs if n_legs is None else n_legs
@@ -77,10 +77,9 @@ def check_structure(leg: R.LegChain, mobility: str, n_legs, base: str, platform:
             raise ValueError(f"coupling {nm} places the legs in pairs: it needs an even "
                              f"number of legs, a {mc.name} robot has {n_legs}")
     if isinstance(collision, str) and collision == "default":
-        collision = CollisionModel() if mc.name == "3T3R" else None
-    if mc.name != "3T3R" and collision is not None:
-        raise ValueError(f"collision stages are not available for {mc.name} robots yet: "
-                         f"pass collision=None")
+        # a planar robot's links lie in layers above one another, so links that cross in
+        # the plane do not meet: no checks unless a model is given
+        collision = None if mc.name == "2T1R" else CollisionModel()
     if mc.name != "3T3R" and sections is not None:
         raise ValueError(f"cross-section design is not available for {mc.name} robots "
                          f"yet (it needs the cut wrenches): pass sections=None")

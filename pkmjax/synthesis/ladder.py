@@ -103,15 +103,21 @@ _FIRST_COLLISION = len(STAGES) + len(OBJECTIVES) + 1  # stage number of COLLISIO
 MOBILITY_STAGE = len(STAGE_NAMES)  # stage number of the lower-mobility check
 
 
-def class_ladder_rows() -> tuple:
+def class_ladder_rows(collision: bool = False) -> tuple:
     """The stages of a lower-mobility robot, in the order they are checked: (stage number,
     lo, hi, scale) as :func:`ladder_rows`: the start pose's IK (3), the class's mobility
     (:data:`MOBILITY_STAGE`, upper half of stage 5's band), the trajectory's IK (5, lower
-    half), the joint ranges (6), the active joints' speed (7) and the condition number (9)."""
+    half), the joint ranges (6), the active joints' speed (7), with ``collision`` the
+    trajectory's collision stages (self-collision, installation space, obstacles in the 3T3R
+    ladder's bands; the trajectory starts at the start pose, so it is the class's only
+    collision check), and the condition number (9)."""
     rows = {i + 1: (i + 1, s.lo, s.hi, s.scale) for i, s in enumerate(LADDER)}
     split = 10.0 ** 7.5
+    c = _FIRST_COLLISION
+    traj = ((c + 3, 2e6, 2.5e6, 1.0), (c + 4, 1.5e6, 2e6, 1.0),
+            (c + 5, 1e6, 1.5e6, 1.0)) if collision else ()
     return (rows[3], (MOBILITY_STAGE, split, 1e8, None), (5, 1e7, split, None), rows[6],
-            rows[7], rows[9])
+            rows[7]) + traj + (rows[9],)
 
 
 def ladder_rows(collision: bool = False) -> tuple:

@@ -14,6 +14,10 @@ space does not describe, e.g. legs of different chains).  The fitness of one des
    :data:`~pkmjax.synthesis.ladder.MOBILITY_STAGE`, "mobility", checked first), then the
    trajectory IK's own stage 5;
 3. joint ranges (stage 6) and the active joints' speed (stage 7) along the trajectory;
+   where the space has a collision model (``DesignSpace.create(..., collision=...)``), the
+   collision stages at every ``trajectory_stride``-th sample the IK solved
+   (:func:`pkmjax.collision.capsules.collision_state`: self-collision, installation space,
+   obstacles; the trajectory starts at the start pose, so it is the only check);
 4. the condition number of J^-1 (stage 9, ``Limits.cond_limit``), then the limits on
    physical values (the paper's stages 11-19, ``Limits.objective_limits``);
 5. valid designs: the scalar objective of the selected objectives
@@ -23,9 +27,9 @@ space does not describe, e.g. legs of different chains).  The fitness of one des
 The result is the 3T3R fitness's :class:`~pkmjax.synthesis.types.Diagnostics`, so that
 :class:`~pkmjax.synthesis.problem.Problem`, the optimisers, the Pareto search and the
 synthesis files serve every class.  What the class fitness does not compute: the link
-stress (no cut wrenches: most lower-mobility structures are overconstrained), collisions;
-``stress_ratio`` and ``collision_distance`` are 0 and :data:`CLASS_OBJECTIVES` excludes them.
-The bands are the paper's (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`); the restarts
+stress (no cut wrenches: most lower-mobility structures are overconstrained):
+``stress_ratio`` is 0 and :data:`CLASS_OBJECTIVES` excludes it; ``collision_distance`` is the
+smallest clearance with a collision model, 0 without one.  The bands are the paper's (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`); the restarts
 of a design are seeded from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so
 the fitness is a pure function of (u, task, limits).  Example spaces:
 :mod:`pkmjax.synthesis.class_spaces`.
@@ -41,6 +45,7 @@ import numpy as np
 
 from pkmjax.backend import precision
 from pkmjax.backend.compile import jit
+from pkmjax.collision.capsules import CollisionGeometry, collision_geometry, collision_state
 from pkmjax.dynamics import mobility as DM
 from pkmjax.dynamics.unified import drive_energy, grid_energy
 from pkmjax.kinematics import mobility as MB
@@ -52,6 +57,7 @@ from pkmjax.synthesis.design import DesignSpace
 from pkmjax.synthesis.fitness import Fitness, design_key
 from pkmjax.synthesis.ladder import (
     MOBILITY_STAGE,
+    STAGE_NAMES,
     STAGES,
     band_value,
     class_ladder_rows,
@@ -89,7 +95,7 @@ class ClassSpace(NamedTuple):
     mobility = property(lambda self: self.cls)
     label = property(lambda self: self.name)
     variables = property(lambda self: tuple(self.names))
-    collision = None
+    collision = None  # no collision model: its bodies need a symmetric chain's structure
     sections = None
 
     @property
@@ -137,18 +143,22 @@ class ClassSettings(NamedTuple):
     seed: int = 0
 
 
-CLASS_OBJECTIVES = tuple(n for n in OBJECTIVES if n not in ("stress_ratio",
-                                                            "collision_distance"))
+CLASS_OBJECTIVES = tuple(n for n in OBJECTIVES if n != "stress_ratio")
 """The objectives (and limits) a lower-mobility synthesis computes: the catalogue's without
-the link stress (no cut wrenches) and the collision distance (no collision stages)."""
+the link stress (no cut wrenches); ``collision_distance`` needs the space's collision model."""
 
 
-def check_class_objectives(names, what: str):
-    """ValueError if any of ``names`` is not in :data:`CLASS_OBJECTIVES`."""
+def check_class_objectives(names, what: str, space=None):
+    """ValueError if any of ``names`` is not in :data:`CLASS_OBJECTIVES`, or is the
+    collision distance of a ``space`` without a collision model."""
     bad = [n for n in names if n not in CLASS_OBJECTIVES]
     if bad:
         raise ValueError(f"{what} {bad[0]!r}: a lower-mobility synthesis computes "
                          f"{', '.join(CLASS_OBJECTIVES)}")
+    if space is not None and "collision_distance" in names and space.collision is None:
+        raise ValueError(f"{what} 'collision_distance' needs a collision model: the design "
+                         f"space {space.name} has none (DesignSpace.create(..., "
+                         f"collision=...) or a [collision] table)")
 
 
 def class_space(space):
@@ -171,7 +181,7 @@ def _clean(v):
 
 
 def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
-                  lim: Limits, with_solution: bool):
+                  lim: Limits, with_solution: bool, geom: CollisionGeometry | None):
     cls = MB.mobility_class(space.mobility)
     robot = space.to_robot(u)
     T = task.x.shape[0]
@@ -201,7 +211,15 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
         7: (rho7 > 0, rho7),
         9: (cond > lim.cond_limit, jnp.log(cond)),
     }
-    rows = class_ladder_rows()
+    distance = jnp.zeros((), rho6.dtype)
+    if geom is not None:
+        k = geom.model.trajectory_stride
+        coll = collision_state(geom, robot, tr.q[::k], ran[::k])
+        c = STAGE_NAMES.index("self_collision_trajectory") + 1  # its stage number
+        for j, v in enumerate((coll.self_depth, coll.installation, coll.obstacle_depth)):
+            by_stage[c + j] = (v > 0, v / geom.model.depth_scale)
+        distance = jnp.where(jnp.isfinite(coll.clearance), coll.clearance, 0.0)
+    rows = class_ladder_rows(geom is not None)
     flags = [by_stage[s][0] for s, *_ in rows]
     values = [band_value(lo, hi, scale, jnp.where(jnp.isfinite(by_stage[s][1]),
                                                   by_stage[s][1], 1e6))
@@ -219,7 +237,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
         actuator_power=_clean(jnp.max(jnp.abs(dyn.drive_power))),
         active_velocity=_clean(jnp.max(qd_a)),
         chain_length=jnp.max(jnp.sum(mass.tube_lengths(robot), -1)),
-        joint_range=jnp.max(revolute * ranges), collision_distance=zero,
+        joint_range=jnp.max(revolute * ranges), collision_distance=distance,
         tubes=mass.scenario_tubes(mm, 1, ranges.dtype))
     lf, lv = limit_stages(diag, lim.objective_limits)
     ids = [s for s, *_ in rows] + [len(STAGES) + 1 + i for i in range(len(lf))]
@@ -259,12 +277,14 @@ class ClassEvaluator:
 
 @functools.lru_cache(maxsize=32)
 def _class_core(space, sc: Scenario, settings: ClassSettings, with_solution: bool):
+    geom = None if space.collision is None else collision_geometry(space)
+
     @jit
     def swarm(pop, task: Task, limits: Limits):
         # points outside [0, 1] are clipped and NaN become 0.5, as in the 3T3R fitness
         pop = jnp.clip(jnp.where(jnp.isnan(pop), 0.5, pop), 0.0, 1.0)
         return jax.vmap(lambda u: _evaluate_one(space, sc, settings, u, task, limits,
-                                                with_solution))(pop)
+                                                with_solution, geom))(pop)
     return swarm
 
 
@@ -300,5 +320,5 @@ def class_fitness(space, task: Task | None = None, settings: ClassSettings = Cla
     lim = default_limits(objectives, limits)
     names = [n for n, w, v in zip(OBJECTIVES, lim.objective_weights, lim.objective_limits)
              if w > 0 or np.isfinite(v)]
-    check_class_objectives(names, "objective/limit")
+    check_class_objectives(names, "objective/limit", space)
     return Fitness(class_evaluator(space, scenario, settings), task, lim)

@@ -113,7 +113,7 @@ class Problem:
                                  if np.isfinite(v))
         if self.mobility != "3T3R":
             SM.check_class_objectives(self.objective_names + self.limit_names,
-                                      "objective/limit")
+                                      "objective/limit", self.space)
         needs = [n for n in self.objective_names + self.limit_names
                  if n == "collision_distance"]
         if needs and self.space.collision is None:

@@ -132,8 +132,8 @@ def test_every_catalogue_chain_builds():
         assert set(robot.actuated) == {entry.actuated}
         assert space.mobility == entry.mobility and robot.n_legs == CLASSES[entry.mobility].legs
         assert (space.base, space.platform) == (entry.base, entry.platform)
-        # the lower classes have no collision stages: none by default
-        assert (space.collision is None) == (entry.mobility != "3T3R")
+        # self-collision checks by default, except for planar robots (links in layers)
+        assert (space.collision is None) == (entry.mobility == "2T1R")
 
 
 def test_paper_robots_are_design_space_instances():
@@ -151,7 +151,7 @@ def test_paper_robots_are_design_space_instances():
     (dict(mobility="3T0R"), r"'RUS' has 6 joints: the legs of a 3T0R robot have 3 to 5"),
     (dict(chain="RUU", n_legs=4), r"n_legs=4: a 3T0R robot has 3 legs"),
     (dict(chain="RPUR", base="G5"), r"G5 places the legs in pairs: it needs an even number"),
-    (dict(chain="RUU", collision={}), r"collision stages are not available for 3T0R"),
+    (dict(chain="RUU", collision={"trajectory_stride": 0}), r"trajectory_stride must be"),
     (dict(chain="RRR", mobility="3T0R", n_legs=3, base="G1"), None),
     (dict(chain="RUSS"), r"leg chain: unknown name 'RUSS'.*Did you mean 'RUS'"),
     (dict(free=("a7",)), r"free entry 'a7': the chain 'RUS' has joints 1..6"),

@@ -5,6 +5,7 @@ an independent power (the rate of the links' kinetic and potential energy, conft
 oracle); an unreachable design fails the start pose's IK stage; limits on physical values
 take their bands; a structure without the class's mobility fails the named mobility
 stage; the synthesis command line runs the example file."""
+import dataclasses
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -84,11 +85,95 @@ def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
     lo, hi = limit_band(i)
     assert float(fit[0]) == pytest.approx(lo + (hi - lo) * float(f_norm(1.0)), rel=1e-9)
     task = problem.task
-    for limits, msg in (({"stress_ratio": 1.0}, "a lower-mobility synthesis computes energy"),
-                        ({"collision_distance": 0.01}, "computes energy"),
-                        ({"mass": -1.0}, "limit 'mass': give a finite number > 0")):
+    no_collision = dataclasses.replace(problem.space, collision=None)
+    for space, limits, msg in (
+            (problem.space, {"stress_ratio": 1.0}, "a lower-mobility synthesis computes energy"),
+            (no_collision, {"collision_distance": 0.01},
+             "'collision_distance' needs a collision model: the design space Delta 3-RUU"),
+            (problem.space, {"mass": -1.0}, "limit 'mass': give a finite number > 0")):
         with pytest.raises(ValueError, match=msg):
-            SM.class_fitness(problem.space, task, limits=limits)
+            SM.class_fitness(space, task, limits=limits)
+
+
+def test_delta_collision_stages_find_crossing_arms_and_a_box_under_the_platform(delta_run):
+    """The Delta file checks self-collision by default (the fixture's problem); with a
+    [collision] table it also checks a wide box whose top lies 5 mm above the lowest
+    surface of the platform's capsules.  Two designs in one call:
+
+    - a short base radius with long upper arms (the best design of this swarm without
+      collision stages): the upper arms of legs 2 and 3, mirror images about the plane
+      y = 0 (the task keeps y = 0), point inwards across that plane at some samples, so
+      they meet there and their smallest gap is minus the two radii: stage
+      'self_collision_trajectory';
+    - the middle of the space: no pair closer than 5 cm, valid without the box, and with it
+      stage 'obstacles_trajectory' by the closed-form depth from the task alone (the
+      platform points r(t) + b_i less the tube radius at the cycle's lowest sample: the
+      three ring capsules and the three forearms that end there each count once),
+      clearance -5 mm; on the cycle raised by 20 mm it is valid with the fitness the
+      problem without the box gives it there, and clearance 15 mm."""
+    problem, _ = delta_run
+    from pkmjax.collision.capsules import pose_points
+    task = problem.task
+    radius = 0.0267 / 2  # the paper mass model's tube (the file sets no mass model)
+    u_cross = jnp.asarray([0.0, 0.19315897, 0.27702233, 0.0])
+    u_mid = jnp.full(4, 0.5)
+    np.testing.assert_array_equal(np.asarray(task.x[:, [1, 3, 4, 5]]), 0.0)  # y = 0, level
+
+    def trajectory(u):
+        robot = problem.space.to_robot(u)
+        start = MIK.pose_ik(robot, task.x[0], None, "3T0R", key=design_key(u), n_restarts=8,
+                            settings=SM.ClassSettings().start_ik)
+        return robot, pose_points(robot, MIK.trajectory_ik(robot, task, start.q, "3T0R").q)
+
+    # the crossing design's upper arm of leg 2 (points 1 -> 2) crosses y = 0 at some
+    # samples, where it meets its mirror image (distance 0)
+    _, pts = trajectory(u_cross)
+    y = np.asarray(pts[1]).reshape(-1, 3, 6)
+    assert np.all(y[:, 1, 1] > 0) and np.any(y[:, 1, 2] < 0)
+    np.testing.assert_allclose(y[:, 2], -y[:, 1], atol=1e-9)  # leg 3 mirrors leg 2
+    # the middle design: the platform points' heights, x is in the world frame
+    robot, pts = trajectory(u_mid)
+    z_b = np.asarray(task.x[:, 2])[:, None] + np.asarray(robot.plf_pos)[None, :, 2]
+    z_low = z_b.min(0)  # (legs,) each platform point's lowest height over the cycle, m
+    top = z_low.min() - radius + 0.005
+    ring = np.minimum(z_low, np.roll(z_low, -1))  # capsule B_i - B_i+1
+    want = sum(max(top - (z - radius), 0.0) for z in np.concatenate([z_low, ring]))
+    assert want == pytest.approx(6 * 0.005, rel=1e-6)  # the points lie in one plane
+    # its other bodies stay above the box: the base, the cranks and the elbows lie higher
+    z = np.asarray(pts[2]).reshape(-1, 3, 6)
+    assert np.all(z[:, :, :-2].min(-1) > z_b + 0.05)
+
+    pop = jnp.stack([u_cross, u_mid])
+    fit, diag = problem.fitness(pop)
+    assert [int(s) for s in diag.stage] == [STAGE_NAMES.index("self_collision_trajectory")
+                                            + 1, 0]
+    assert 2e6 <= float(fit[0]) < 2.5e6  # the 3T3R ladder's band of the trajectory's
+    assert float(diag.collision_distance[0]) == pytest.approx(-2 * radius, abs=1e-9)
+    assert float(diag.collision_distance[1]) > 0.05
+    # the same cycle 20 mm higher (a traced task: the same programs)
+    raised = task._replace(corners=task.corners.at[:, 2].add(0.02),
+                           x=task.x.at[:, 2].add(0.02))
+    fit_raised = float(problem.fitness(pop, task=raised)[0][1])
+
+    cfg = sf.load_config(DELTA)
+    cfg["collision"] = {"obstacle_boxes": [[[-1.0, -1.0, -1.0], [1.0, 1.0, top]]]}
+    p, settings = sf.build_problem(DELTA, cfg, ts_override=TS)
+    assert settings["collision"]["obstacle_boxes"] and p.space.collision.self_collision
+    out = []
+    for t in (task, raised):
+        fit, diag = p.fitness(pop, task=t)
+        out.append((np.asarray(fit), [STAGE_NAMES[s - 1] if s else "valid"
+                                      for s in np.asarray(diag.stage)],
+                    np.asarray(diag.collision_distance)))
+    (fit, stage, clear), (fit_low, stage_low, clear_low) = out
+    assert stage == ["self_collision_trajectory", "obstacles_trajectory"]
+    assert stage_low == ["self_collision_trajectory", "valid"]
+    assert clear[0] == pytest.approx(-2 * radius, abs=1e-9)
+    lo, hi = 1e6, 1.5e6  # the 3T3R ladder's band of the trajectory's obstacles
+    assert fit[1] == pytest.approx(lo + (hi - lo) * float(f_norm(want / 0.1, 1.0)), rel=1e-9)
+    assert clear[1] == pytest.approx(-0.005, abs=1e-9)
+    assert fit_low[1] == pytest.approx(fit_raised, rel=1e-12)
+    assert clear_low[1] == pytest.approx(0.015, abs=1e-9)
 
 
 def test_unreachable_delta_fails_the_start_pose_stage(delta_run):
@@ -184,7 +269,7 @@ def test_class_synthesis_command_line_checks_its_arguments_and_builds_its_tasks(
 def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path):
     """``python -m experiments.synthesise examples/delta.toml`` (in process, at the tests'
     sample time: the fixture's program): a valid design, its row and run record with the
-    class, the physical parameters in m, no collision stages."""
+    class, the physical parameters in m, the default self-collision checks."""
     import json
 
     from experiments import synthesise as syn
@@ -196,7 +281,7 @@ def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path):
     assert row["valid"] == "True" and float(row["energy_J"]) > 1.0
     study = json.loads((out / "study.json").read_text())
     assert study["mobility"] == "3T0R" and study["path"] == "pick_and_place"
-    assert study["collision"] is None
+    assert study["collision"]["self_collision"]  # the default for a spatial robot
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert rec["physical_units"] == {"r_base": "m", "r_plf": "m", "a2": "m", "a4": "m"}
     # the run exported as experiments.export does for any class: the MJCF's loops close at

@@ -115,8 +115,11 @@ def test_cli_runs_resumes_and_reports(tmp_path):
     ("[robot]\nchain = 'RUS'\nbase = 'G10'\n", r"\[robot\]: base coupling: unknown name 'G10'"),
     ("[robot]\nchain = 'RUU'\nn_legs = 4\n", r"\[robot\]: n_legs=4: a 3T0R robot has 3 legs"),
     ("[robot]\nchain = 'RUS'\nmobility = '3T1R'\n", r"the legs of a 3T1R robot have 4 to 5"),
-    ("[robot]\nchain = 'RUU'\n[collision]\nclearance = 0.01\n",
-     r"collision stages are not available for 3T0R robots"),
+    ("[robot]\nchain = 'RUU'\n[task]\npath = 'pick_and_place'\n[limits]\n"
+     "collision_distance = 0.01\n[collision]\nenabled = false\n",
+     r"limit 'collision_distance' needs a collision model: the design space 3-RUU has none"),
+    ("[robot]\nchain = 'RUU'\n[collision]\nclearance = -0.01\n",
+     r"\[collision\]: clearance must be a finite number >= 0"),
     ("[robot]\nchain = 'RUU'\n[task]\npath = 'pick_and_place'\n[objectives]\nstress_ratio = 1\n",
      r"objective/limit 'stress_ratio': a lower-mobility synthesis computes energy"),
     ("[robot]\nchain = 'RUU'\n[task]\npath = 'pick_and_place'\ntilt_deg = 10\n",
