@@ -45,6 +45,8 @@ def summarise(folder: Path, examples=EXAMPLES, files: Path = Path("examples")) -
             best_stage=best["stage_name"], energy_J=float(best["energy_J"]),
             mass_kg=float(best["mass_kg"]), condition=float(best["condition"]),
             actuator_force=float(best["actuator_force_N_or_Nm"]),
+            clearance_m=(float(best["collision_distance_m"]) if study.get("collision")
+                         else None),
             median_energy_J=(float(np.median([float(r["energy_J"]) for r in valid]))
                              if valid else None),
             wall_s=float(np.mean([float(r["wall_s"]) for r in res])),
@@ -56,14 +58,17 @@ def summarise(folder: Path, examples=EXAMPLES, files: Path = Path("examples")) -
 
 def table(rows) -> str:
     head = ("| example | class | task | valid | best energy | moving mass | max cond | "
-            "max actuator force (N or N m) | median energy (valid) | wall per repetition |")
-    lines = [head, "|" + "---|" * 10]
+            "max actuator force (N or N m) | clearance | median energy (valid) | "
+            "wall per repetition |")
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         med = "-" if r["median_energy_J"] is None else f"{r['median_energy_J']:.3f} J"
+        clear = ("no checks" if r.get("clearance_m") is None
+                 else f"{1e3 * r['clearance_m']:.1f} mm")
         lines.append(f"| `{r['file']}` ({r['robot']}) | {r['mobility']} | {r['path']}, "
                      f"Ts {r['ts']:g} s | {r['valid']} / {r['repetitions']} | "
                      f"{r['energy_J']:.3f} J | {r['mass_kg']:.2f} kg | {r['condition']:.1f} | "
-                     f"{r['actuator_force']:.1f} | {med} | {r['wall_s']:.0f} s |")
+                     f"{r['actuator_force']:.1f} | {clear} | {med} | {r['wall_s']:.0f} s |")
     return "\n".join(lines)
 
 
