@@ -52,10 +52,11 @@ class ClassTrajectory(NamedTuple):
 
 
 def _coupled(robot: ParallelRobot, c: MB.MobilityClass, q, x, settings: ik.IKSettings,
-             max_iter: int):
+             max_iter: int, frozen=None):
     """Gauss-Newton on (q, x[free]) from (q, x): steps scaled to the IK's per-joint limits
     and 0.5 rad on the free coordinate; stops when every leg converged (the IK's
-    tolerances) or after ``max_iter`` steps.  Returns (q, x, phi (..., m, 6), iterations)."""
+    tolerances) or after ``max_iter`` steps; ``frozen`` (bool ()): not iterated.  Returns
+    (q, x, phi (..., m, 6), iterations)."""
     step_lim, lo, hi = ik._step_limits(robot, settings)
     lim = jnp.stack(step_lim, -1)  # (m, n)
     lo, hi = jnp.stack(lo, -1), jnp.stack(hi, -1)
@@ -64,8 +65,10 @@ def _coupled(robot: ParallelRobot, c: MB.MobilityClass, q, x, settings: ik.IKSet
     def phi_of(q, x):
         return S.to_last(MB._evaluate(robot, q, x).phi)  # (..., m, 6)
 
+    stop = jnp.zeros((), bool) if frozen is None else jnp.asarray(frozen, bool)
+
     def done(q, x):
-        return jnp.all(ik._converged(S.from_last(phi_of(q, x)), settings))
+        return stop | jnp.all(ik._converged(S.from_last(phi_of(q, x)), settings))
 
     def body(state):
         q, x, k = state
@@ -112,13 +115,17 @@ def pose_ik(robot: ParallelRobot, x, q0, cls: str | MB.MobilityClass, key=None,
 def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MB.MobilityClass,
                   settings: ik.IKSettings = ik.IKSettings(max_iter=30, tol_trans=1e-10,
                                                           tol_rot=1e-10),
-                  fail_tol: float = 1e-3, x0=None) -> ClassTrajectory:
+                  fail_tol: float = 1e-3, x0=None, frozen=None) -> ClassTrajectory:
     """IK along a trajectory for a robot of the class: a lean scan over the samples, each
     solved from the linear extrapolation of the two previous solutions (revolute steps taken
     modulo 2 pi, since the pose IK wraps angles; the free coordinate likewise), by the pose
     IK's damped least squares per leg (held classes) or the coupled Gauss-Newton on the legs
     and the free coordinate; then one vectorised pass for the exact qd, qdd and the platform's rates
     (eq. 5, 7 on the class's coordinates: :func:`~pkmjax.kinematics.mobility.class_motion`).
+    After the first failing sample (largest |Phi| above ``fail_tol`` or not finite) the IK
+    no longer iterates: the samples up to it, ``first_failure`` and every result of a
+    trajectory without failure are what they are without this, and under ``vmap`` a failed
+    design does not keep the swarm's loop at its iteration limit for the rest of the path.
 
     Args:
       robot: a robot of the class.
@@ -128,6 +135,8 @@ def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MB.Mobili
       fail_tol: largest |Phi| of a successful sample (the reference's 1e-3).
       x0: (6,) the first sample's pose with its free coordinates solved (``pose_ik(...).x``);
         default ``path.x[0]``.
+      frozen: bool (): the trajectory is not iterated at all (e.g. its start pose failed:
+        the design is decided before this stage); default False.
 
     Returns:
       :class:`ClassTrajectory`.
@@ -145,19 +154,23 @@ def trajectory_ik(robot: ParallelRobot, path: PosePath, q0, cls: str | MB.Mobili
     wrap = lambda d: jnp.arctan2(jnp.sin(d), jnp.cos(d))
 
     def step(carry, xk):
-        q, q_prev, xf, xf_prev = carry
+        q, q_prev, xf, xf_prev, failed = carry
         d = q - q_prev
         d = jnp.where(revolute > 0, wrap(d), d)
         xs = xk * (1 - free) + (xf + wrap(xf - xf_prev)) * free
         if c.free:
-            qn, xs, phi, its = _coupled(robot, c, q + d, xs, settings, settings.max_iter)
+            qn, xs, phi, its = _coupled(robot, c, q + d, xs, settings, settings.max_iter,
+                                        failed)
             qn = ik._wrap(qn, 1.0 - revolute)
         else:
-            r = ik.pose_ik(robot, xs, q + d, settings=settings)
+            r = ik.pose_ik(robot, xs, q + d, settings=settings, frozen=failed)
             qn, phi, its = r.q, r.phi, jnp.max(r.iterations)
-        return (qn, q, xs * free, xf), (qn, xs, jnp.max(jnp.abs(phi)), its)
+        phi_abs = jnp.max(jnp.abs(phi))
+        failed = failed | ~(phi_abs <= fail_tol)  # NaN fails too
+        return (qn, q, xs * free, xf, failed), (qn, xs, phi_abs, its)
 
-    _, (q, xs, phi_abs, its) = jax.lax.scan(step, (q0, q0, xf0, xf0), x)
+    failed0 = jnp.zeros((), bool) if frozen is None else jnp.asarray(frozen, bool)
+    _, (q, xs, phi_abs, its) = jax.lax.scan(step, (q0, q0, xf0, xf0, failed0), x)
     qd, qdd, xdf, xddf = MB.class_motion(robot, q, xs, xd, xdd, c)
     finite = jnp.all(jnp.isfinite(jnp.stack([q, qd, qdd])), axis=(0, 2, 3))
     phi_max, ok, first = failure_flags(phi_abs, finite, fail_tol)

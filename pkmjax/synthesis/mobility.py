@@ -191,7 +191,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
     start_err = jnp.max(jnp.abs(start.phi), -1)  # (m,)
     start_failed = jnp.any(start_err > tol)
     tr = MIK.trajectory_ik(robot, task, start.q, cls, settings.trajectory_ik, tol,
-                           x0=start.x)
+                           x0=start.x, frozen=start_failed)
     traj_failed = tr.first_failure < T
     check = MB.mobility_check(robot, tr.q, tr.x, cls)
     ran = jnp.arange(T) < tr.first_failure  # the samples the IK solved

@@ -176,6 +176,32 @@ def test_delta_collision_stages_find_crossing_arms_and_a_box_under_the_platform(
     assert clear_low[1] == pytest.approx(0.015, abs=1e-9)
 
 
+def test_trajectory_ik_stops_iterating_after_the_first_failure(delta_run):
+    """The cycle pushed out of reach in its second half (z lowered by up to 1 m): the class
+    trajectory IK fails at a sample k and iterates no further sample; the samples up to k
+    are those of the same IK on the path cut after k (the scan is causal, so freezing
+    changes nothing before the failure); a frozen trajectory iterates nowhere."""
+    problem, res = delta_run
+    task = problem.task
+    T = task.n_samples
+    drop = jnp.clip(jnp.linspace(-1.0, 1.0, T), 0.0, None)  # 0 for the first half
+    far = task._replace(x=task.x.at[:, 2].add(-drop))
+    robot = problem.space.to_robot(jnp.asarray(res.best_x))
+    q0 = jnp.asarray(res.best_aux.q_start)
+    tr = MIK.trajectory_ik(robot, far, q0, "3T0R")
+    k = int(tr.first_failure)
+    assert T // 2 < k < T - 1
+    its = np.asarray(tr.iterations)
+    assert its[k] > 0 and np.all(its[k + 1:] == 0)
+    cut = MIK.trajectory_ik(robot, far._replace(x=far.x[:k + 1], xd=far.xd[:k + 1],
+                                                xdd=far.xdd[:k + 1]), q0, "3T0R")
+    assert int(cut.first_failure) == k
+    np.testing.assert_array_equal(np.asarray(cut.q[:k]), np.asarray(tr.q[:k]))
+    np.testing.assert_array_equal(np.asarray(cut.iterations), its[:k + 1])
+    frozen = MIK.trajectory_ik(robot, task, q0, "3T0R", frozen=True)
+    assert np.all(np.asarray(frozen.iterations) == 0)
+
+
 def test_unreachable_delta_fails_the_start_pose_stage(delta_run):
     _, res = delta_run
     assert STAGE_NAMES[int(res.aux.stage[0, 0]) - 1] == "ik_corners"
