@@ -39,6 +39,10 @@ mobility is named so even where its IK also fails later on the path.
   27 mobility lost (solved samples)      10^7.5 - 1e8       share of them without it
   5  IK fails along the trajectory       1e7 - 10^7.5       linear in 1 - k_err/n_t
 
+then joint ranges (6) and the active joints' speed (7) as above, with a collision model
+stages 24-26 along the trajectory (the start pose is its first sample, so there are no
+corner collision stages), and the condition number (9).
+
 The collision stages' rho are in m, scaled by ``CollisionModel.depth_scale``.  Stage
 numbers (``Diagnostics.stage``, :data:`STAGE_NAMES`) are the same in both ladders.
 
