@@ -292,10 +292,11 @@ def test_class_synthesis_command_line_checks_its_arguments_and_builds_its_tasks(
     np.testing.assert_allclose(c[:, :3].max(0) - c[:, :3].min(0), 0.2, rtol=1e-12)
 
 
-def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path):
+def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path, capsys):
     """``python -m experiments.synthesise examples/delta.toml`` (in process, at the tests'
     sample time: the fixture's program): a valid design, its row and run record with the
-    class, the physical parameters in m, the default self-collision checks."""
+    class, the physical parameters in m, the default self-collision checks; its collision
+    figures; its MuJoCo export."""
     import json
 
     from experiments import synthesise as syn
@@ -310,6 +311,16 @@ def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path):
     assert study["collision"]["self_collision"]  # the default for a spatial robot
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert rec["physical_units"] == {"r_base": "m", "r_plf": "m", "a2": "m", "a4": "m"}
+    # the run's collision figures (its whole trajectory, without the collision stages): the
+    # smallest gap they find is the clearance the fitness reported
+    from experiments import collision_figures as cf
+    figs = tmp_path / "figures"
+    assert cf.main([str(out / "runs" / "rep_0.json"), "--space", str(DELTA),
+                    "--out", str(figs)]) == 0
+    pngs = sorted(p.name for p in figs.glob("*.png"))  # named by the two folders above runs/
+    assert [n.split("delta_")[-1] for n in pngs] == ["rep_0_capsules.png", "rep_0_gap.png"]
+    gap_mm = float(capsys.readouterr().out.split("smallest gap ")[-1].split(" mm")[0])
+    assert gap_mm == pytest.approx(1e3 * float(row["collision_distance_m"]), abs=0.05)
     # the run exported as experiments.export does for any class: the MJCF's loops close at
     # the trajectory the CSV holds (MuJoCo's welds at pkmjax's joint values), its forces
     # those of the class's inverse dynamics (finite, not all zero)
