@@ -6,11 +6,15 @@ class, run by ``experiments.synthesise``).
             --out studies/mobility/examples/$f
     done
     python -m experiments.class_examples studies/mobility/examples
+    python -m experiments.class_examples --time 50       # the fitness's speed per file
 
 Writes ``summary.md`` (per example: class, valid repetitions, the best design's energy, moving
 mass, condition number and largest actuator force, the median energy of the valid ones, the
 wall time per repetition) and ``designs.png`` (each best design drawn at its start pose with
-the task's path) into the folder.
+the task's path) into the folder.  ``--time P``: instead, each example file's fitness of P
+uniform random designs (seed 0) at the file's sample time: the first call (compilation and
+one run) and the best of two further calls, with the stage counts (BENCHMARKS.md,
+"Lower-mobility fitness").
 """
 from __future__ import annotations
 
@@ -98,14 +102,50 @@ def designs_figure(rows, path: Path, files: Path = Path("examples")) -> Path:
     return path
 
 
+def time_fitness(particles: int, examples=EXAMPLES, files: Path = Path("examples")) -> list:
+    """Per example file: (name, samples, first call s, best of two calls s, stage counts) of
+    its problem's fitness on ``particles`` uniform random designs (seed 0)."""
+    import time
+
+    import jax
+    import jax.numpy as jnp
+
+    from pkmjax.io import synthesis_file as sf
+    out = []
+    for name in examples:
+        f = files / f"{name}.toml"
+        problem, _ = sf.build_problem(f, sf.load_config(f))
+        pop = jnp.asarray(np.random.default_rng(0).uniform(size=(particles,
+                                                                  problem.space.n_dims)))
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            _, diag = jax.block_until_ready(problem.fitness(pop))
+            runs.append(time.perf_counter() - t0)
+        stages = np.unique(np.asarray(diag.stage), return_counts=True)
+        out.append((name, problem.task.n_samples, runs[0], min(runs[1:]),
+                    dict(zip(stages[0].tolist(), stages[1].tolist()))))
+        print(f"{name}: {problem.task.n_samples} samples, first call {runs[0]:.1f} s, "
+              f"run {min(runs[1:]):.3f} s for {particles} designs, stages {out[-1][-1]}",
+              flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.class_examples",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("folder", nargs="?", default="studies/mobility/examples")
+    p.add_argument("--time", type=int, default=None, metavar="P",
+                   help="time each example file's fitness on P random designs instead")
     p.add_argument("--cache-dir", default="~/.cache/pkmjax/jax")
     a = p.parse_args(argv)
+    if a.time is not None and a.time < 1:
+        p.error(f"--time must be >= 1, got {a.time}")
     from pkmjax.backend.compile import init_jax
     init_jax(a.cache_dir)
+    if a.time is not None:
+        time_fitness(a.time)
+        return 0
     folder = Path(a.folder)
     rows = summarise(folder)
     if not rows:
