@@ -79,7 +79,8 @@ def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
     problem, res = delta_run
     force = float(res.best_aux.actuator_force)
     lim = default_limits("energy", {"actuator_force": force / 2})
-    fit, diag = problem.fitness(jnp.asarray(res.best_x)[None], limits=lim)
+    # two rows: the shape of the collision test's call, so that both share one program
+    fit, diag = problem.fitness(jnp.stack([jnp.asarray(res.best_x)] * 2), limits=lim)
     i = list(OBJECTIVES).index("actuator_force")
     assert STAGE_NAMES[int(diag.stage[0]) - 1] == "limit_actuator_force"
     lo, hi = limit_band(i)
@@ -95,22 +96,22 @@ def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
             SM.class_fitness(space, task, limits=limits)
 
 
-def test_delta_collision_stages_find_crossing_arms_and_a_box_under_the_platform(delta_run):
-    """The Delta file checks self-collision by default (the fixture's problem); with a
-    [collision] table it also checks a wide box whose top lies 5 mm above the lowest
-    surface of the platform's capsules.  Two designs in one call:
+def test_delta_collision_stages_find_crossing_arms_and_the_conveyor(delta_run):
+    """The Delta file checks self-collision (the default) and a conveyor box whose top lies
+    15 mm below the lowest surface of the platform's capsules (the fixture's program).  Two
+    designs in one call:
 
     - a short base radius with long upper arms (the best design of this swarm without
       collision stages): the upper arms of legs 2 and 3, mirror images about the plane
       y = 0 (the task keeps y = 0), point inwards across that plane at some samples, so
       they meet there and their smallest gap is minus the two radii: stage
       'self_collision_trajectory';
-    - the middle of the space: no pair closer than 5 cm, valid without the box, and with it
-      stage 'obstacles_trajectory' by the closed-form depth from the task alone (the
-      platform points r(t) + b_i less the tube radius at the cycle's lowest sample: the
-      three ring capsules and the three forearms that end there each count once),
-      clearance -5 mm; on the cycle raised by 20 mm it is valid with the fitness the
-      problem without the box gives it there, and clearance 15 mm."""
+    - the middle of the space: no pair closer than 5 cm, so valid with the conveyor's gap
+      as its clearance (15 mm); on the cycle lowered by 20 mm (a traced task: the same
+      program) stage 'obstacles_trajectory' by the closed-form depth from the task alone
+      (the platform points r(t) + b_i less the tube radius at the cycle's lowest sample:
+      the three ring capsules and the three forearms that end there each count once),
+      clearance -5 mm."""
     problem, _ = delta_run
     from pkmjax.collision.capsules import pose_points
     task = problem.task
@@ -131,49 +132,40 @@ def test_delta_collision_stages_find_crossing_arms_and_a_box_under_the_platform(
     y = np.asarray(pts[1]).reshape(-1, 3, 6)
     assert np.all(y[:, 1, 1] > 0) and np.any(y[:, 1, 2] < 0)
     np.testing.assert_allclose(y[:, 2], -y[:, 1], atol=1e-9)  # leg 3 mirrors leg 2
-    # the middle design: the platform points' heights, x is in the world frame
+    # the middle design: the platform points' heights (x is in the world frame) on the
+    # cycle lowered by 20 mm
     robot, pts = trajectory(u_mid)
+    (lo_box, hi_box), = problem.space.collision.obstacle_boxes
     z_b = np.asarray(task.x[:, 2])[:, None] + np.asarray(robot.plf_pos)[None, :, 2]
-    z_low = z_b.min(0)  # (legs,) each platform point's lowest height over the cycle, m
-    top = z_low.min() - radius + 0.005
+    assert hi_box[2] == pytest.approx(z_b.min() - radius - 0.015, abs=1e-12)
+    z_low = z_b.min(0) - 0.02  # (legs,) each platform point's lowest height, m
     ring = np.minimum(z_low, np.roll(z_low, -1))  # capsule B_i - B_i+1
-    want = sum(max(top - (z - radius), 0.0) for z in np.concatenate([z_low, ring]))
+    want = sum(max(hi_box[2] - (z - radius), 0.0) for z in np.concatenate([z_low, ring]))
     assert want == pytest.approx(6 * 0.005, rel=1e-6)  # the points lie in one plane
     # its other bodies stay above the box: the base, the cranks and the elbows lie higher
     z = np.asarray(pts[2]).reshape(-1, 3, 6)
     assert np.all(z[:, :, :-2].min(-1) > z_b + 0.05)
 
     pop = jnp.stack([u_cross, u_mid])
-    fit, diag = problem.fitness(pop)
-    assert [int(s) for s in diag.stage] == [STAGE_NAMES.index("self_collision_trajectory")
-                                            + 1, 0]
-    assert 2e6 <= float(fit[0]) < 2.5e6  # the 3T3R ladder's band of the trajectory's
-    assert float(diag.collision_distance[0]) == pytest.approx(-2 * radius, abs=1e-9)
-    assert float(diag.collision_distance[1]) > 0.05
-    # the same cycle 20 mm higher (a traced task: the same programs)
-    raised = task._replace(corners=task.corners.at[:, 2].add(0.02),
-                           x=task.x.at[:, 2].add(0.02))
-    fit_raised = float(problem.fitness(pop, task=raised)[0][1])
-
-    cfg = sf.load_config(DELTA)
-    cfg["collision"] = {"obstacle_boxes": [[[-1.0, -1.0, -1.0], [1.0, 1.0, top]]]}
-    p, settings = sf.build_problem(DELTA, cfg, ts_override=TS)
-    assert settings["collision"]["obstacle_boxes"] and p.space.collision.self_collision
+    lowered = task._replace(corners=task.corners.at[:, 2].add(-0.02),
+                            x=task.x.at[:, 2].add(-0.02))
     out = []
-    for t in (task, raised):
-        fit, diag = p.fitness(pop, task=t)
+    for t in (task, lowered):
+        fit, diag = problem.fitness(pop, task=t)
         out.append((np.asarray(fit), [STAGE_NAMES[s - 1] if s else "valid"
                                       for s in np.asarray(diag.stage)],
                     np.asarray(diag.collision_distance)))
     (fit, stage, clear), (fit_low, stage_low, clear_low) = out
-    assert stage == ["self_collision_trajectory", "obstacles_trajectory"]
-    assert stage_low == ["self_collision_trajectory", "valid"]
+    assert stage == ["self_collision_trajectory", "valid"]
+    assert stage_low == ["self_collision_trajectory", "obstacles_trajectory"]
+    assert 2e6 <= fit[0] < 2.5e6  # the 3T3R ladder's band of the trajectory's self-collision
     assert clear[0] == pytest.approx(-2 * radius, abs=1e-9)
-    lo, hi = 1e6, 1.5e6  # the 3T3R ladder's band of the trajectory's obstacles
-    assert fit[1] == pytest.approx(lo + (hi - lo) * float(f_norm(want / 0.1, 1.0)), rel=1e-9)
-    assert clear[1] == pytest.approx(-0.005, abs=1e-9)
-    assert fit_low[1] == pytest.approx(fit_raised, rel=1e-12)
-    assert clear_low[1] == pytest.approx(0.015, abs=1e-9)
+    assert clear_low[0] == pytest.approx(-2 * radius, abs=1e-9)
+    assert clear[1] == pytest.approx(0.015, abs=1e-9)
+    lo, hi = 1e6, 1.5e6  # and of its obstacles
+    assert fit_low[1] == pytest.approx(lo + (hi - lo) * float(f_norm(want / 0.1, 1.0)),
+                                       rel=1e-9)
+    assert clear_low[1] == pytest.approx(-0.005, abs=1e-9)
 
 
 def test_trajectory_ik_stops_iterating_after_the_first_failure(delta_run):
@@ -295,8 +287,8 @@ def test_class_synthesis_command_line_checks_its_arguments_and_builds_its_tasks(
 def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path, capsys):
     """``python -m experiments.synthesise examples/delta.toml`` (in process, at the tests'
     sample time: the fixture's program): a valid design, its row and run record with the
-    class, the physical parameters in m, the default self-collision checks; its collision
-    figures; its MuJoCo export."""
+    class, the physical parameters in m, its collision model; its collision figures; its
+    MuJoCo export."""
     import json
 
     from experiments import synthesise as syn
@@ -308,11 +300,12 @@ def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path, capsys)
     assert row["valid"] == "True" and float(row["energy_J"]) > 1.0
     study = json.loads((out / "study.json").read_text())
     assert study["mobility"] == "3T0R" and study["path"] == "pick_and_place"
-    assert study["collision"]["self_collision"]  # the default for a spatial robot
+    assert study["collision"]["self_collision"] and study["collision"]["obstacle_boxes"]
     rec = json.loads((out / "runs" / "rep_0.json").read_text())
     assert rec["physical_units"] == {"r_base": "m", "r_plf": "m", "a2": "m", "a4": "m"}
     # the run's collision figures (its whole trajectory, without the collision stages): the
-    # smallest gap they find is the clearance the fitness reported
+    # smallest gap of the robot's own bodies they find, or the conveyor's 15 mm where that
+    # is smaller, is the clearance the fitness reported
     from experiments import collision_figures as cf
     figs = tmp_path / "figures"
     assert cf.main([str(out / "runs" / "rep_0.json"), "--space", str(DELTA),
@@ -320,7 +313,8 @@ def test_synthesis_command_line_runs_the_delta_file(delta_run, tmp_path, capsys)
     pngs = sorted(p.name for p in figs.glob("*.png"))  # named by the two folders above runs/
     assert [n.split("delta_")[-1] for n in pngs] == ["rep_0_capsules.png", "rep_0_gap.png"]
     gap_mm = float(capsys.readouterr().out.split("smallest gap ")[-1].split(" mm")[0])
-    assert gap_mm == pytest.approx(1e3 * float(row["collision_distance_m"]), abs=0.05)
+    assert min(gap_mm, 15.0) == pytest.approx(1e3 * float(row["collision_distance_m"]),
+                                              abs=0.05)
     # the run exported as experiments.export does for any class: the MJCF's loops close at
     # the trajectory the CSV holds (MuJoCo's welds at pkmjax's joint values), its forces
     # those of the class's inverse dynamics (finite, not all zero)
