@@ -279,4 +279,6 @@ def test_the_file_key_mobility_chooses_the_class(tmp_path):
         path.write_text(f'[robot]\nchain = "RRR"\n{line}\n[task]\npath = "planar"\n')
         problem, settings = synthesise.build_problem(path, synthesise.load_config(path))
         assert problem.space.mobility == settings["mobility"] == want
-        assert problem.space.collision is None and settings["path"] == "planar"
+        # self-collision checks by default except for the planar class (links in layers)
+        assert (problem.space.collision is None) == (want == "2T1R")
+        assert settings["path"] == "planar"
