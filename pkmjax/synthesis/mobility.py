@@ -29,9 +29,10 @@ The result is the 3T3R fitness's :class:`~pkmjax.synthesis.types.Diagnostics`, s
 synthesis files serve every class.  What the class fitness does not compute: the link
 stress (no cut wrenches: most lower-mobility structures are overconstrained):
 ``stress_ratio`` is 0 and :data:`CLASS_OBJECTIVES` excludes it; ``collision_distance`` is the
-smallest clearance with a collision model, 0 without one.  The bands are the paper's (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`); the restarts
-of a design are seeded from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so
-the fitness is a pure function of (u, task, limits).  Example spaces:
+smallest clearance with a collision model, 0 without one.  The bands are the paper's
+(:func:`~pkmjax.synthesis.ladder.class_ladder_rows`); the restarts of a design are seeded
+from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so the fitness is a pure
+function of (u, task, limits).  Example spaces:
 :mod:`pkmjax.synthesis.class_spaces`.
 """
 from __future__ import annotations
