@@ -44,6 +44,7 @@ from pkmjax.io.synthesis_file import (
     one_repetition,
     optimiser_settings,
     result_fields,
+    with_free_rotation,
 )
 from pkmjax.io.workers import auto_jobs, parse_jobs, run_pool
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
@@ -64,6 +65,9 @@ def parse_args(argv=None):
     p.add_argument("--repetitions", type=int, default=None)
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--ts", type=float, default=None, help="trajectory sample time in s")
+    p.add_argument("--free-rotation", default=None, metavar="MODE",
+                   help="the [task] free_rotation mode: 'fixed' or a criterion (condition, "
+                        "joint_range), the file's gains kept")
     p.add_argument("--jobs", default="1", metavar="N",
                    help="repetitions run side by side in N worker processes, each on cores / N "
                         "CPU devices; 'auto': one per core, as memory allows (default 1)")
@@ -77,7 +81,7 @@ def parse_args(argv=None):
 def main(argv=None):
     a = parse_args(argv)
     path = Path(a.config)
-    cfg = load_config(path)
+    cfg = with_free_rotation(load_config(path), a.free_rotation)
     jobs = parse_jobs(a.jobs)
     opt = optimiser_settings(path, cfg, dict(method=a.optimiser, particles=a.particles,
                                              generations=a.generations, seed=a.seed,
@@ -106,6 +110,9 @@ def main(argv=None):
     print(f"objectives {problem.objective_names}, limits {lims}"
           f"; {problem.task.n_samples} samples; {opt['repetitions']} repetition(s), "
           f"{len(done)} done -> {out}", flush=True)
+    if "free_rotation" in settings:
+        print(f"free tool rotation, per design in the null space: {settings['free_rotation']}",
+              flush=True)
 
     def store(rep, row, record):
         atomic_write(out / "runs" / f"rep_{rep}.json", json.dumps(record))
@@ -121,7 +128,8 @@ def main(argv=None):
     if jobs > 1 and len(todo) > 1:
         print(f"running {min(jobs, len(todo))} repetitions at a time in worker processes",
               flush=True)
-        run_pool([(rep,) for rep in todo], jobs, _worker_init, (str(path), a.ts, opt),
+        run_pool([(rep,) for rep in todo], jobs, _worker_init,
+                 (str(path), a.ts, opt, a.free_rotation),
                  _worker_run, lambda item, result: store(item[0], *result), a.cache_dir)
     else:
         for rep in todo:

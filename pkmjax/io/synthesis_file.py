@@ -5,7 +5,9 @@ Tables: ``[robot]`` (leg chain from the catalogue or ``[robot.chain]`` with an M
 its mobility class (3T3R, or 2T1R, 3T0R, 3T1R, 3T2R: :mod:`pkmjax.synthesis.mobility`),
 couplings, free entries and bounds, the robot's limits, ``[robot.mass]`` for the mass model),
 ``[task]`` (scenario, path: the cube at a tilt angle, the pick-and-place cycle or a planar
-square, :data:`PATHS`; or corner poses; sample time), ``[objectives]`` (name = weight), ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
+square, :data:`PATHS`; or corner poses; sample time; ``free_rotation``: the rotation about
+the tool axis as given, ``"fixed"``, or moved per design in the null space of a 3T3R robot
+for a criterion, :mod:`pkmjax.synthesis.free_rotation`), ``[objectives]`` (name = weight), ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
 fields of :class:`pkmjax.collision.capsules.CollisionModel`; ``enabled = false`` turns the
 collision stages off).  Every malformed entry is a :class:`ConfigError` naming the file, the
 key and what is allowed; :func:`defaults_used` lists what the file leaves to defaults.
@@ -27,13 +29,15 @@ from pkmjax.optim.config import OptimiserConfig
 from pkmjax.synthesis import chains, design
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
 from pkmjax.synthesis.problem import Problem
+from pkmjax.synthesis.types import FitnessSettings
+from pkmjax.task import redundancy as RD
 from pkmjax.task.scenario import get_scenario
 from pkmjax.task.tasks import make_task, placement
 from pkmjax.task.trajectory import cube_corners, pick_and_place_corners, planar_corners
 
 __all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "PATHS", "TASK_KEYS",
            "OPTIMISER_KEYS",
-           "OPTIMISER_DEFAULTS", "load_config", "build_problem", "defaults_used",
+           "FREE_ROTATION_KEYS", "with_free_rotation", "OPTIMISER_DEFAULTS", "load_config", "build_problem", "defaults_used",
            "optimiser_settings", "FIELDS_BASE", "result_fields", "repetition_seed",
            "one_repetition"]
 
@@ -55,7 +59,10 @@ CHAIN_KEYS = {"name", "joints", "alpha", "a", "theta", "d", "offset", "kinds"}
 PATHS = {"cube": ("tilt_deg", "edge"),
          "pick_and_place": ("start", "up", "across", "direction_deg", "rotation_deg"),
          "planar": ("start", "edge", "rotation_deg")}
-TASK_KEYS = {"scenario", "ts", "corners", "path"} | {k for v in PATHS.values() for k in v}
+TASK_KEYS = ({"scenario", "ts", "corners", "path", "free_rotation"}
+             | {k for v in PATHS.values() for k in v})
+# [task] free_rotation: "fixed", a criterion name, or a table of RedundancySettings' numbers
+FREE_ROTATION_KEYS = {"criterion", "stiffness", "damping", "max_rate"}
 
 
 OPTIMISER_KEYS = {"method", "particles", "generations", "seed", "repetitions"}
@@ -165,8 +172,10 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         mass_model=mm, collision=coll, **kw))
     objectives = cfg.get("objectives", {"energy": 1.0})
     limits = cfg.get("limits", {})
+    free = _free_rotation(path, task_cfg, space, wrap)
+    numerics = None if free is None else FitnessSettings(free_rotation=free)
     problem = wrap("[objectives]/[limits]", lambda: Problem(space, task, objectives, limits,
-                                                            scenario=sc))
+                                                            scenario=sc, settings=numerics))
     defaults = defaults_used(cfg, space, sc, ts, tilt)
     settings = dict(robot=space.label, variables=list(space.variables), objectives=objectives,
                     limits=limits, scenario=sc.name, ts=ts, tilt_deg=tilt,
@@ -180,7 +189,47 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         settings["mobility"] = space.mobility
     if task_cfg.get("path", "cube") != "cube":
         settings["path"] = task_cfg["path"]
+    if free is not None:
+        settings["free_rotation"] = {k: v for k, v in free._asdict().items() if k != "ik"}
     return problem, settings
+
+
+def with_free_rotation(cfg: dict, mode) -> dict:
+    """The parsed file ``cfg`` with its [task] free_rotation replaced by ``mode``: None
+    (unchanged), ``"fixed"``, a criterion name (the file's gains kept) or a table (as a
+    study's ``free_rotation`` setting records it)."""
+    if mode is None:
+        return cfg
+    task = dict(cfg.get("task", {}))
+    table = task.get("free_rotation")
+    if isinstance(mode, str) and mode != "fixed" and isinstance(table, dict):
+        mode = dict(table, criterion=mode)
+    task["free_rotation"] = mode
+    return dict(cfg, task=task)
+
+
+def _free_rotation(path, task_cfg: dict, space, wrap):
+    """The [task] free_rotation entry as RedundancySettings (None: the rotation as the task
+    gives it): ``"fixed"``, a criterion (:data:`pkmjax.task.redundancy.CRITERIA`), or a table
+    with ``criterion`` and the flow's ``stiffness``, ``damping``, ``max_rate``."""
+    v = task_cfg.get("free_rotation", "fixed")
+    if v == "fixed":
+        return None
+    if isinstance(v, str):
+        v = {"criterion": v}
+    if not isinstance(v, dict):
+        raise ConfigError(f"{path}: [task] free_rotation must be 'fixed', one of "
+                          f"{', '.join(RD.CRITERIA)} or a table of "
+                          f"{', '.join(sorted(FREE_ROTATION_KEYS))}")
+    _check_keys(path, "task.free_rotation", v, FREE_ROTATION_KEYS)
+    if space.mobility != "3T3R":
+        raise ConfigError(f"{path}: [task] free_rotation: a {space.mobility} robot's structure "
+                          f"moves its free coordinates itself; task redundancy applies to "
+                          f"3T3R robots")
+    nums = {k: wrap(f"[task.free_rotation] {k}", lambda k=k: float(v[k]))
+            for k in FREE_ROTATION_KEYS - {"criterion"} if k in v}
+    return wrap("[task] free_rotation", lambda: RD.RedundancySettings(
+        v.get("criterion", "condition"), **nums).validate())
 
 
 def _task_corners(path, task_cfg: dict, sc, wrap):
@@ -190,8 +239,8 @@ def _task_corners(path, task_cfg: dict, sc, wrap):
     name = task_cfg.get("path", "cube")
     if name not in PATHS:
         raise ConfigError(f"{path}: [task] path {name!r}: one of {', '.join(PATHS)}")
-    others = sorted(k for k in task_cfg if k in TASK_KEYS - {"scenario", "ts", "corners",
-                                                            "path"} - set(PATHS[name]))
+    others = sorted(k for k in task_cfg if k in TASK_KEYS - {
+        "scenario", "ts", "corners", "path", "free_rotation"} - set(PATHS[name]))
     if others:
         raise ConfigError(f"{path}: [task] {', '.join(others)} do(es) not apply to the path "
                           f"{name!r} (its keys: {', '.join(PATHS[name])})")
@@ -238,6 +287,9 @@ def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
         out.append(f"[task] tilt_deg = {tilt}")
     if "mobility" not in rob:
         out.append(f"[robot] mobility = {space.mobility!r}")
+    if space.mobility == "3T3R" and "free_rotation" not in task:
+        out.append("[task] free_rotation = 'fixed' (the rotation about the tool axis as the "
+                   "task gives it)")
     if "objectives" not in cfg:
         out.append("[objectives] energy = 1.0")
     if "collision" not in cfg and space.collision is not None:
@@ -317,10 +369,11 @@ def one_repetition(problem, opt: dict, rep: int):
 _WORKER: dict = {}
 
 
-def _worker_init(config: str, ts_override, opt: dict):
+def _worker_init(config: str, ts_override, opt: dict, free_rotation=None):
     """A ``--jobs`` worker builds the problem from the file once (:func:`pkmjax.io.workers.run_pool`)."""
     path = Path(config)
-    _WORKER.update(problem=build_problem(path, load_config(path), ts_override)[0], opt=opt)
+    cfg = with_free_rotation(load_config(path), free_rotation)
+    _WORKER.update(problem=build_problem(path, cfg, ts_override)[0], opt=opt)
 
 
 def _worker_run(rep: int):

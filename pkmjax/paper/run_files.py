@@ -41,13 +41,17 @@ def load_run(run: Path, space_file: Path | None = None, ts: float | None = None)
     study = run.parent.parent / "study.json"
     st = json.loads(study.read_text()) if study.exists() else {}
     if space_file is not None:
-        problem, _ = syn.build_problem(Path(space_file), syn.load_config(Path(space_file)),
+        cfg = syn.load_config(Path(space_file))
+        if st:  # the study's free-rotation mode (a command line may have overridden the file's)
+            cfg = syn.with_free_rotation(cfg, st.get("free_rotation", "fixed"))
+        problem, _ = syn.build_problem(Path(space_file), cfg,
                                        ts if ts is not None else st.get("ts"))
         if list(problem.space.variables) != rec.get("variables"):
             raise ValueError(f"{space_file}: its design space's variables "
                              f"{list(problem.space.variables)} are not the run's "
                              f"{rec.get('variables')}")
-        space, task, what = problem.space, problem.task, problem.space.label
+        # with a free tool rotation the design's own task (pkmjax.synthesis.free_rotation)
+        space, task, what = problem.space, problem.design_task(rec["u"]), problem.space.label
         limits = problem.limits
     else:
         if "robot" not in rec.get("row", {}):

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 
 from pkmjax.backend.compile import jit
 from pkmjax.synthesis.design import DesignSpace
+from pkmjax.synthesis.free_rotation import evaluate_swarm_free_rotation
 from pkmjax.synthesis.objectives import OBJECTIVES
 from pkmjax.synthesis.settings import default_limits
 from pkmjax.synthesis.swarm import (
@@ -165,17 +166,22 @@ def _design_evaluator(structure: DesignSpace, sc: Scenario, settings: FitnessSet
     # validate early
     trajectory_chunk_size(1, settings), scan_chunk_size(1, settings)
     scan_chunk_wide_size(1, settings)
+    if settings.free_rotation is not None:
+        settings.free_rotation.validate()
 
     # A jitted core, created once per evaluator: traced again with the same shapes (the
     # optimiser traces the fitness for its state template and then for the generation step)
     # it is not re-traced, and tracing is a large part of the compile time (BENCHMARKS.md,
     # "Compile time").  Called inside another jit it is inlined into that program.  The
     # robot's limits are arguments: spaces that differ only in them share the program.
+    # with a free tool rotation every design has its own task (pkmjax.synthesis.free_rotation)
+    evaluate = evaluate_swarm if settings.free_rotation is None else evaluate_swarm_free_rotation
+
     @jit
     def swarm(pop, task: Task, limits: Limits, robot_limits: RobotLimits):
         keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
-        return evaluate_swarm(structure.with_limits(robot_limits), sc, settings, pop, keys,
-                              task, limits, with_solution)
+        return evaluate(structure.with_limits(robot_limits), sc, settings, pop, keys, task,
+                        limits, with_solution)
 
     return swarm
 

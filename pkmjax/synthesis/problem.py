@@ -33,6 +33,7 @@ from pkmjax.optim import multiobjective as mo
 from pkmjax.optim.config import OptimiserConfig
 from pkmjax.sections import catalogue as TC
 from pkmjax.sections import tubes as CS
+from pkmjax.synthesis import free_rotation as FR
 from pkmjax.synthesis import mobility as SM
 from pkmjax.synthesis import stages
 from pkmjax.synthesis.design import DesignSpace
@@ -90,7 +91,8 @@ class Problem:
         limits: dict objective name -> largest allowed physical value (e.g. ``{"mass": 15}``).
         scenario: the scenario of the default task and of the energy's scale.
         settings: :class:`pkmjax.synthesis.fitness.FitnessSettings` (solver numerics,
-            chunking), or for a lower-mobility space (``space.mobility`` 2T1R, 3T0R, 3T1R,
+            chunking; ``free_rotation``: the rotation about the tool axis moved per design
+            in the null space, :mod:`pkmjax.synthesis.free_rotation`), or for a lower-mobility space (``space.mobility`` 2T1R, 3T0R, 3T1R,
             3T2R: :mod:`pkmjax.synthesis.mobility`, a task of its class required)
             :class:`~pkmjax.synthesis.mobility.ClassSettings`; default: the kind's default.
 
@@ -260,6 +262,28 @@ class Problem:
         u = jnp.asarray(result.best_x, jnp.result_type(float))
         return self._report(u, jax.tree.map(np.asarray, result.best_aux), None)
 
+    def design_task(self, design) -> Task:
+        """The task design u (n,) runs: the problem's task, or, with a free tool rotation
+        (``FitnessSettings.free_rotation``), that task with the design's own null-space
+        motion of the rotation about the tool axis (:mod:`pkmjax.synthesis.free_rotation`),
+        the task its fitness is the 3T3R fitness of."""
+        if self.mobility != "3T3R" or self.settings.free_rotation is None:
+            return self.task
+        u = jnp.asarray(design, jnp.result_type(float))
+        if u.shape != (self.num_dims,):
+            raise ValueError(f"design must have shape ({self.num_dims},) for {self.space.name}, "
+                             f"got {u.shape}")
+        if getattr(self, "_design_task", None) is None:
+            space, st = self.space, self.settings
+
+            def arrays(u, key, task, lim):
+                t = FR.design_task(space, st, u, key, task, lim)[2]
+                return t.corners, t.x, t.xd, t.xdd
+            self._design_task = jit(arrays)
+        corners, x, xd, xdd = self._design_task(u, design_key(u, self.settings.seed),
+                                                self.task, self.limits)
+        return self.task._replace(corners=corners, x=x, xd=xd, xdd=xdd)
+
     def motion(self, design, task: Task | None = None):
         """The robot of design u (n,) and its motion on ``task`` as the dynamics stages see
         it (:func:`pkmjax.synthesis.stages.stage_motion`): (robot, :class:`~pkmjax.dynamics.unified.MotionSoA`
@@ -274,7 +298,7 @@ class Problem:
         if u.shape != (self.num_dims,):
             raise ValueError(f"design must have shape ({self.num_dims},) for {self.space.name}, "
                              f"got {u.shape}")
-        task = self.task if task is None else task
+        task = self.design_task(u) if task is None else task
         self._only_3t3r("motion")
         phys = self.space.physical(u)
         robot = self.space.robot(phys)
@@ -302,7 +326,7 @@ class Problem:
         Raises:
           ValueError: if the design's trajectory IK fails (it has no motion to size).
         """
-        task = self.task if task is None else task
+        task = self.design_task(design) if task is None else task
         robot, motion, kin = self.motion(design, task)
         n = self.space.chain.n_joints
         if section_space is None:

@@ -96,6 +96,10 @@ def make_refiner(space: DesignSpace, scenario: Scenario | str = "paper",
     optimizer: an optax transformation in the normalised design space (default
     ``optax.adam(0.01)``: about 1 % of each variable's range per step); mu: barrier weight."""
     sc = get_scenario(scenario)
+    if settings.free_rotation is not None:
+        raise ValueError("gradient refinement differentiates the fitness on one task shared "
+                         "by the designs: it does not take a free tool rotation "
+                         "(FitnessSettings.free_rotation); refine on the task as given")
     return _refiner(check_space(space), sc, settings, optimizer, float(mu),
                     int(newton_steps))
 

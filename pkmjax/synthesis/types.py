@@ -8,6 +8,7 @@ from typing import NamedTuple
 import jax
 
 from pkmjax.kinematics.ik import IKSettings
+from pkmjax.task.redundancy import RedundancySettings
 
 __all__ = ["VALID_BELOW", "FitnessSettings", "Limits", "RobotLimits", "CornerStage",
            "KinematicStage", "DynamicStage", "Diagnostics"]
@@ -37,6 +38,10 @@ class FitnessSettings(NamedTuple):
     # None: 2 scan_chunk on the CPU (at most P) up to SCAN_WIDE_MAX designs, else off;
     # <= scan_chunk: off
     scan_chunk_wide: int | None = None
+    # task redundancy: None, the task's rotation about the tool axis as given; else its
+    # null-space motion per design (pkmjax.task.redundancy), inside the batched fitness
+    # (pkmjax.synthesis.free_rotation)
+    free_rotation: RedundancySettings | None = None
 
 
 class Limits(NamedTuple):

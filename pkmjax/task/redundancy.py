@@ -109,7 +109,8 @@ class FreeRotation(NamedTuple):
 
 
 def free_rotation_task(robot: ParallelRobot, task: Task, q0,
-                       settings: RedundancySettings = RedundancySettings()) -> FreeRotation:
+                       settings: RedundancySettings = RedundancySettings(), frozen=None,
+                       fail_tol=None) -> FreeRotation:
     """The task with its free rotation x[5] optimised for ``settings.criterion`` along the
     trajectory (see the module doc); stiffness 0 returns the task's x[5] (the fixed mode).
 
@@ -118,6 +119,13 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
       task: the task; its x[5] is the nominal tool rotation.
       q0: (m, n) a closed configuration at task.x[0] (e.g. the fitness's start).
       settings: :class:`RedundancySettings`.
+      frozen: bool (): the pose IK does not iterate and delta stays 0 (a design decided
+        before this pass, e.g. at its corners); default False.
+      fail_tol: with a value, from the first sample whose pose-IK residual exceeds it (or is
+        not finite) on, the IK no longer iterates and the criterion no longer drives delta
+        (its rate decays by the damping alone), so that a failed design neither holds a
+        batched loop at its iteration limit nor turns the task into NaN; default None (the
+        flow follows every sample).
 
     Returns:
       :class:`FreeRotation`.  Under ``jax.jit`` the task is traced, so the returned task's
@@ -129,21 +137,28 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
     dtype = task.x.dtype
 
     def step(carry, xk):
-        delta, rate, q = carry
+        delta, rate, q, stop = carry
         x = xk.at[5].add(delta)
-        sol = pose_ik(robot, x, q, settings=st.ik)
+        sol = pose_ik(robot, x, q, settings=st.ik, frozen=stop)
         h, g = criterion_gradient(robot, sol.q, x, st.criterion)
+        res = jnp.max(jnp.abs(sol.phi))
+        if fail_tol is not None:
+            stop = stop | ~(res <= fail_tol)
+            g = jnp.where(stop | ~jnp.isfinite(g), 0.0, g)
         acc = -st.stiffness * g - st.damping * rate
         new_rate = jnp.clip(rate + dt * acc, -st.max_rate, st.max_rate)
         acc = (new_rate - rate) / dt  # the acceleration the clipped rate implies
         # the centred rate: the central difference of delta (the step's rate lags it by
         # dt acc / 2, which the flip check would see as a joint-rate mismatch)
-        out = (delta, 0.5 * (rate + new_rate), acc, sol.q, h, jnp.max(jnp.abs(sol.phi)))
-        return (delta + dt * new_rate, new_rate, sol.q), out
+        out = (delta, 0.5 * (rate + new_rate), acc, sol.q, h, res)
+        return (delta + dt * new_rate, new_rate, sol.q, stop), out
 
     zero = jnp.zeros((), dtype)
-    _, (delta, rate, acc, q, h, res) = jax.lax.scan(step, (zero, zero, jnp.asarray(q0, dtype)),
-                                                     task.x)
+    frozen = jnp.zeros((), bool) if frozen is None else jnp.asarray(frozen, bool)
+    init = (zero, zero, jnp.asarray(q0, dtype), frozen)
+    _, (delta, rate, acc, q, h, res) = jax.lax.scan(step, init, task.x)
+    # a frozen design keeps the task's rotation
+    delta, rate, acc = (jnp.where(frozen, 0.0, v) for v in (delta, rate, acc))
     # the corners (the synthesis's start poses) at the rotation the path has there
     corners = task.corners.at[:, 5].add(delta[jnp.asarray(task.corner_index)])
     new = task._replace(corners=corners, x=task.x.at[:, 5].add(delta),

@@ -185,6 +185,7 @@ FILE_KEYS = {
                     lambda p, s, o: np.asarray(p.task.corners).tolist()),
         "path": ('"pick_and_place"', lambda p, s, o: np.asarray(p.task.corners).tolist()),
         "edge": ("0.2", lambda p, s, o: np.asarray(p.task.corners).tolist()),
+        "free_rotation": ('"joint_range"', lambda p, s, o: p.settings.free_rotation),
         **{k: (v, lambda p, s, o: np.asarray(p.task.corners).tolist()) for k, v in
            (("start", "[0.1, 0.0, 0.0]"), ("up", "0.05"), ("across", "0.2"),
             ("direction_deg", "30"), ("rotation_deg", "10"))},

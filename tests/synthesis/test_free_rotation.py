@@ -1,0 +1,105 @@
+"""Task redundancy inside the batched 3T3R fitness (pkmjax.synthesis.free_rotation), on the
+example file examples/6-UPS-3T2R.toml (the 6-UPS on the cube with tool axes tilted by 30 deg,
+the rotation about the tool axis free): the swarm's verdicts equal those of the composition
+-- each design's own null-space motion (Problem.design_task), then the shared-task swarm
+fitness on that task -- to 1e-12; the rotation moves only for designs that reach the
+trajectory, and the condition criterion lowers the condition number against the fixed
+rotation; the synthesis file's free_rotation entry, its errors, and the refiner's refusal."""
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from pkmjax.io import synthesis_file as sf
+from pkmjax.synthesis.refine import make_refiner
+from pkmjax.synthesis.types import FitnessSettings
+from pkmjax.task import redundancy as RD
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE = REPO / "examples" / "6-UPS-3T2R.toml"
+# at tilt 30: a valid design, one whose trajectory IK fails near the end (stage 5: the flow
+# runs, then stops driving where its pose IK fails) and one that fails the corner IK (stage
+# 3: decided before the flow, which leaves the task's rotation)
+DESIGNS = np.array([[0.7542086592028485, 1.0, 1.0],
+                    [0.75, 1.0, 0.9],
+                    [0.0, 1.0, 0.0]])
+
+
+def _problem(cfg):
+    return sf.build_problem(EXAMPLE, cfg)[0]
+
+
+@pytest.fixture(scope="module")
+def case():
+    cfg = sf.load_config(EXAMPLE)
+    free = _problem(cfg)
+    fixed = _problem(sf.with_free_rotation(cfg, "fixed"))
+    diag = jax.tree.map(np.asarray, free.fitness.evaluate(DESIGNS, free.task, free.limits))
+    tasks = [free.design_task(u) for u in DESIGNS]
+    return free, fixed, diag, tasks
+
+
+def test_swarm_verdicts_equal_the_design_task_composition(case):
+    free, fixed, diag, tasks = case
+    assert free.settings.free_rotation.criterion == "condition"
+    assert fixed.settings.free_rotation is None
+    np.testing.assert_array_equal(diag.stage, [0, 5, 3])
+    for i, t in enumerate(tasks):
+        ref = jax.tree.map(np.asarray, fixed.fitness.evaluate(DESIGNS[i:i + 1], t, fixed.limits))
+        names = ("fitness", "stage", "mass", "q_start")
+        if diag.stage[i] > 4:  # the shared-task swarm reports no trajectory values before
+            names += ("energy", "max_cond", "stress_ratio", "first_failure", "actuator_force",
+                      "collision_distance", "range_trajectory")
+        for name in names:
+            np.testing.assert_allclose(getattr(diag, name)[i], getattr(ref, name)[0],
+                                       rtol=1e-12, atol=1e-12, err_msg=f"design {i}: {name}")
+
+
+def test_the_rotation_moves_where_the_trajectory_is_reached_and_lowers_the_condition(case):
+    free, fixed, diag, tasks = case
+    x0 = np.asarray(free.task.x)
+    for i, t in enumerate(tasks):
+        x = np.asarray(t.x)
+        np.testing.assert_array_equal(x[:, :5], x0[:, :5])  # the prescribed coordinates
+        np.testing.assert_array_equal(np.asarray(t.corners), x[np.asarray(t.corner_index)])
+        moved = np.ptp(x[:, 5] - x0[:, 5])
+        if diag.stage[i] == 3:  # decided at the corners: the task's rotation
+            assert moved == 0.0
+        else:
+            assert moved > 0.05, f"design {i}: the rotation moved by {moved} rad only"
+    nominal = jax.tree.map(np.asarray, fixed.fitness.evaluate(DESIGNS[:1], fixed.task,
+                                                              fixed.limits))
+    assert nominal.stage[0] == 0
+    # the flow goes down the condition number's gradient: the largest value falls
+    assert diag.max_cond[0] < 0.97 * nominal.max_cond[0], (diag.max_cond[0],
+                                                           nominal.max_cond[0])
+
+
+def test_synthesis_file_entries_and_errors(tmp_path):
+    cfg = sf.load_config(EXAMPLE)
+    table = cfg["task"]["free_rotation"]
+    assert _problem(cfg).settings.free_rotation == RD.RedundancySettings(**table)
+    p = _problem(sf.with_free_rotation(cfg, "joint_range"))
+    assert p.settings.free_rotation == RD.RedundancySettings(**dict(table,
+                                                                    criterion="joint_range"))
+    settings = sf.build_problem(EXAMPLE, cfg)[1]
+    assert settings["free_rotation"] == dict(table)
+    assert "free_rotation" not in sf.build_problem(EXAMPLE, sf.with_free_rotation(cfg, "fixed"))[1]
+    bad = [({"criterion": "speed"}, "unknown criterion 'speed'"),
+           ({"criterion": "condition", "gain": 1.0}, r"unknown key\(s\) \['gain'\]"),
+           ({"criterion": "condition", "max_rate": 0.0}, "max_rate > 0"),
+           (3, "free_rotation must be 'fixed'")]
+    for value, message in bad:
+        with pytest.raises(sf.ConfigError, match=message):
+            _problem(sf.with_free_rotation(cfg, value))
+    delta = sf.load_config(REPO / "examples" / "delta.toml")
+    delta["task"] = dict(delta.get("task", {}), free_rotation="condition")
+    with pytest.raises(sf.ConfigError, match="3T0R robot's structure moves"):
+        sf.build_problem(REPO / "examples" / "delta.toml", delta)
+
+
+def test_refinement_refuses_a_free_rotation():
+    space = _problem(sf.load_config(EXAMPLE)).space
+    with pytest.raises(ValueError, match="free tool rotation"):
+        make_refiner(space, settings=FitnessSettings(free_rotation=RD.RedundancySettings()))
