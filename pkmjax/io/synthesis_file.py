@@ -6,8 +6,9 @@ its mobility class (3T3R, or 2T1R, 3T0R, 3T1R, 3T2R: :mod:`pkmjax.synthesis.mobi
 couplings, free entries and bounds, the robot's limits, ``[robot.mass]`` for the mass model),
 ``[task]`` (scenario, path: the cube at a tilt angle, the pick-and-place cycle or a planar
 square, :data:`PATHS`; or corner poses; sample time; ``free_rotation``: the rotation about
-the tool axis as given, ``"fixed"``, or moved per design in the null space of a 3T3R robot
-for a criterion, :mod:`pkmjax.synthesis.free_rotation`), ``[objectives]`` (name = weight), ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
+the tool axis as given, ``"fixed"``, or moved per design in the null space for a criterion:
+3T3R robots, :mod:`pkmjax.synthesis.free_rotation`; 3T1R and 2T1R robots,
+:mod:`pkmjax.synthesis.mobility`), ``[objectives]`` (name = weight), ``[limits]`` (name = largest physical value), ``[optimiser]`` and ``[collision]`` (the
 fields of :class:`pkmjax.collision.capsules.CollisionModel`; ``enabled = false`` turns the
 collision stages off).  Every malformed entry is a :class:`ConfigError` naming the file, the
 key and what is allowed; :func:`defaults_used` lists what the file leaves to defaults.
@@ -27,6 +28,7 @@ from pkmjax.model import robot as R
 from pkmjax.optim import optimise
 from pkmjax.optim.config import OptimiserConfig
 from pkmjax.synthesis import chains, design
+from pkmjax.synthesis.mobility import ClassSettings
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
 from pkmjax.synthesis.problem import Problem
 from pkmjax.synthesis.types import FitnessSettings
@@ -37,7 +39,8 @@ from pkmjax.task.trajectory import cube_corners, pick_and_place_corners, planar_
 
 __all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "PATHS", "TASK_KEYS",
            "OPTIMISER_KEYS",
-           "FREE_ROTATION_KEYS", "with_free_rotation", "OPTIMISER_DEFAULTS", "load_config", "build_problem", "defaults_used",
+           "FREE_ROTATION_KEYS", "with_free_rotation", "OPTIMISER_DEFAULTS", "load_config",
+           "build_problem", "defaults_used",
            "optimiser_settings", "FIELDS_BASE", "result_fields", "repetition_seed",
            "one_repetition"]
 
@@ -173,7 +176,9 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     objectives = cfg.get("objectives", {"energy": 1.0})
     limits = cfg.get("limits", {})
     free = _free_rotation(path, task_cfg, space, wrap)
-    numerics = None if free is None else FitnessSettings(free_rotation=free)
+    numerics = None if free is None else (
+        FitnessSettings(free_rotation=free) if space.mobility == "3T3R"
+        else ClassSettings(free_rotation=free))
     problem = wrap("[objectives]/[limits]", lambda: Problem(space, task, objectives, limits,
                                                             scenario=sc, settings=numerics))
     defaults = defaults_used(cfg, space, sc, ts, tilt)
@@ -222,10 +227,7 @@ def _free_rotation(path, task_cfg: dict, space, wrap):
                           f"{', '.join(RD.CRITERIA)} or a table of "
                           f"{', '.join(sorted(FREE_ROTATION_KEYS))}")
     _check_keys(path, "task.free_rotation", v, FREE_ROTATION_KEYS)
-    if space.mobility != "3T3R":
-        raise ConfigError(f"{path}: [task] free_rotation: a {space.mobility} robot's structure "
-                          f"moves its free coordinates itself; task redundancy applies to "
-                          f"3T3R robots")
+    wrap("[task] free_rotation", lambda: RD.redundant_class(space.mobility))
     nums = {k: wrap(f"[task.free_rotation] {k}", lambda k=k: float(v[k]))
             for k in FREE_ROTATION_KEYS - {"criterion"} if k in v}
     return wrap("[task] free_rotation", lambda: RD.RedundancySettings(
@@ -287,7 +289,7 @@ def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
         out.append(f"[task] tilt_deg = {tilt}")
     if "mobility" not in rob:
         out.append(f"[robot] mobility = {space.mobility!r}")
-    if space.mobility == "3T3R" and "free_rotation" not in task:
+    if space.mobility in ("3T3R", "3T1R", "2T1R") and "free_rotation" not in task:
         out.append("[task] free_rotation = 'fixed' (the rotation about the tool axis as the "
                    "task gives it)")
     if "objectives" not in cfg:

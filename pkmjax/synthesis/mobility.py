@@ -7,7 +7,10 @@ The design space is a :class:`~pkmjax.synthesis.design.DesignSpace` of a lower c
 space does not describe, e.g. legs of different chains).  The fitness of one design
 (vmapped over the swarm; masked, no early exit):
 
-1. the start pose's IK with random restarts (stage 3: mean |Phi| of the failed legs);
+1. the start pose's IK with random restarts (stage 3: mean |Phi| of the failed legs); with
+   ``ClassSettings.free_rotation`` (3T1R, 2T1R robots on a task that leaves the rotation
+   about z free) the design's own null-space motion of that rotation from there
+   (:func:`pkmjax.task.redundancy.free_rotation_task`), the task every later step runs on;
 2. the class's trajectory IK (:func:`pkmjax.kinematics.mobility_ik.trajectory_ik`) and the
    mobility check at every sample it solved (:func:`pkmjax.kinematics.mobility.mobility_check`:
    assembled, the held coordinates blocked, no parasitic velocity; stage
@@ -67,11 +70,13 @@ from pkmjax.synthesis.ladder import (
 from pkmjax.synthesis.objectives import OBJECTIVES, limit_stages, scalar_objective
 from pkmjax.synthesis.settings import default_limits
 from pkmjax.synthesis.types import Diagnostics, Limits
+from pkmjax.task.redundancy import RedundancySettings, free_rotation_task, redundant_class
 from pkmjax.task.scenario import Scenario, get_scenario
 from pkmjax.task.tasks import Task
 
 __all__ = ["ClassSpace", "ClassSettings", "CLASS_OBJECTIVES", "check_class_objectives",
-           "class_space", "ClassEvaluator", "class_evaluator", "class_fitness"]
+           "class_space", "check_class_settings", "class_design_task", "ClassEvaluator",
+           "class_evaluator", "class_fitness"]
 
 
 class ClassSpace(NamedTuple):
@@ -137,11 +142,15 @@ class ClassSettings(NamedTuple):
       n_restarts: random starts of the start pose's IK per leg.
       start_ik, trajectory_ik: the pose and trajectory IK's settings.
       seed: the restarts' seed (with each design's hash).
+      free_rotation: None (the task's rotation about z as given), or the null-space motion
+        of that rotation per design for a class that controls it (3T1R, 2T1R on a task that
+        leaves it free; :mod:`pkmjax.task.redundancy`), from the start pose's configuration.
     """
     n_restarts: int = 8
     start_ik: IKSettings = IKSettings(max_iter=50, tol_trans=1e-10, tol_rot=1e-10)
     trajectory_ik: IKSettings = IKSettings(max_iter=30, tol_trans=1e-10, tol_rot=1e-10)
     seed: int = 0
+    free_rotation: RedundancySettings | None = None
 
 
 CLASS_OBJECTIVES = tuple(n for n in OBJECTIVES if n != "stress_ratio")
@@ -177,20 +186,47 @@ def class_space(space):
     return space
 
 
+def check_class_settings(space, settings: ClassSettings) -> ClassSettings:
+    """``settings`` after checking that a free rotation fits the space's class (ValueError
+    otherwise, e.g. for a 3T0R or 3T2R robot)."""
+    if settings.free_rotation is not None:
+        redundant_class(space.mobility)
+        settings.free_rotation.validate()
+    return settings
+
+
 def _clean(v):
     return jnp.where(jnp.isfinite(v), v, 1e30)
 
 
-def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
-                  lim: Limits, with_solution: bool, geom: CollisionGeometry | None):
+def _start(space, settings: ClassSettings, u, task: Task, lim: Limits):
+    """(class, robot, start pose IK, its largest residual per leg (m,), failed, the design's
+    task: with ``settings.free_rotation`` its own null-space motion of x[5])."""
     cls = MB.mobility_class(space.mobility)
     robot = space.to_robot(u)
-    T = task.x.shape[0]
     tol = lim.traj_fail_tol
     start = MIK.pose_ik(robot, task.x[0], None, cls, key=design_key(u, settings.seed),
                         n_restarts=settings.n_restarts, settings=settings.start_ik)
     start_err = jnp.max(jnp.abs(start.phi), -1)  # (m,)
     start_failed = jnp.any(start_err > tol)
+    if settings.free_rotation is not None:
+        fr = free_rotation_task(robot, task, start.q, settings.free_rotation,
+                                frozen=start_failed, fail_tol=tol, cls=cls)
+        task = fr.task._replace(dt=task.dt)
+    return cls, robot, start, start_err, start_failed, task
+
+
+def class_design_task(space, settings: ClassSettings, u, task: Task, lim: Limits) -> Task:
+    """The task design u (n,) runs (:class:`ClassSettings` ``free_rotation``: with its own
+    rotation about z); its x, xd, xdd and corners are arrays (jittable)."""
+    return _start(space, settings, u, task, lim)[-1]
+
+
+def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
+                  lim: Limits, with_solution: bool, geom: CollisionGeometry | None):
+    cls, robot, start, start_err, start_failed, task = _start(space, settings, u, task, lim)
+    T = task.x.shape[0]
+    tol = lim.traj_fail_tol
     tr = MIK.trajectory_ik(robot, task, start.q, cls, settings.trajectory_ik, tol,
                            x0=start.x, frozen=start_failed)
     traj_failed = tr.first_failure < T
@@ -301,7 +337,8 @@ def class_evaluator(space, scenario: Scenario | str = "paper",
       ValueError: for a 3T3R space or a robot that does not fit its class.
     """
     precision.apply_default()
-    return ClassEvaluator(class_space(space), get_scenario(scenario), settings,
+    space = class_space(space)
+    return ClassEvaluator(space, get_scenario(scenario), check_class_settings(space, settings),
                           bool(with_solution))
 
 

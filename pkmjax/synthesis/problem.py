@@ -266,8 +266,9 @@ class Problem:
         """The task design u (n,) runs: the problem's task, or, with a free tool rotation
         (``FitnessSettings.free_rotation``), that task with the design's own null-space
         motion of the rotation about the tool axis (:mod:`pkmjax.synthesis.free_rotation`),
-        the task its fitness is the 3T3R fitness of."""
-        if self.mobility != "3T3R" or self.settings.free_rotation is None:
+        the task its fitness is the 3T3R fitness of; for a 3T1R or 2T1R problem with
+        ``ClassSettings.free_rotation`` likewise (:mod:`pkmjax.synthesis.mobility`)."""
+        if self.settings.free_rotation is None:
             return self.task
         u = jnp.asarray(design, jnp.result_type(float))
         if u.shape != (self.num_dims,):
@@ -276,12 +277,14 @@ class Problem:
         if getattr(self, "_design_task", None) is None:
             space, st = self.space, self.settings
 
-            def arrays(u, key, task, lim):
-                t = FR.design_task(space, st, u, key, task, lim)[2]
+            def arrays(u, task, lim):
+                if self.mobility == "3T3R":
+                    t = FR.design_task(space, st, u, design_key(u, st.seed), task, lim)[2]
+                else:
+                    t = SM.class_design_task(space, st, u, task, lim)
                 return t.corners, t.x, t.xd, t.xdd
             self._design_task = jit(arrays)
-        corners, x, xd, xdd = self._design_task(u, design_key(u, self.settings.seed),
-                                                self.task, self.limits)
+        corners, x, xd, xdd = self._design_task(u, self.task, self.limits)
         return self.task._replace(corners=corners, x=x, xd=xd, xdd=xdd)
 
     def motion(self, design, task: Task | None = None):

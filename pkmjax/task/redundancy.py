@@ -1,11 +1,13 @@
-"""Task redundancy: a 3T3R robot on a 3T2R task, the rotation about the tool axis free.
+"""Task redundancy: a robot on a task that leaves the rotation about the tool axis free.
 
 A five-axis task (the paper's cube with tilted tool axes) prescribes the position and the tool
 axis; the rotation about that axis, x[5] (the last XYZ Euler angle, which turns the end
-effector about its own z axis), is free.  A six-DoF robot then has one redundant coordinate.
-Two modes:
+effector about its own z axis), is free.  A six-DoF robot then has one redundant coordinate;
+so has a 3T1R (Schoenflies) robot on a 3T0R task (pick and place without a prescribed
+rotation) and a 2T1R robot on a task that prescribes only the position (``cls``: the robot's
+class, :func:`redundant_class`).  Two modes:
 
-- **fixed**: x[5] as the task gives it (the 3T3R synthesis as today);
+- **fixed**: x[5] as the task gives it;
 - **optimised**: x[5] = x_task[5] + delta(t), delta moved along the trajectory in the null
   space of the task (it changes no prescribed coordinate) down the gradient of a criterion h
   (:data:`CRITERIA`): the condition number of the manipulator Jacobian, or the distance to
@@ -33,11 +35,12 @@ import jax
 import jax.numpy as jnp
 
 from pkmjax.kinematics import closure as K
+from pkmjax.kinematics import mobility as MB
 from pkmjax.kinematics.ik import IKSettings, pose_ik
 from pkmjax.model.robot import ParallelRobot
 from pkmjax.task.tasks import Task
 
-__all__ = ["CRITERIA", "RedundancySettings", "criterion", "criterion_gradient",
+__all__ = ["CRITERIA", "RedundancySettings", "redundant_class", "criterion", "criterion_gradient",
            "FreeRotation", "free_rotation_task"]
 
 CRITERIA = ("condition", "joint_range")
@@ -70,13 +73,48 @@ class RedundancySettings(NamedTuple):
         return self
 
 
-def criterion(robot: ParallelRobot, q, x, name: str = "condition"):
+def redundant_class(cls) -> MB.MobilityClass | None:
+    """The mobility class whose rotation about z (x[5]) the flow moves: None for a 3T3R
+    robot, else a class that controls x[5] and holds no free coordinate (2T1R, 3T1R: a
+    planar or Schoenflies robot on a task that leaves the rotation free).
+
+    Raises:
+      ValueError: for a class without x[5] among its coordinates or with a free coordinate
+        (3T0R; 3T2R, whose structure moves the rotation itself).
+    """
+    if cls is None:
+        return None
+    c = MB.mobility_class(cls)
+    if c.name == "3T3R":
+        return None
+    if 5 not in c.coordinates or c.free:
+        raise ValueError(f"task redundancy moves the rotation about z of a robot that "
+                         f"controls it: 3T3R, 3T1R or 2T1R robots, not {c.name}")
+    return c
+
+
+def _inverse_jacobian(robot, q, x, cls):
+    """J^-1 (k x k) on the robot's coordinates (3T3R: eq. 6; a class: its reduced one)."""
+    if cls is None:
+        return K.inverse_jacobian(robot, q, x)
+    return MB.actuated_inverse_jacobian(robot, q, x, cls)
+
+
+def _rotation_column(robot, q, x, cls):
+    """dq/dx5 (m, n) along the closed configuration: the x[5] column of J~^-1 (eq. 5)."""
+    if cls is None:
+        return K.full_inverse_jacobian(robot, q, x)[..., 5]
+    return MB.reduced_inverse_jacobian(robot, q, x, cls)[..., cls.coordinates.index(5)]
+
+
+def criterion(robot: ParallelRobot, q, x, name: str = "condition", cls=None):
     """The criterion h at a closed configuration q (m, n) at x (6,): ``"condition"``, the
-    log of the condition number of J^-1 (eq. 6, the synthesis's stage-7 quantity);
-    ``"joint_range"``, sum over the joints of ((q - centre) / half range)^2 (0 at the centres,
-    the number of joints at the limits)."""
+    log of the condition number of J^-1 (eq. 6, the synthesis's stage-7 quantity; a lower
+    mobility class ``cls``: its reduced J^-1); ``"joint_range"``, sum over the joints of
+    ((q - centre) / half range)^2 (0 at the centres, the number of joints at the limits)."""
     if name == "condition":
-        s = jnp.linalg.svd(K.inverse_jacobian(robot, q, x), compute_uv=False)
+        c = redundant_class(cls)
+        s = jnp.linalg.svd(_inverse_jacobian(robot, q, x, c), compute_uv=False)
         return jnp.log(s[0] / s[-1])
     if name == "joint_range":
         lo, hi = jnp.asarray(robot.q_min), jnp.asarray(robot.q_max)
@@ -84,13 +122,14 @@ def criterion(robot: ParallelRobot, q, x, name: str = "condition"):
     raise ValueError(f"unknown criterion {name!r}; choose one of {CRITERIA}")
 
 
-def criterion_gradient(robot: ParallelRobot, q, x, name: str = "condition"):
+def criterion_gradient(robot: ParallelRobot, q, x, name: str = "condition", cls=None):
     """dh/dx5 along the closed configuration (the IK re-solved as x[5] changes): the partial
-    derivative in x[5] plus dh/dq . dq/dx5, dq/dx5 = J~^-1[..., 5] (eq. 5).  Returns
-    (h, dh/dx5), scalars."""
-    h, (gq, gx) = jax.value_and_grad(lambda q_, x_: criterion(robot, q_, x_, name),
+    derivative in x[5] plus dh/dq . dq/dx5, dq/dx5 the x[5] column of J~^-1 (eq. 5; of the
+    class ``cls``'s reduced one for a lower-mobility robot).  Returns (h, dh/dx5), scalars."""
+    c = redundant_class(cls)
+    h, (gq, gx) = jax.value_and_grad(lambda q_, x_: criterion(robot, q_, x_, name, c),
                                      argnums=(0, 1))(q, x)
-    dq = K.full_inverse_jacobian(robot, q, x)[..., 5]  # (m, n)
+    dq = _rotation_column(robot, q, x, c)  # (m, n)
     return h, gx[5] + jnp.sum(gq * dq)
 
 
@@ -110,12 +149,14 @@ class FreeRotation(NamedTuple):
 
 def free_rotation_task(robot: ParallelRobot, task: Task, q0,
                        settings: RedundancySettings = RedundancySettings(), frozen=None,
-                       fail_tol=None) -> FreeRotation:
+                       fail_tol=None, cls=None) -> FreeRotation:
     """The task with its free rotation x[5] optimised for ``settings.criterion`` along the
     trajectory (see the module doc); stiffness 0 returns the task's x[5] (the fixed mode).
 
     Args:
-      robot: a six-legged 3T3R robot.
+      robot: a six-legged 3T3R robot, or with ``cls`` a robot of that lower class that
+        controls x[5] (:func:`redundant_class`: 3T1R, 2T1R; its legs solved by the same
+        damped least squares on all six rows, the criterion on its reduced Jacobian).
       task: the task; its x[5] is the nominal tool rotation.
       q0: (m, n) a closed configuration at task.x[0] (e.g. the fitness's start).
       settings: :class:`RedundancySettings`.
@@ -133,6 +174,7 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
       trajectory IK takes as a static argument.
     """
     st = settings.validate()
+    c = redundant_class(cls)
     dt = task.dt
     dtype = task.x.dtype
 
@@ -140,7 +182,7 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
         delta, rate, q, stop = carry
         x = xk.at[5].add(delta)
         sol = pose_ik(robot, x, q, settings=st.ik, frozen=stop)
-        h, g = criterion_gradient(robot, sol.q, x, st.criterion)
+        h, g = criterion_gradient(robot, sol.q, x, st.criterion, c)
         res = jnp.max(jnp.abs(sol.phi))
         if fail_tol is not None:
             stop = stop | ~(res <= fail_tol)

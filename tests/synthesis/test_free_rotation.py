@@ -4,7 +4,10 @@ the rotation about the tool axis free): the swarm's verdicts equal those of the 
 -- each design's own null-space motion (Problem.design_task), then the shared-task swarm
 fitness on that task -- to 1e-12; the rotation moves only for designs that reach the
 trajectory, and the condition criterion lowers the condition number against the fixed
-rotation; the synthesis file's free_rotation entry, its errors, and the refiner's refusal."""
+rotation; the synthesis file's free_rotation entry, its errors, and the refiner's refusal.
+The same for a 3T1R robot (examples/4-RRRRR.toml) on a pick-and-place cycle whose rotation
+about z is free: the class criterion's exact gradient against central differences with the
+IK re-solved, and the class fitness against the composition."""
 from pathlib import Path
 
 import jax
@@ -12,6 +15,7 @@ import numpy as np
 import pytest
 
 from pkmjax.io import synthesis_file as sf
+from pkmjax.kinematics import ik
 from pkmjax.synthesis.refine import make_refiner
 from pkmjax.synthesis.types import FitnessSettings
 from pkmjax.task import redundancy as RD
@@ -95,7 +99,7 @@ def test_synthesis_file_entries_and_errors(tmp_path):
             _problem(sf.with_free_rotation(cfg, value))
     delta = sf.load_config(REPO / "examples" / "delta.toml")
     delta["task"] = dict(delta.get("task", {}), free_rotation="condition")
-    with pytest.raises(sf.ConfigError, match="3T0R robot's structure moves"):
+    with pytest.raises(sf.ConfigError, match="robot that controls it: 3T3R, 3T1R or 2T1R robots, not 3T0R"):
         sf.build_problem(REPO / "examples" / "delta.toml", delta)
 
 
@@ -103,3 +107,62 @@ def test_refinement_refuses_a_free_rotation():
     space = _problem(sf.load_config(EXAMPLE)).space
     with pytest.raises(ValueError, match="free tool rotation"):
         make_refiner(space, settings=FitnessSettings(free_rotation=RD.RedundancySettings()))
+
+
+# a Schoenflies robot (3T1R) on the pick-and-place cycle without a prescribed turn: the
+# rotation about z is redundant (examples/4-RRRRR.toml; a design of its committed study)
+SCHOENFLIES = REPO / "examples" / "4-RRRRR.toml"
+SCHOENFLIES_DESIGN = np.array([[0.12698001, 0.01014116, 0.63179442, 0.8153161, 1.0]])
+
+
+@pytest.fixture(scope="module")
+def schoenflies():
+    cfg = sf.load_config(SCHOENFLIES)
+    cfg["task"]["rotation_deg"] = 0.0
+    free = sf.build_problem(SCHOENFLIES, sf.with_free_rotation(cfg, "condition"), 0.04)[0]
+    fixed = sf.build_problem(SCHOENFLIES, cfg, 0.04)[0]
+    return free, fixed
+
+
+def test_class_criterion_gradient_equals_central_differences(schoenflies):
+    free, _ = schoenflies
+    robot = free.space.to_robot(SCHOENFLIES_DESIGN[0])
+    tight = ik.IKSettings(max_iter=60, tol_trans=1e-13, tol_rot=1e-13)
+    x = free.task.x[10]
+    q = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(0), n_restarts=8, settings=tight).q
+    assert float(jax.numpy.max(jax.numpy.abs(ik.pose_ik(robot, x, q, settings=tight).phi))) < 1e-10
+    for name in RD.CRITERIA:
+        _, g = RD.criterion_gradient(robot, q, x, name, "3T1R")
+        h, hs = 1e-6, []
+        for s in (1, -1):
+            xs = x.at[5].add(s * h)
+            qs = ik.pose_ik(robot, xs, q, settings=tight).q
+            hs.append(float(RD.criterion(robot, qs, xs, name, "3T1R")))
+        fd = (hs[0] - hs[1]) / (2 * h)
+        assert abs(fd) > 1e-3, name  # not trivially 0 = 0
+        np.testing.assert_allclose(float(g), fd, rtol=1e-5, err_msg=name)
+
+
+def test_class_fitness_with_free_rotation_equals_the_composition(schoenflies):
+    free, fixed = schoenflies
+    assert free.settings.free_rotation.criterion == "condition"
+    d = jax.tree.map(np.asarray, free.fitness.evaluate(SCHOENFLIES_DESIGN, free.task,
+                                                       free.limits))
+    t = free.design_task(SCHOENFLIES_DESIGN[0])
+    x, x0 = np.asarray(t.x), np.asarray(free.task.x)
+    np.testing.assert_array_equal(x[:, :5], x0[:, :5])
+    assert np.ptp(x[:, 5] - x0[:, 5]) > 0.1  # the rotation moved
+    ref = jax.tree.map(np.asarray, fixed.fitness.evaluate(SCHOENFLIES_DESIGN, t, fixed.limits))
+    assert int(d.first_failure[0]) == t.n_samples  # the trajectory ran to its end
+    for name in ("fitness", "stage", "energy", "max_cond", "mass", "first_failure",
+                 "actuator_force", "collision_distance", "q_start", "range_trajectory"):
+        np.testing.assert_allclose(getattr(d, name)[0], getattr(ref, name)[0], rtol=1e-12,
+                                   atol=1e-12, err_msg=name)
+
+
+def test_a_class_without_a_redundant_rotation_is_refused():
+    for cls in ("3T0R", "3T2R"):
+        with pytest.raises(ValueError, match=f"not {cls}"):
+            RD.redundant_class(cls)
+    assert RD.redundant_class("3T3R") is None
+    assert RD.redundant_class("3T1R").name == "3T1R"
