@@ -45,12 +45,14 @@ def _peak_rss_mb():
 
 def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", devices=None,
                      xla_fusion=False, trajectory_chunk=None, scan_chunk=None,
-                     scan_chunk_wide=None, sections="fixed"):
+                     scan_chunk_wide=None, sections="fixed", free_rotation=None):
     """(compile_s, median generation_s, n_samples, fitness, task, state, times) of a PSO on
     one robot, ``times`` the wall time of each of the ``n_gen`` generations (``devices``:
     shard the swarm over that many devices, ``xla_fusion``: see OptimiserConfig;
     ``trajectory_chunk``, ``scan_chunk``, ``scan_chunk_wide``: see FitnessSettings;
-    ``sections``: the cross-section design mode of experiments.tilt_sweep, one tube class)."""
+    ``sections``: the cross-section design mode of experiments.tilt_sweep, one tube class;
+    ``free_rotation``: a criterion of pkmjax.task.redundancy, the tool rotation moved per
+    design, or None)."""
     import jax
 
     from pkmjax.optim import optimise
@@ -60,9 +62,12 @@ def time_generations(robot, tilt, ts, particles, n_gen, seed=0, method="pso", de
     sec = None if sections == "fixed" else dict(mode=sections, classes="single",
                                                  objective="energy")
     space = design_space(robot, dict(scenario="paper", sections=sec))
+    from pkmjax.task.redundancy import RedundancySettings
+    free = None if free_rotation is None else RedundancySettings(free_rotation)
     fit = F.make_fitness(space, settings=FitnessSettings(trajectory_chunk=trajectory_chunk,
                                                          scan_chunk=scan_chunk,
-                                                         scan_chunk_wide=scan_chunk_wide))
+                                                         scan_chunk_wide=scan_chunk_wide,
+                                                         free_rotation=free))
     cfg = OptimiserConfig(method=method, population_size=particles, generations=n_gen,
                           seed=seed, devices=devices, xla_fusion=xla_fusion)
     init = optimise.make_init(fit, cfg, fit.n_dims, (task,))
@@ -234,6 +239,10 @@ def main(argv=None):
     p.add_argument("--sections", choices=("fixed", "nested", "joint"), default="fixed",
                    help="cross-section design of the main row (pkmjax.sections.tubes, one tube "
                         "class); the other rows, which time the fixed tubes, are skipped")
+    p.add_argument("--free-rotation", default=None, metavar="CRITERION",
+                   help="the main row with the tool rotation moved per design in the null "
+                        "space for this criterion (pkmjax.synthesis.free_rotation: condition, "
+                        "joint_range); the other rows are skipped")
     p.add_argument("--skip", nargs="*", default=[],
                    help="rows to skip: run stages first_generation robots scaling_particles "
                         "scaling_samples baseline")
@@ -245,9 +254,11 @@ def main(argv=None):
     if a.device == "gpu":
         a.skip = sorted(set(a.skip) | {"robots", "scaling_particles", "scaling_samples",
                                        "baseline"})
-    if a.sections != "fixed":  # the stage breakdown and the other rows time the fixed tubes
+    if a.sections != "fixed" or a.free_rotation is not None:
+        # the stage breakdown and the other rows time the fixed tubes on the shared task
         a.skip = sorted(set(a.skip) | {"stages", "robots", "scaling_particles",
-                                       "scaling_samples", "baseline"})
+                                       "scaling_samples", "baseline"}
+                        | ({"first_generation"} if a.free_rotation is not None else set()))
     import os
 
     import pkmjax
@@ -284,7 +295,7 @@ def main(argv=None):
     say = lambda *m: print(*m, file=sys.stderr, flush=True)
 
     say(f"bench: robot {a.robot}, tilt {a.tilt}, Ts {ts}, {P} particles, {G} timed generations, "
-        f"{a.sections} cross-sections")
+        f"{a.sections} cross-sections, free tool rotation {a.free_rotation or 'off'}")
     fusion = a.xla_fusion == "on"
     opts = dict(xla_fusion=fusion, trajectory_chunk=a.trajectory_chunk, scan_chunk=a.scan_chunk,
                 scan_chunk_wide=a.scan_chunk_wide)
@@ -293,7 +304,7 @@ def main(argv=None):
     n_run = 0 if (quick or "run" in a.skip) else RUN_GENERATIONS
     compile_s, _, n_samples, fit, task, state, times = time_generations(
         a.robot, a.tilt, ts, P, max(G, n_run), devices=a.devices or "auto",
-        sections=a.sections, **opts)
+        sections=a.sections, free_rotation=a.free_rotation, **opts)
     gen_s = statistics.median(times[:G])
     say(f"  compile_s {compile_s:.1f}  generation_s {gen_s:.3f}  samples {n_samples}")
     run = {}
@@ -313,7 +324,8 @@ def main(argv=None):
                       f"compiled with XLA fusion "
                       f"{'on' if fusion_on else 'off'}, scan chunk {scan_chunk} (wide {scan_wide}), "
                       f"trajectory chunk {chunk})",
-               sections=a.sections, dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
+               sections=a.sections, free_rotation=a.free_rotation,
+               dtype=str(jnp.zeros(()).dtype), n_particles=P, n_samples=n_samples,
                compile_s=compile_s, generation_s=gen_s, evals_per_s=P / gen_s, run=run)
     U = jax.random.uniform(jax.random.PRNGKey(1), (P, fit.n_dims))
     # the stage breakdown uses the current swarm (a realistic mix of stages)
@@ -359,7 +371,8 @@ def main(argv=None):
                                        else baseline_one_at_a_time(fit, task, np.asarray(U)))
     say(f"  baseline one at a time: {res['baseline_one_at_a_time_s']}")
     res["peak_rss_mb"] = _peak_rss_mb()
-    keys = ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s",
+    keys = ["device", "sections", "free_rotation", "dtype", "n_particles", "n_samples",
+            "compile_s",
             "first_generation_s", "generation_s", "evals_per_s",
             "run", "peak_rss_mb", "stages", "robots", "scaling_particles", "scaling_samples",
             "baseline_one_at_a_time_s"]
