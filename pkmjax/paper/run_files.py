@@ -11,6 +11,7 @@ from typing import NamedTuple
 from pkmjax.io import synthesis_file as syn
 from pkmjax.paper.sweep import design_space
 from pkmjax.synthesis.settings import default_limits
+from pkmjax.task.redundancy import resample_rotation
 from pkmjax.task.tasks import make_task
 
 __all__ = ["RunDesign", "load_run"]
@@ -50,8 +51,9 @@ def load_run(run: Path, space_file: Path | None = None, ts: float | None = None)
             raise ValueError(f"{space_file}: its design space's variables "
                              f"{list(problem.space.variables)} are not the run's "
                              f"{rec.get('variables')}")
-        # with a free tool rotation the design's own task (pkmjax.synthesis.free_rotation)
-        space, task, what = problem.space, problem.design_task(rec["u"]), problem.space.label
+        space, task, what = problem.space, problem.task, problem.space.label
+        if problem.settings.free_rotation is not None:
+            task = _design_task(problem, space_file, cfg, st, rec["u"], ts)
         limits = problem.limits
     else:
         if "robot" not in rec.get("row", {}):
@@ -67,3 +69,15 @@ def load_run(run: Path, space_file: Path | None = None, ts: float | None = None)
     label = f"{space.label}_{run.stem}".replace(" ", "_")
     return RunDesign(space, task, rec["u"], rec.get("tubes_m"), label,
                      what, limits)
+
+
+def _design_task(problem, space_file, cfg, st, u, ts):
+    """A free-rotation design's task (pkmjax.synthesis.free_rotation) at ``ts``: the rotation
+    its synthesis computed at the study's step, resampled onto ``ts`` where that differs
+    (:func:`pkmjax.task.redundancy.resample_rotation`: the flow's discrete motion depends on
+    its step, so it is not integrated again at a simulator's)."""
+    ts_run = st.get("ts", problem.task.dt)
+    if ts is None or abs(float(ts) - float(ts_run)) <= 1e-12:
+        return problem.design_task(u)
+    coarse, _ = syn.build_problem(Path(space_file), cfg, ts_run)
+    return resample_rotation(coarse.design_task(u), coarse.task, problem.task)

@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pkmjax.kinematics import closure as K
 from pkmjax.kinematics import mobility as MB
@@ -41,7 +42,7 @@ from pkmjax.model.robot import ParallelRobot
 from pkmjax.task.tasks import Task
 
 __all__ = ["CRITERIA", "RedundancySettings", "redundant_class", "criterion", "criterion_gradient",
-           "FreeRotation", "free_rotation_task"]
+           "FreeRotation", "free_rotation_task", "resample_rotation"]
 
 CRITERIA = ("condition", "joint_range")
 
@@ -206,3 +207,43 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
     new = task._replace(corners=corners, x=task.x.at[:, 5].add(delta),
                         xd=task.xd.at[:, 5].add(rate), xdd=task.xdd.at[:, 5].add(acc))
     return FreeRotation(new, q, h, res)
+
+
+def resample_rotation(moved: Task, nominal: Task, fine: Task) -> Task:
+    """The free rotation of ``moved`` (a task of :func:`free_rotation_task` at its step) on
+    the samples of ``fine`` (the same path at another step, e.g. a simulator's): the offset
+    delta = moved - nominal in x[5], with its rate and acceleration, interpolated by quintic
+    Hermite segments between the coarse samples (C2: position, rate and acceleration equal
+    the coarse samples' at every knot), added to ``fine``.  The flow itself is not
+    re-integrated at the fine step, since its discrete motion depends on the step: the
+    resampled task moves the rotation as the synthesised design does.  Host-side (numpy).
+
+    Returns:
+      ``fine`` with x[5], xd[5], xdd[5] and the corners' rotation moved."""
+    dc, df = float(moved.dt), float(fine.dt)
+    d = np.asarray(moved.x)[:, 5] - np.asarray(nominal.x)[:, 5]
+    v = np.asarray(moved.xd)[:, 5] - np.asarray(nominal.xd)[:, 5]
+    a = np.asarray(moved.xdd)[:, 5] - np.asarray(nominal.xdd)[:, 5]
+    n = d.shape[0]
+    t = np.minimum(np.arange(fine.x.shape[0]) * df, (n - 1) * dc)
+    k = np.minimum((t / dc).astype(int), n - 2)
+    s = t / dc - k  # in [0, 1]
+    h = dc
+    # quintic Hermite basis on [0, 1] for value, first and second derivative at both ends
+    p0, p1 = d[k], d[k + 1]
+    m0, m1 = v[k] * h, v[k + 1] * h
+    c0, c1 = a[k] * h * h, a[k + 1] * h * h
+    coef = [p0, m0, c0 / 2,
+            10 * (p1 - p0) - 6 * m0 - 4 * m1 - 1.5 * c0 + 0.5 * c1,
+            -15 * (p1 - p0) + 8 * m0 + 7 * m1 + 1.5 * c0 - c1,
+            6 * (p1 - p0) - 3 * (m0 + m1) - 0.5 * (c0 - c1)]
+    val = sum(c * s**i for i, c in enumerate(coef))
+    rate = sum(i * c * s**(i - 1) for i, c in enumerate(coef) if i >= 1) / h
+    acc = sum(i * (i - 1) * c * s**(i - 2) for i, c in enumerate(coef) if i >= 2) / h**2
+    dtype = fine.x.dtype
+    x = jnp.asarray(fine.x).at[:, 5].add(jnp.asarray(val, dtype))
+    corners = jnp.asarray(fine.corners).at[:, 5].add(
+        jnp.asarray(val[np.asarray(fine.corner_index)], dtype))
+    return fine._replace(corners=corners, x=x,
+                         xd=jnp.asarray(fine.xd).at[:, 5].add(jnp.asarray(rate, dtype)),
+                         xdd=jnp.asarray(fine.xdd).at[:, 5].add(jnp.asarray(acc, dtype)))

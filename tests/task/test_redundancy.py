@@ -85,3 +85,23 @@ def test_bad_settings_are_refused():
         RD.RedundancySettings("speed").validate()
     with pytest.raises(ValueError, match="max_rate > 0"):
         RD.RedundancySettings(max_rate=0.0).validate()
+
+
+def test_resampled_rotation_follows_a_smooth_offset_and_its_derivatives():
+    """A known offset delta(t) = 0.3 sin(2 t) on the cube task at Ts 0.04, resampled onto
+    Ts 0.01: value, rate and acceleration equal the closed form between the knots (quintic
+    Hermite: error ~ h^6) and the prescribed coordinates stay."""
+    coarse, fine = make_task(0.0, ts=0.04), make_task(0.0, ts=0.01)
+    t = np.arange(coarse.n_samples) * coarse.dt
+    f = lambda t: (0.3 * np.sin(2 * t), 0.6 * np.cos(2 * t), -1.2 * np.sin(2 * t))
+    moved = coarse._replace(**{k: jnp.asarray(getattr(coarse, k)).at[:, 5].add(v)
+                               for k, v in zip(("x", "xd", "xdd"), f(t))})
+    out = RD.resample_rotation(moved, coarse, fine)
+    tf = np.minimum(np.arange(fine.n_samples) * fine.dt, t[-1])
+    for got, base, want, tol in zip((out.x, out.xd, out.xdd), (fine.x, fine.xd, fine.xdd),
+                                    f(tf), (1e-9, 1e-7, 1e-5)):
+        np.testing.assert_allclose(np.asarray(got)[:, 5] - np.asarray(base)[:, 5], want,
+                                   atol=tol)
+        np.testing.assert_array_equal(np.asarray(got)[:, :5], np.asarray(base)[:, :5])
+    np.testing.assert_allclose(np.asarray(out.corners)[:, 5] - np.asarray(fine.corners)[:, 5],
+                               f(tf[np.asarray(fine.corner_index)])[0], atol=1e-9)
