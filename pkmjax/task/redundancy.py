@@ -211,12 +211,16 @@ def free_rotation_task(robot: ParallelRobot, task: Task, q0,
 
 def resample_rotation(moved: Task, nominal: Task, fine: Task) -> Task:
     """The free rotation of ``moved`` (a task of :func:`free_rotation_task` at its step) on
-    the samples of ``fine`` (the same path at another step, e.g. a simulator's): the offset
-    delta = moved - nominal in x[5], with its rate and acceleration, interpolated by quintic
-    Hermite segments between the coarse samples (C2: position, rate and acceleration equal
-    the coarse samples' at every knot), added to ``fine``.  The flow itself is not
-    re-integrated at the fine step, since its discrete motion depends on the step: the
-    resampled task moves the rotation as the synthesised design does.  Host-side (numpy).
+    the samples of ``fine`` (the same corners at another step, e.g. a simulator's): the
+    offset delta = moved - nominal in x[5] with its rate and acceleration, interpolated by
+    quintic Hermite segments between the coarse samples (position, rate and acceleration
+    equal the coarse samples' at every knot), added to ``fine``.  The segments of the two
+    paths last different times (each is rounded up to whole samples, with a pause of one
+    sample at every corner), so fine time t maps to coarse time tau(t) piecewise linearly
+    between the corners' arrival samples: the offset reaches each corner with the path, its
+    rate is delta'(tau) tau' (a jump of the few per cent tau' changes by at the corners) and
+    its acceleration delta''(tau) tau'^2.  The flow itself is not re-integrated at the fine
+    step, since its discrete motion depends on the step.  Host-side (numpy).
 
     Returns:
       ``fine`` with x[5], xd[5], xdd[5] and the corners' rotation moved."""
@@ -225,9 +229,19 @@ def resample_rotation(moved: Task, nominal: Task, fine: Task) -> Task:
     v = np.asarray(moved.xd)[:, 5] - np.asarray(nominal.xd)[:, 5]
     a = np.asarray(moved.xdd)[:, 5] - np.asarray(nominal.xdd)[:, 5]
     n = d.shape[0]
-    t = np.minimum(np.arange(fine.x.shape[0]) * df, (n - 1) * dc)
-    k = np.minimum((t / dc).astype(int), n - 2)
-    s = t / dc - k  # in [0, 1]
+    ci_c, ci_f = np.asarray(nominal.corner_index), np.asarray(fine.corner_index)
+    if ci_c.shape != ci_f.shape:
+        raise ValueError(f"resample_rotation: the tasks have {ci_c.size} and {ci_f.size} "
+                         f"corners; they must share their corners")
+    tf = np.arange(fine.x.shape[0]) * df
+    tau = np.interp(tf, ci_f * df, ci_c * dc)
+    slope = np.diff(ci_c * dc) / np.maximum(np.diff(ci_f * df), df)
+    k_seg = np.clip(np.searchsorted(ci_f, np.arange(fine.x.shape[0]), side="right") - 1, 0,
+                    slope.size - 1)
+    dtau = slope[k_seg]
+    tau = np.minimum(tau, (n - 1) * dc)
+    k = np.minimum((tau / dc).astype(int), n - 2)
+    s = tau / dc - k  # in [0, 1]
     h = dc
     # quintic Hermite basis on [0, 1] for value, first and second derivative at both ends
     p0, p1 = d[k], d[k + 1]
@@ -238,12 +252,11 @@ def resample_rotation(moved: Task, nominal: Task, fine: Task) -> Task:
             -15 * (p1 - p0) + 8 * m0 + 7 * m1 + 1.5 * c0 - c1,
             6 * (p1 - p0) - 3 * (m0 + m1) - 0.5 * (c0 - c1)]
     val = sum(c * s**i for i, c in enumerate(coef))
-    rate = sum(i * c * s**(i - 1) for i, c in enumerate(coef) if i >= 1) / h
-    acc = sum(i * (i - 1) * c * s**(i - 2) for i, c in enumerate(coef) if i >= 2) / h**2
+    rate = sum(i * c * s**(i - 1) for i, c in enumerate(coef) if i >= 1) / h * dtau
+    acc = sum(i * (i - 1) * c * s**(i - 2) for i, c in enumerate(coef) if i >= 2) / h**2 * dtau**2
     dtype = fine.x.dtype
     x = jnp.asarray(fine.x).at[:, 5].add(jnp.asarray(val, dtype))
-    corners = jnp.asarray(fine.corners).at[:, 5].add(
-        jnp.asarray(val[np.asarray(fine.corner_index)], dtype))
+    corners = jnp.asarray(fine.corners).at[:, 5].add(jnp.asarray(val[ci_f], dtype))
     return fine._replace(corners=corners, x=x,
                          xd=jnp.asarray(fine.xd).at[:, 5].add(jnp.asarray(rate, dtype)),
                          xdd=jnp.asarray(fine.xdd).at[:, 5].add(jnp.asarray(acc, dtype)))

@@ -31,7 +31,8 @@ DESIGNS = np.array([[0.7542086592028485, 1.0, 1.0],
 
 
 def _problem(cfg):
-    return sf.build_problem(EXAMPLE, cfg)[0]
+    # at Ts 0.04 (320 samples) instead of the file's 0.01: the properties do not need more
+    return sf.build_problem(EXAMPLE, cfg, 0.04)[0]
 
 
 @pytest.fixture(scope="module")
@@ -87,9 +88,10 @@ def test_synthesis_file_entries_and_errors(tmp_path):
     p = _problem(sf.with_free_rotation(cfg, "joint_range"))
     assert p.settings.free_rotation == RD.RedundancySettings(**dict(table,
                                                                     criterion="joint_range"))
-    settings = sf.build_problem(EXAMPLE, cfg)[1]
+    settings = sf.build_problem(EXAMPLE, cfg, 0.04)[1]
     assert settings["free_rotation"] == dict(table)
-    assert "free_rotation" not in sf.build_problem(EXAMPLE, sf.with_free_rotation(cfg, "fixed"))[1]
+    assert "free_rotation" not in sf.build_problem(EXAMPLE, sf.with_free_rotation(cfg, "fixed"),
+                                                   0.04)[1]
     bad = [({"criterion": "speed"}, "unknown criterion 'speed'"),
            ({"criterion": "condition", "gain": 1.0}, r"unknown key\(s\) \['gain'\]"),
            ({"criterion": "condition", "max_rate": 0.0}, "max_rate > 0"),

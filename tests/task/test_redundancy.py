@@ -87,21 +87,32 @@ def test_bad_settings_are_refused():
         RD.RedundancySettings(max_rate=0.0).validate()
 
 
-def test_resampled_rotation_follows_a_smooth_offset_and_its_derivatives():
+def test_resampled_rotation_follows_a_smooth_offset_along_the_path():
     """A known offset delta(t) = 0.3 sin(2 t) on the cube task at Ts 0.04, resampled onto
-    Ts 0.01: value, rate and acceleration equal the closed form between the knots (quintic
-    Hermite: error ~ h^6) and the prescribed coordinates stay."""
-    coarse, fine = make_task(0.0, ts=0.04), make_task(0.0, ts=0.01)
+    Ts 0.01, whose segments last other times: at every fine sample the offset is the coarse
+    one at the coarse time of the same path position (tau, linear between the corners'
+    arrivals), its rate delta'(tau) tau' and acceleration delta''(tau) tau'^2 (quintic Hermite
+    between the knots: error ~ h^6); the corners carry the coarse corners' offsets; the
+    prescribed coordinates stay."""
+    coarse, fine = make_task(30.0, ts=0.04), make_task(30.0, ts=0.01)
     t = np.arange(coarse.n_samples) * coarse.dt
     f = lambda t: (0.3 * np.sin(2 * t), 0.6 * np.cos(2 * t), -1.2 * np.sin(2 * t))
     moved = coarse._replace(**{k: jnp.asarray(getattr(coarse, k)).at[:, 5].add(v)
                                for k, v in zip(("x", "xd", "xdd"), f(t))})
     out = RD.resample_rotation(moved, coarse, fine)
-    tf = np.minimum(np.arange(fine.n_samples) * fine.dt, t[-1])
+    ac = np.asarray(coarse.corner_index) * coarse.dt
+    af = np.asarray(fine.corner_index) * fine.dt
+    assert np.ptp(ac - af) > 0.05  # the two paths' timing differs
+    tf = np.arange(fine.n_samples) * fine.dt
+    seg = np.clip(np.searchsorted(af, tf + 1e-12, side="right") - 1, 0,
+                  len(ac) - 2)
+    slope = np.diff(ac)[seg] / np.diff(af)[seg]
+    tau = ac[seg] + (tf - af[seg]) * slope
+    d, r, a = f(tau)
     for got, base, want, tol in zip((out.x, out.xd, out.xdd), (fine.x, fine.xd, fine.xdd),
-                                    f(tf), (1e-9, 1e-7, 1e-5)):
+                                    (d, r * slope, a * slope**2), (1e-9, 1e-7, 1e-5)):
         np.testing.assert_allclose(np.asarray(got)[:, 5] - np.asarray(base)[:, 5], want,
                                    atol=tol)
         np.testing.assert_array_equal(np.asarray(got)[:, :5], np.asarray(base)[:, :5])
     np.testing.assert_allclose(np.asarray(out.corners)[:, 5] - np.asarray(fine.corners)[:, 5],
-                               f(tf[np.asarray(fine.corner_index)])[0], atol=1e-9)
+                               f(ac)[0], atol=1e-9)
