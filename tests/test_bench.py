@@ -26,10 +26,12 @@ def test_bench_quick_writes_all_keys(tmp_path):
                        capture_output=True, text=True, timeout=1200, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     d = json.loads(out.read_text())
-    assert list(d) == ["device", "sections", "dtype", "n_particles", "n_samples", "compile_s",
+    assert list(d) == ["device", "sections", "free_rotation", "dtype", "n_particles",
+                       "n_samples", "compile_s",
                        "first_generation_s", "generation_s", "evals_per_s", "run", "peak_rss_mb", "stages", "robots",
                        "scaling_particles", "scaling_samples", "baseline_one_at_a_time_s"]
     assert d["dtype"] == "float64" and d["generation_s"] > 0 and d["n_particles"] == 100
+    assert d["free_rotation"] is None  # the shared task, as the stage rows time it
     assert d["run"] == {}  # the run row is off in quick mode
     assert d["first_generation_s"] is None  # skipped: it compiles a program of its own
     assert set(d["stages"]) == {"corner_ik", "trajectory_ik", "kinematic_checks",
