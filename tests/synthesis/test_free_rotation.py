@@ -5,9 +5,10 @@ the rotation about the tool axis free): the swarm's verdicts equal those of the 
 fitness on that task -- to 1e-12; the rotation moves only for designs that reach the
 trajectory, and the condition criterion lowers the condition number against the fixed
 rotation; the synthesis file's free_rotation entry, its errors, and the refiner's refusal.
-The same for a 3T1R robot (examples/4-RRRRR.toml) on a pick-and-place cycle whose rotation
-about z is free: the class criterion's exact gradient against central differences with the
-IK re-solved, and the class fitness against the composition."""
+For the lower classes that control the rotation about z, on tasks that leave it free: a
+3T1R robot's (examples/4-RRRRR.toml) class criterion's exact gradient against central
+differences with the IK re-solved, and a planar 3-RRR's (2T1R) class fitness against the
+composition."""
 from pathlib import Path
 
 import jax
@@ -115,19 +116,31 @@ def test_refinement_refuses_a_free_rotation():
 # rotation about z is redundant (examples/4-RRRRR.toml; a design of its committed study)
 SCHOENFLIES = REPO / "examples" / "4-RRRRR.toml"
 SCHOENFLIES_DESIGN = np.array([[0.12698001, 0.01014116, 0.63179442, 0.8153161, 1.0]])
+# a planar 3-RRR (2T1R) on the square without a prescribed turn (examples/planar_3rrr.toml,
+# a design of its committed study): the class fitness's composition check on the smallest
+# class programs
+PLANAR = REPO / "examples" / "planar_3rrr.toml"
+PLANAR_DESIGN = np.array([[0.49090012, 0.0, 0.5445074, 0.05974316]])
+
+
+def _without_turn(path, mode):
+    cfg = sf.load_config(path)
+    cfg["task"]["rotation_deg"] = 0.0
+    return sf.build_problem(path, sf.with_free_rotation(cfg, mode), 0.04)[0]
 
 
 @pytest.fixture(scope="module")
 def schoenflies():
-    cfg = sf.load_config(SCHOENFLIES)
-    cfg["task"]["rotation_deg"] = 0.0
-    free = sf.build_problem(SCHOENFLIES, sf.with_free_rotation(cfg, "condition"), 0.04)[0]
-    fixed = sf.build_problem(SCHOENFLIES, cfg, 0.04)[0]
-    return free, fixed
+    return _without_turn(SCHOENFLIES, "condition")
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return _without_turn(PLANAR, "condition"), _without_turn(PLANAR, "fixed")
 
 
 def test_class_criterion_gradient_equals_central_differences(schoenflies):
-    free, _ = schoenflies
+    free = schoenflies
     robot = free.space.to_robot(SCHOENFLIES_DESIGN[0])
     tight = ik.IKSettings(max_iter=60, tol_trans=1e-13, tol_rot=1e-13)
     x = free.task.x[10]
@@ -145,19 +158,18 @@ def test_class_criterion_gradient_equals_central_differences(schoenflies):
         np.testing.assert_allclose(float(g), fd, rtol=1e-5, err_msg=name)
 
 
-def test_class_fitness_with_free_rotation_equals_the_composition(schoenflies):
-    free, fixed = schoenflies
+def test_class_fitness_with_free_rotation_equals_the_composition(planar):
+    free, fixed = planar
     assert free.settings.free_rotation.criterion == "condition"
-    d = jax.tree.map(np.asarray, free.fitness.evaluate(SCHOENFLIES_DESIGN, free.task,
-                                                       free.limits))
-    t = free.design_task(SCHOENFLIES_DESIGN[0])
+    d = jax.tree.map(np.asarray, free.fitness.evaluate(PLANAR_DESIGN, free.task, free.limits))
+    t = free.design_task(PLANAR_DESIGN[0])
     x, x0 = np.asarray(t.x), np.asarray(free.task.x)
     np.testing.assert_array_equal(x[:, :5], x0[:, :5])
     assert np.ptp(x[:, 5] - x0[:, 5]) > 0.1  # the rotation moved
-    ref = jax.tree.map(np.asarray, fixed.fitness.evaluate(SCHOENFLIES_DESIGN, t, fixed.limits))
-    assert int(d.first_failure[0]) == t.n_samples  # the trajectory ran to its end
+    ref = jax.tree.map(np.asarray, fixed.fitness.evaluate(PLANAR_DESIGN, t, fixed.limits))
+    assert int(d.stage[0]) == 0 and int(d.first_failure[0]) == t.n_samples
     for name in ("fitness", "stage", "energy", "max_cond", "mass", "first_failure",
-                 "actuator_force", "collision_distance", "q_start", "range_trajectory"):
+                 "actuator_force", "q_start", "range_trajectory"):
         np.testing.assert_allclose(getattr(d, name)[0], getattr(ref, name)[0], rtol=1e-12,
                                    atol=1e-12, err_msg=name)
 
