@@ -22,8 +22,8 @@ equal to :func:`free_rotation_task` followed by :func:`~pkmjax.synthesis.fitness
 on that task (tested to 1e-12).  What it costs: the corner IK runs twice (on the given and on
 the moved task), and the swarm's designs run the per-design path under ``vmap`` (no packing of
 the designs that passed stages 1-4, as :func:`~pkmjax.synthesis.swarm.evaluate_swarm` does on
-a shared task).  :func:`design_tasks` returns the tasks themselves (for figures, the MuJoCo
-export, a design's report).
+a shared task).  :func:`design_task` returns one design's task (``Problem.design_task``:
+figures, the MuJoCo export, a design's report).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ from pkmjax.task.redundancy import free_rotation_task
 from pkmjax.task.scenario import Scenario
 from pkmjax.task.tasks import Task
 
-__all__ = ["design_task", "design_tasks", "evaluate_swarm_free_rotation"]
+__all__ = ["design_task", "evaluate_swarm_free_rotation"]
 
 
 def _decided(cs) -> jax.Array:
@@ -57,7 +57,7 @@ def design_task(space: DesignSpace, st: FitnessSettings, u, key, task: Task, lim
 
     Returns:
       (robot, physical parameters, the design's :class:`~pkmjax.task.tasks.Task` (``dt`` the
-      given task's), :class:`~pkmjax.task.redundancy.FreeRotation`).
+      given task's)).
     """
     if st.free_rotation is None:
         raise ValueError("design_task: FitnessSettings.free_rotation is None (the task's "
@@ -67,7 +67,7 @@ def design_task(space: DesignSpace, st: FitnessSettings, u, key, task: Task, lim
     cs = stage_corners(robot, task, lim, st, key, phys["r_base"], phys["r_plf"])
     fr = free_rotation_task(robot, task, cs.q[0], st.free_rotation, frozen=_decided(cs),
                             fail_tol=lim.traj_fail_tol)
-    return robot, phys, fr.task._replace(dt=task.dt), fr
+    return robot, phys, fr.task._replace(dt=task.dt)
 
 
 def evaluate_swarm_free_rotation(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop,
@@ -84,7 +84,7 @@ def evaluate_swarm_free_rotation(space: DesignSpace, sc: Scenario, st: FitnessSe
     joint = design is not None and design.mode == "joint"
 
     def one(u, key):
-        robot, phys, t, _ = design_task(space, st, u, key, task, lim)
+        robot, phys, t = design_task(space, st, u, key, task, lim)
         out = evaluate_robot(robot, t, space.mass_model, sc.energy_scale, st, lim, key,
                              phys["r_base"], phys["r_plf"], with_solution, geom, design,
                              space.tubes(phys) if joint else None)
@@ -95,13 +95,3 @@ def evaluate_swarm_free_rotation(space: DesignSpace, sc: Scenario, st: FitnessSe
 
     return jax.vmap(one)(pop, keys)
 
-
-def design_tasks(space: DesignSpace, st: FitnessSettings, pop, keys, task: Task, lim: Limits):
-    """The tasks of designs pop (P, n) (keys (P, 2)): a batched :class:`Task` whose x, xd,
-    xdd (P, T, 6) and corners (P, K, 6) carry each design's free rotation."""
-    def one(u, k):
-        t = design_task(space, st, u, k, task, lim)[2]
-        return t.corners, t.x, t.xd, t.xdd
-
-    corners, x, xd, xdd = jax.vmap(one)(pop, keys)
-    return task._replace(corners=corners, x=x, xd=xd, xdd=xdd)
