@@ -50,6 +50,7 @@ class LegwiseStages(NamedTuple):
     power: jax.Array  # (T,) DC-link power (eq. 19)
     drive_power: jax.Array  # (T, m)
     actuator_force: jax.Array  # () largest |actuator force/torque| (non-finite: inf)
+    crossed: jax.Array  # () bool: det(J^-1) changes sign between two solved samples
 
 
 def _one_leg(tree):
@@ -107,7 +108,9 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
     :func:`pkmjax.synthesis.fitness.stage_dynamics`), leg-major.  section: (A0, W) of the link tubes
     (:func:`pkmjax.model.mass.tube_section`).  Returns (cond (T,) of J^-1, sigma (m, n) largest link
     stress (eq. 29), power (T,) DC-link power (eq. 19), drive_power (T, m), largest
-    |actuator force| ()); cond is None without ``with_cond``."""
+    |actuator force| (), whether det(J^-1) changes sign between two solved samples: a
+    singularity between them, :func:`pkmjax.math.singular.crosses_singularity`); cond is
+    None without ``with_cond``."""
     xs = tuple(S.from_last(v) for v in (x, xd, xdd))
     g0 = gravity_base(robot)
 
@@ -119,8 +122,8 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
     leg_dyn = jax.vmap(leg_part)(legs, sol.ev, sol.factors, sol.qd, sol.qdd)
     # per sample over the legs (eq. 12-13)
     tau_P = D.platform_generalised_force_soa(robot, xs[0], xs[1], xs[2], robot.gravity)
-    tau_a, _, Jinv = D.actuator_forces_soa(_legs_last(leg_dyn.legs_x), _legs_last(leg_dyn.jrow),
-                                           tau_P)
+    tau_a, _, Jinv, det_sign = D.actuator_forces_soa(_legs_last(leg_dyn.legs_x),
+                                                     _legs_last(leg_dyn.jrow), tau_P)
     tau_a = jnp.stack(tau_a, axis=0)  # (m, T)
 
     def wrench_leg(ev_leg, leg_leg, tau_a_leg):
@@ -138,7 +141,9 @@ def trajectory_dynamics_legwise(robot, x, xd, xdd, sol: LegwiseSolution, section
     drive_power = (tau_a * qd_a).T  # (T, m)
     tau_max = jnp.max(jnp.where(jnp.isfinite(tau_a), jnp.abs(tau_a), jnp.inf))
     cond = singular.condition_number_soa(Jinv) if with_cond else None
-    return cond, sigma, jnp.sum(drive_power, axis=-1), drive_power, tau_max
+    crossed = singular.crosses_singularity(det_sign,
+                                           jnp.arange(det_sign.shape[0]) < sol.first_failure)
+    return cond, sigma, jnp.sum(drive_power, axis=-1), drive_power, tau_max, crossed
 
 
 def sample_major_motion(sol: LegwiseSolution, x, xd, xdd) -> D.MotionSoA:
@@ -157,7 +162,7 @@ def joint_trajectory(v):
 def trajectory_stages_legwise(robot, x, xd, xdd, q_t, fail_tol, section) -> LegwiseStages:
     """:func:`trajectory_solution_legwise` then :func:`trajectory_dynamics_legwise`."""
     sol = trajectory_solution_legwise(robot, x, xd, xdd, q_t, fail_tol)
-    cond, sigma, power, drive_power, tau_max = trajectory_dynamics_legwise(
+    cond, sigma, power, drive_power, tau_max, crossed = trajectory_dynamics_legwise(
         robot, x, xd, xdd, sol, section)
     return LegwiseStages(joint_trajectory(sol.q), joint_trajectory(sol.qd), sol.first_failure,
-                         cond, sigma, power, drive_power, tau_max)
+                         cond, sigma, power, drive_power, tau_max, crossed)

@@ -100,6 +100,7 @@ class DynamicsSoA(NamedTuple):
     drive_power: jax.Array
     power: jax.Array
     cond_J: jax.Array | None
+    det_sign_J: jax.Array  # sign of det(J^-1), +-1 (a change along a path: a singularity)
 
 
 class LegDynamics(NamedTuple):
@@ -130,13 +131,14 @@ def actuator_forces_soa(legs_x, jrow, tau_P):
     """The coupling of the legs (eq. 12-13): tau_x = sum_i J~_i^-T tau_i + tau_P, and
     J^-T tau_a = tau_x.  legs_x, jrow: 6-tuples of (..., m) (leg axis last, m = 6);
     tau_P: 6-tuple of (...).  Returns (tau_a tuple over legs of (...), tau_x, J^-1 as an
-    m x 6 nested tuple of (...))."""
+    m x 6 nested tuple of (...), the sign of det(J^-1) (...), +-1)."""
     m = legs_x[0].shape[-1]
     tau_x = tuple(jnp.sum(legs_x[k], axis=-1) + tau_P[k] for k in range(6))
     # J^-1: row i = actuated row of leg i (eq. 6); solve (J^-1)^T tau_a = tau_x (eq. 13)
     Jinv = tuple(tuple(jrow[k][..., i] for k in range(6)) for i in range(m))
-    tau_a = linalg.lu_solve_transpose(linalg.lu_factor(Jinv), tau_x)
-    return tau_a, tau_x, Jinv
+    fac = linalg.lu_factor(Jinv)
+    tau_a = linalg.lu_solve_transpose(fac, tau_x)
+    return tau_a, tau_x, Jinv, linalg.lu_det_sign(fac)
 
 
 def cut_wrenches_soa(ev: K.ConstraintEval, leg: LegDynamics, tau_a):
@@ -247,7 +249,7 @@ def inverse_dynamics_soa(model: DynamicsModel, motion: MotionSoA,
     leg = leg_dynamics_soa(model.legs, model.inertia, ev, fac, qd, qdd, gravity_base(robot),
                            e_act)
     tau_P = platform_generalised_force_soa(robot, motion.x, motion.xd, motion.xdd, robot.gravity)
-    tau_a_list, tau_x, Jinv = actuator_forces_soa(leg.legs_x, leg.jrow, tau_P)
+    tau_a_list, tau_x, Jinv, det_sign = actuator_forces_soa(leg.legs_x, leg.jrow, tau_P)
     tau_a = jnp.stack(tau_a_list, axis=-1)  # (..., m)
     fB, mB, jf, jm = cut_wrenches_soa(ev, leg, tau_a)
     qd_a = sum(e * v for e, v in zip(e_act, qd))
@@ -256,7 +258,8 @@ def inverse_dynamics_soa(model: DynamicsModel, motion: MotionSoA,
     cond = None
     if with_cond:
         cond = singular.condition_number_soa(Jinv)
-    return DynamicsSoA(tau_a_list, tau_x, leg.tau, fB + mB, jf, jm, drive_power, power, cond), Jinv
+    return DynamicsSoA(tau_a_list, tau_x, leg.tau, fB + mB, jf, jm, drive_power, power, cond,
+                       det_sign), Jinv
 
 
 # ----------------------------------------------------------------------------- public API

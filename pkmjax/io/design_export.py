@@ -16,7 +16,8 @@ from pkmjax.kinematics import closure as K
 from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.model import mass as Ms
 from pkmjax.sections.tubes import with_tubes
-from pkmjax.synthesis.ladder import STAGE_NAMES
+from pkmjax.synthesis.ladder import STAGE_NAMES, STAGES
+from pkmjax.synthesis.objectives import OBJECTIVES
 from pkmjax.synthesis.problem import Problem
 
 __all__ = ["exported_design", "export_design"]
@@ -67,7 +68,8 @@ def export_design(space, task, u, out: Path, name: str, tubes=None,
     problem = Problem(space.replace(collision=None, sections=None if nested else space.sections),
                       task)
     rep = problem.evaluate(np.asarray(u, float), with_trajectory=True)
-    if not rep.valid and not (nested and rep.stage >= STAGE_NAMES.index("stress") + 1):
+    after_stress = range(STAGE_NAMES.index("stress") + 1, len(STAGES) + len(OBJECTIVES) + 1)
+    if not rep.valid and not (nested and rep.stage in after_stress):
         print(f"warning: the design is not valid (stage {rep.stage}, {rep.stage_name}); "
               "exporting the part of the trajectory its IK solved", file=sys.stderr)
     T = int(rep.diagnostics.first_failure)

@@ -331,6 +331,9 @@ class MobilityCheck(NamedTuple):
     mobile (...): phi and phi_dot within their tolerances, held above its: the structure
       has its class's mobility here (whatever its actuation).
     ok (...): mobile, and cond within its tolerance.
+    det_sign (...): the sign of det(J^-1), +-1: a change between neighbouring samples of a
+      path means a singularity between them
+      (:func:`pkmjax.math.singular.crosses_singularity`).
     """
     phi: object
     phi_dot: object
@@ -338,6 +341,7 @@ class MobilityCheck(NamedTuple):
     cond: object
     mobile: object
     ok: object
+    det_sign: object
 
 
 def mobility_check(robot: ParallelRobot, q, x, cls: str | MobilityClass,
@@ -384,6 +388,8 @@ def mobility_check(robot: ParallelRobot, q, x, cls: str | MobilityClass,
         held = functools.reduce(jnp.minimum, singular.singular_values_soa(rows))
     else:
         held = jnp.full(phi.shape, jnp.inf, phi.dtype)
-    cond = singular.condition_number_soa(S.mat_from_last(actuated_rows(robot, Jt)))
+    J = S.mat_from_last(actuated_rows(robot, Jt))
+    cond = singular.condition_number_soa(J)
     mobile = (phi <= t["phi"]) & (phi_dot <= t["phi_dot"]) & (held >= t["held"])
-    return MobilityCheck(phi, phi_dot, held, cond, mobile, mobile & (cond <= t["cond"]))
+    return MobilityCheck(phi, phi_dot, held, cond, mobile, mobile & (cond <= t["cond"]),
+                         linalg.lu_det_sign(linalg.lu_factor(J)))

@@ -78,6 +78,21 @@ def _unpermute(b, swaps):
     return b
 
 
+def lu_det_sign(factors):
+    """Sign of det(A) (+1 or -1, batch shape ``B``) given ``lu_factor(A)``: the product of
+    U's diagonal signs times (-1) per row exchange.  A pivot that ``lu_factor`` guarded keeps
+    its sign (an exact zero counts as +), so the sign of a singular matrix is arbitrary;
+    its ``min_pivot`` tells."""
+    lu, swaps, _ = factors
+    sign = jnp.sign(lu[0][0])
+    for k in range(1, len(lu)):
+        sign = sign * jnp.sign(lu[k][k])
+    for step in swaps:
+        for s in step:
+            sign = jnp.where(s, -sign, sign)
+    return sign
+
+
 def lu_solve(factors, b):
     """Solve A y = b given ``lu_factor(A)``; ``b`` is a tuple of n arrays."""
     lu, swaps, _ = factors

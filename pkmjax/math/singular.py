@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 
 __all__ = ["round_robin", "condition_cap", "singular_values_soa", "condition_number_soa",
-           "condition_number_smooth_soa", "CONDITION_METHODS"]
+           "condition_number_smooth_soa", "crosses_singularity", "CONDITION_METHODS"]
 
 
 def round_robin(k: int):
@@ -185,6 +185,18 @@ def condition_number_soa(A, tol=None, max_sweeps: int = 12, method: str = "auto"
         return _ratio(s[..., 0] ** 2, s[..., -1] ** 2)
     U, _ = _jacobi(_oriented(A), False, tol, max_sweeps)
     return _ratio(*_extremes([jnp.sum(u * u, axis=0) for u in U]))
+
+
+def crosses_singularity(det_sign, solved=None):
+    """Whether a path of square matrices sampled along its first axis passes a singularity
+    between two samples: the sign of the determinant, det_sign (T, ...), changes between
+    neighbouring samples, so det passes zero between them however well-conditioned the
+    samples are.  ``solved`` (T, ...) bool: only pairs of solved samples count (default:
+    all).  Returns (...) bool."""
+    flip = det_sign[1:] * det_sign[:-1] < 0
+    if solved is not None:
+        flip = flip & solved[1:] & solved[:-1]
+    return jnp.any(flip, axis=0)
 
 
 def condition_number_smooth_soa(A, tiny=None, tol=None, max_sweeps: int = 12):

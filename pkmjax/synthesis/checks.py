@@ -126,13 +126,14 @@ def finite_or_inf(v):
 
 
 def dynamic_stage(robot, task: Task, yield_strength, cond, sigma, power, drive_power,
-                  tau_max):
+                  tau_max, crossed=False):
     """:class:`DynamicStage` from the condition numbers cond (T,), the largest link stresses
     sigma (m, n) (Pa) against the links' ``yield_strength`` (Pa, of the design space's mass
-    model), the DC-link power (T,), the drives' powers (T, m) and the largest |actuator
-    force| tau_max (); all finite."""
+    model), the DC-link power (T,), the drives' powers (T, m), the largest |actuator
+    force| tau_max () and whether the path crosses a singularity between samples
+    (``crossed`` (), :func:`pkmjax.math.singular.crosses_singularity`); all finite."""
     clean = lambda v: jnp.where(jnp.isfinite(v), v, 1e30)
-    return DynamicStage(clean(jnp.max(cond)),
+    return DynamicStage(clean(jnp.max(cond)), jnp.asarray(crossed),
                         clean(stress_ratio(robot, sigma, yield_strength)),
                         clean(D.grid_energy(power, task.dt)),
                         clean(D.drive_energy(drive_power, task.dt)),

@@ -43,6 +43,14 @@ then joint ranges (6) and the active joints' speed (7) as above, with a collisio
 stages 24-26 along the trajectory (the start pose is its first sample, so there are no
 corner collision stages), and the condition number (9).
 
+Stage 9 also fails where det(J^-1) changes sign between two solved samples: the path passes
+a singularity between them (:func:`pkmjax.math.singular.crosses_singularity`), however
+well-conditioned the samples are.  Such a design is named stage 28, "singularity_crossing",
+and takes the top of stage 9's band, behind every design that fails at its samples only:
+rho = ln(cap) + ln(max cond), cap = :func:`pkmjax.math.singular.condition_cap` (1e300 in
+float64), so the samples' condition number still orders the crossing designs
+(:func:`condition_violation`).
+
 The collision stages' rho are in m, scaled by ``CollisionModel.depth_scale``.  Stage
 numbers (``Diagnostics.stage``, :data:`STAGE_NAMES`) are the same in both ladders.
 
@@ -54,6 +62,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from pkmjax.math import singular
 from pkmjax.model import mass
 from pkmjax.synthesis.checks import joint_ranges
 from pkmjax.synthesis.objectives import (
@@ -66,7 +75,8 @@ from pkmjax.synthesis.objectives import (
 from pkmjax.synthesis.types import CornerStage, Diagnostics, DynamicStage, KinematicStage, Limits
 
 __all__ = ["Stage", "LADDER", "STAGES", "STAGE_RANGES", "STAGE_SCALES", "STAGE_NAMES",
-           "COLLISION_STAGES", "MOBILITY_STAGE", "ladder_rows", "class_ladder_rows",
+           "COLLISION_STAGES", "MOBILITY_STAGE", "CROSSING_STAGE", "condition_violation",
+           "name_crossing", "ladder_rows", "class_ladder_rows",
            "stage_range", "combine_stages"]
 
 
@@ -102,9 +112,26 @@ COLLISION_STAGES = ("self_collision_corners", "installation_corners", "obstacles
                     "self_collision_trajectory", "installation_trajectory",
                     "obstacles_trajectory")
 STAGE_NAMES = (STAGES + tuple(f"limit_{name}" for name in OBJECTIVES) + COLLISION_STAGES
-               + ("mobility",))
+               + ("mobility", "singularity_crossing"))
 _FIRST_COLLISION = len(STAGES) + len(OBJECTIVES) + 1  # stage number of COLLISION_STAGES[0]
-MOBILITY_STAGE = len(STAGE_NAMES)  # stage number of the lower-mobility check
+MOBILITY_STAGE = STAGE_NAMES.index("mobility") + 1  # stage number of the lower-mobility check
+CROSSING_STAGE = STAGE_NAMES.index("singularity_crossing") + 1  # in stage 9's band
+
+
+def condition_violation(max_cond, crossed, cond_limit):
+    """Stage 9's (flag, rho): the samples' largest condition number max_cond () above
+    ``cond_limit``, or the path crossing a singularity between samples (``crossed`` ()
+    bool), which adds ln(cap) to rho = ln(max_cond): the crossing designs lie above every
+    other value of the band, ordered by their samples' condition numbers."""
+    cap = singular.condition_cap(jnp.result_type(max_cond))
+    rho = jnp.log(max_cond) + jnp.where(crossed, jnp.log(jnp.asarray(cap, max_cond.dtype)), 0.0)
+    return (max_cond > cond_limit) | crossed, rho
+
+
+def name_crossing(stage, crossed):
+    """The stage number a design reports: :data:`CROSSING_STAGE` where it fails stage 9 by
+    crossing a singularity, else ``stage``."""
+    return jnp.where((stage == 9) & crossed, CROSSING_STAGE, stage)
 
 
 def class_ladder_rows(collision: bool = False) -> tuple:
@@ -143,6 +170,8 @@ def stage_range(stage: int, collision: bool = False) -> tuple:
     """(lo, hi) fitness band of stage number ``stage`` (1-based, :data:`STAGE_NAMES`) in the
     ladder with or without the collision stages; the limit stages' bands are
     :func:`pkmjax.synthesis.objectives.limit_band`."""
+    if stage == CROSSING_STAGE:
+        stage = 9
     for s, lo, hi, _ in ladder_rows(collision):
         if s == stage:
             return lo, hi
@@ -177,9 +206,9 @@ def combine_stages(robot, energy_scale, lim: Limits, cs: CornerStage, ks: Kinema
     trajectory CollisionState, depth scale) is given, then the limits on physical values),
     else the scalar objective (the paper's: energy, normalised by ``energy_scale`` J).
     ``tubes`` (C, 2): the link tubes (outer diameter, wall; m)."""
-    rhos = list(cs.rho) + [ks.frac5, ks.rho6, ks.rho7, ks.frac8, jnp.log(ds.max_cond),
-                           ds.stress_ratio - 1.0]
-    flags = list(cs.flags) + list(ks.flags) + [ds.max_cond > lim.cond_limit, ds.stress_ratio > 1.0]
+    f9, rho9 = condition_violation(ds.max_cond, ds.crossed, lim.cond_limit)
+    rhos = list(cs.rho) + [ks.frac5, ks.rho6, ks.rho7, ks.frac8, rho9, ds.stress_ratio - 1.0]
+    flags = list(cs.flags) + list(ks.flags) + [f9, ds.stress_ratio > 1.0]
     by_stage = {i + 1: (f, r) for i, (f, r) in enumerate(zip(flags, rhos))}
     distance = jnp.zeros((), ds.energy.dtype)
     if collision is not None:
@@ -212,4 +241,4 @@ def combine_stages(robot, energy_scale, lim: Limits, cs: CornerStage, ks: Kinema
     fitness, stage = first_violated(flags + lim_flags, values + lim_values,
                              scalar_objective(diag, lim.objective_weights, energy_scale),
                              ids)
-    return diag._replace(fitness=fitness, stage=stage)
+    return diag._replace(fitness=fitness, stage=name_crossing(stage, ds.crossed))

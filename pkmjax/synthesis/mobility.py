@@ -55,6 +55,7 @@ from pkmjax.dynamics.unified import drive_energy, grid_energy
 from pkmjax.kinematics import mobility as MB
 from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.kinematics.ik import IKSettings
+from pkmjax.math import singular
 from pkmjax.model import mass
 from pkmjax.synthesis.checks import joint_ranges, range_excess
 from pkmjax.synthesis.design import DesignSpace
@@ -65,7 +66,9 @@ from pkmjax.synthesis.ladder import (
     STAGES,
     band_value,
     class_ladder_rows,
+    condition_violation,
     first_violated,
+    name_crossing,
 )
 from pkmjax.synthesis.objectives import OBJECTIVES, limit_stages, scalar_objective
 from pkmjax.synthesis.settings import default_limits
@@ -239,6 +242,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
     qd_a = jnp.abs(tr.qd[:, act[0], act[1]])
     rho7 = jnp.max(qd_a / robot.qd_max[act]) - 1.0
     cond = jnp.max(jnp.where(jnp.isfinite(check.cond), check.cond, 1e300))
+    crossed = singular.crosses_singularity(check.det_sign, ran)
     dyn = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd, cls)
     by_stage = {
         3: (start_failed, jnp.mean(jnp.where(start_err > tol, start_err, 0.0))),
@@ -246,7 +250,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
         MOBILITY_STAGE: (jnp.any(lost), jnp.sum(lost) / (n_ran + 1)),  # below 1: in band
         6: (rho6 > 0, rho6),
         7: (rho7 > 0, rho7),
-        9: (cond > lim.cond_limit, jnp.log(cond)),
+        9: condition_violation(cond, crossed, lim.cond_limit),
     }
     distance = jnp.zeros((), rho6.dtype)
     if geom is not None:
@@ -281,7 +285,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
     fitness, stage = first_violated(flags + lf, values + lv,
                                     scalar_objective(diag, lim.objective_weights,
                                                      sc.energy_scale), ids)
-    diag = diag._replace(fitness=fitness, stage=stage)
+    diag = diag._replace(fitness=fitness, stage=name_crossing(stage, crossed))
     return (diag, tr.q) if with_solution else diag
 
 

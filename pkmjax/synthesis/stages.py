@@ -9,6 +9,7 @@ from pkmjax.collision.capsules import CollisionGeometry, collision_state
 from pkmjax.dynamics import unified as D
 from pkmjax.kinematics.ik import pose_ik
 from pkmjax.kinematics.ik_trajectory import trajectory_ik_soa
+from pkmjax.math import singular
 from pkmjax.math import soa as S
 from pkmjax.model import mass
 from pkmjax.sections.sensitivity import nested_sections
@@ -107,7 +108,9 @@ def stage_kinematic_checks(robot, task: Task, lim: Limits, sol):
 
 
 def stage_dynamics(robot, task: Task, mm: mass.MassModel, sol, section=None):
-    """Stages 9-10 and the objective: condition number of J^-1, material stress (eq. 29-30)
+    """Stages 9-10 and the objective: condition number of J^-1 and whether its determinant
+    changes sign between two solved samples (a singularity between them,
+    :func:`pkmjax.math.singular.crosses_singularity`), material stress (eq. 29-30)
     from the cut wrenches against the yield strength of the mass model ``mm``, grid energy
     (eq. 19-21).  ``section``: (A0, W) of the tubes, scalars or (n,) per joint (default:
     the mass model's tube)."""
@@ -119,13 +122,15 @@ def stage_dynamics(robot, task: Task, mm: mass.MassModel, sol, section=None):
     jm = jnp.stack([S.to_last(f) for f in dyn.joint_moment], -2)
     sigma = jnp.max(finite_or_inf(D.link_stress(jf, jm, A0, W)), axis=0)  # (m, n)
     tau_max = jnp.max(finite_or_inf(jnp.abs(jnp.stack(dyn.tau_a, -1))))
+    crossed = singular.crosses_singularity(
+        dyn.det_sign_J, jnp.arange(dyn.power.shape[0]) < sol.first_failure)
     return dynamic_stage(robot, task, mm.yield_strength, dyn.cond_J, sigma, dyn.power,
-                         dyn.drive_power, tau_max)
+                         dyn.drive_power, tau_max, crossed)
 
 
 def reaches_stress_stage(flags, max_cond, lim: Limits):
     """Whether a design passed every stage before stage 10 (``flags``: the violation flags
-    of stages 1-8, ``max_cond``: its largest condition number)."""
+    of stages 1-8 and the singularity crossing, ``max_cond``: its largest condition number)."""
     return ~jnp.any(jnp.stack([jnp.asarray(f) for f in flags])) & (max_cond <= lim.cond_limit)
 
 
@@ -182,7 +187,8 @@ def evaluate_robot(robot, task: Task, mm: mass.MassModel, energy_scale, st: Fitn
         section = mass.tube_section(mm, *joint_tubes(sections.space, tubes))
     ds = stage_dynamics(robot, task, mm, sol, section)
     if sections is not None and sections.mode == "nested":
-        reached = reaches_stress_stage(tuple(cs.flags) + tuple(ks.flags), ds.max_cond, lim)
+        reached = reaches_stress_stage(tuple(cs.flags) + tuple(ks.flags) + (ds.crossed,),
+                                       ds.max_cond, lim)
         tubes, robot, section = stage_sections(
             robot, D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
             D.ConstraintFactors(sol.ev, sol.factors), task, mm, sections, reached)

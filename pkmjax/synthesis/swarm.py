@@ -269,7 +269,7 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
             q, qd, ff = r.q, r.qd, r.first_failure
             ks = kinematic_checks(robot, task, lim, q, qd, ff)
             ds = dynamic_stage(robot, task, mm.yield_strength, r.cond, r.sigma, r.power,
-                               r.drive_power, r.actuator_force)
+                               r.drive_power, r.actuator_force, r.crossed)
         else:
             ks, ds, q, ff, tubes = nested_stages(robot, q_t)
         if geom is None:
@@ -281,28 +281,28 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         # 5-9; a design that reaches stage 10 gets its tubes and their dynamics
         x, xd, xdd = task.x, task.xd, task.xdd
         sol = trajectory_solution_legwise(robot, x, xd, xdd, S.from_last(q_t), lim.traj_fail_tol)
-        cond, sigma, power, drive_power, tau_max = trajectory_dynamics_legwise(
+        cond, sigma, power, drive_power, tau_max, crossed = trajectory_dynamics_legwise(
             robot, x, xd, xdd, sol, section)
         q, qd = joint_trajectory(sol.q), joint_trajectory(sol.qd)
         ks = kinematic_checks(robot, task, lim, q, qd, sol.first_failure)
         ds0 = dynamic_stage(robot, task, mm.yield_strength, cond, sigma, power, drive_power,
-                            tau_max)
-        reached = reaches_stress_stage(ks.flags, ds0.max_cond, lim)
+                            tau_max, crossed)
+        reached = reaches_stress_stage(tuple(ks.flags) + (crossed,), ds0.max_cond, lim)
         motion = sample_major_motion(sol, x, xd, xdd)
 
         def with_sections():
             kin = D.constraint_factors(D.dynamics_model(robot), motion)
             tubes, robot2, section2 = stage_sections(robot, motion, kin, task, mm, design,
                                                      True)
-            _, *rest = trajectory_dynamics_legwise(robot2, x, xd, xdd, sol, section2,
-                                                   with_cond=False)
+            _, *rest, _ = trajectory_dynamics_legwise(robot2, x, xd, xdd, sol, section2,
+                                                      with_cond=False)
             return (tubes, *rest)
 
         tubes, sigma, power, drive_power, tau_max = jax.lax.cond(
             reached, with_sections,
             lambda: (default_tubes, sigma, power, drive_power, tau_max))
         ds = dynamic_stage(robot, task, mm.yield_strength, cond, sigma, power, drive_power,
-                           tau_max)
+                           tau_max, crossed)
         return ks, ds, q, sol.first_failure, tubes
 
     @jax.jit  # one trace for the template and the loop body, as scan_chunk

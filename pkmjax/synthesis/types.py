@@ -107,7 +107,8 @@ class KinematicStage(NamedTuple):
 
 
 class DynamicStage(NamedTuple):
-    max_cond: jax.Array
+    max_cond: jax.Array  # the samples' largest condition number of J^-1
+    crossed: jax.Array  # bool: det(J^-1) changes sign between two solved samples
     stress_ratio: jax.Array
     energy: jax.Array
     energy_drives: jax.Array

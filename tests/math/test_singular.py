@@ -142,3 +142,40 @@ def test_library_svd_method_equals_jacobi():
     np.testing.assert_allclose(np.asarray(svd), np.asarray(cond_jit(A)), rtol=1e-10)
     with pytest.raises(ValueError, match="use one of auto, jacobi, svd"):
         sg.condition_number_soa(S.mat_from_last(jnp.asarray(A)), method="lapack")
+
+
+@pytest.mark.parametrize("k", [2, 5, 6])
+def test_lu_det_sign_matches_numpy_determinant(k):
+    """The sign of det from the unrolled LU's pivots and row exchanges equals the sign of
+    numpy's determinant, on random matrices (both signs, row exchanges needed) and on
+    graded ones down to condition 1e12."""
+    from pkmjax.math import linalg
+
+    rng = np.random.default_rng(k)
+    A = np.concatenate([rng.normal(size=(200, k, k)),
+                        graded(rng, 100, k, rng.uniform(0, 12, 100))])
+    A[::3] = A[::3, ::-1]  # reversed rows: odd permutations, pivots off the diagonal
+    sign = jax.jit(lambda M: linalg.lu_det_sign(linalg.lu_factor(S.mat_from_last(M))))(A)
+    np.testing.assert_array_equal(np.asarray(sign), np.sign(np.linalg.det(A)))
+
+
+def test_crosses_singularity_between_well_conditioned_samples():
+    """A(t) = R(t) diag(1, t - 0.55) sampled at t = 0, 0.1, ..., 1: every sample has
+    cond = 1/|t - 0.55| <= 20, yet det passes zero between t = 0.5 and 0.6; the same path
+    shifted off zero (t + 0.6) has the same kind of samples and crosses nothing.  A pair with
+    an unsolved sample does not count."""
+    t = np.linspace(0.0, 1.0, 11)
+
+    def path(d):
+        c, s = np.cos(t), np.sin(t)
+        return np.stack([np.stack([c, -s * d], -1), np.stack([s, c * d], -1)], -2)
+
+    A = path(t - 0.55)
+    np.testing.assert_allclose(np.asarray(cond_jit(A)), 1.0 / np.abs(t - 0.55), rtol=1e-10)
+    sign = np.sign(np.linalg.det(A))
+    assert bool(sg.crosses_singularity(sign))
+    assert not bool(sg.crosses_singularity(np.sign(np.linalg.det(path(t + 0.6)))))
+    assert not bool(sg.crosses_singularity(sign, t < 0.55))  # the IK failed from sample 6 on
+    # batch axes after the sample axis: the second path never crosses
+    both = np.stack([sign, np.abs(sign)], -1)
+    np.testing.assert_array_equal(np.asarray(sg.crosses_singularity(both)), [True, False])

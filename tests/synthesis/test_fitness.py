@@ -282,5 +282,5 @@ def test_fitness_and_diagnostics_finite_for_any_vector(fit3, task, data):
         if s == 0:
             assert v < pk.synthesis.types.VALID_BELOW
         else:
-            lo, hi = pk.synthesis.ladder.STAGE_RANGES[s - 1]
+            lo, hi = pk.synthesis.ladder.stage_range(int(s))  # 28: stage 9's band
             assert lo <= v < hi

@@ -1,10 +1,11 @@
 """Task redundancy inside the batched 3T3R fitness (pkmjax.synthesis.free_rotation), on the
-example file examples/6-UPS-3T2R.toml (the 6-UPS on the cube with tool axes tilted by 30 deg,
+example file examples/6-UPS-3T2R.toml (the 6-UPS on the cube with tool axes tilted by 15 deg,
 the rotation about the tool axis free): the swarm's verdicts equal those of the composition
 -- each design's own null-space motion (Problem.design_task), then the shared-task swarm
 fitness on that task -- to 1e-12; the rotation moves only for designs that reach the
 trajectory, and the condition criterion lowers the condition number against the fixed
-rotation; the synthesis file's free_rotation entry, its errors, and the refiner's refusal.
+rotation (and avoids a singularity the fixed rotation passes); a singularity between two
+samples fails the ladder (against the closed-form Stewart Jacobian); the synthesis file's free_rotation entry, its errors, and the refiner's refusal.
 For the lower classes that control the rotation about z, on tasks that leave it free: a
 3T1R robot's (examples/4-RRRRR.toml) class criterion's exact gradient against central
 differences with the IK re-solved, and a planar 3-RRR's (2T1R) class fitness against the
@@ -17,18 +18,22 @@ import pytest
 
 from pkmjax.io import synthesis_file as sf
 from pkmjax.kinematics import ik
+from pkmjax.synthesis.ladder import CROSSING_STAGE, STAGE_NAMES, stage_range
 from pkmjax.synthesis.refine import make_refiner
 from pkmjax.synthesis.types import FitnessSettings
 from pkmjax.task import redundancy as RD
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "examples" / "6-UPS-3T2R.toml"
-# at tilt 30: a valid design, one whose trajectory IK fails near the end (stage 5: the flow
-# runs, then stops driving where its pose IK fails) and one that fails the corner IK (stage
-# 3: decided before the flow, which leaves the task's rotation)
-DESIGNS = np.array([[0.7542086592028485, 1.0, 1.0],
-                    [0.75, 1.0, 0.9],
-                    [0.0, 1.0, 0.0]])
+# at tilt 15: a design valid with its null-space rotation (with the task's rotation it
+# passes a singularity), one whose trajectory IK fails (stage 5: the flow runs, then stops
+# driving where its pose IK fails) and one that fails the corner IK (stage 3: decided before
+# the flow, which leaves the task's rotation)
+DESIGNS = np.array([[0.2, 0.2, 0.2],
+                    [0.05, 0.6, 0.05],
+                    [0.3, 0.8, 0.2]])
+# valid with the task's rotation (the best design of a fixed-rotation PSO run at Ts 0.04)
+FIXED_VALID = np.array([[0.028916340341999348, 0.5779603554966479, 0.03007027574681272]])
 
 
 def _problem(cfg):
@@ -76,10 +81,71 @@ def test_the_rotation_moves_where_the_trajectory_is_reached_and_lowers_the_condi
             assert moved > 0.05, f"design {i}: the rotation moved by {moved} rad only"
     nominal = jax.tree.map(np.asarray, fixed.fitness.evaluate(DESIGNS[:1], fixed.task,
                                                               fixed.limits))
-    assert nominal.stage[0] == 0
-    # the flow goes down the condition number's gradient: the largest value falls
+    # the flow goes down the condition number's gradient: the largest value falls, and the
+    # design that passes a singularity with the task's rotation avoids it with its own
+    assert nominal.stage[0] == CROSSING_STAGE and diag.stage[0] == 0
     assert diag.max_cond[0] < 0.97 * nominal.max_cond[0], (diag.max_cond[0],
                                                            nominal.max_cond[0])
+
+
+# a design whose path on the tilt-30 cube passes a parallel singularity between two samples
+# at Ts 0.04 with the task's rotation, while every sample's condition number stays below 300
+# (the seed-1 design of studies/task_redundancy/synthesis_6ups_tilt30_ts001/condition)
+CROSSING = np.array([[0.6481069356358136, 1.0, 0.5705739829594286]])
+
+
+def _ups_det_sign(robot, x):
+    """sign det(J^-1) of a 6-UPS at the poses x (T, 6) in closed form, no IK: the leg
+    lengths' rates are u_i . (v + w x (B_i - r_E)) with u_i the unit leg vector from the base
+    point A_i to the platform point B_i, and w = T(phi) phi' for XYZ Euler angles; so J^-1 =
+    [u_i^T, ((B_i - r_E) x u_i)^T T] row by row (every leg's length counted the same way, so
+    the sign convention of the prismatic joints cancels in the six rows)."""
+    R0, p0 = np.asarray(robot.world_rot), np.asarray(robot.world_pos)
+    A = p0 + np.asarray(robot.base_pos) @ R0.T  # (6, 3) in the world
+    out = []
+    for xi in x:
+        a, b, c = xi[3:]
+        Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+        Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+        Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+        RP = Rx @ Ry @ Rz @ np.asarray(robot.ee_rot).T
+        rP = xi[:3] - RP @ np.asarray(robot.ee_pos)
+        B = rP + np.asarray(robot.plf_pos) @ RP.T
+        u = (B - A) / np.linalg.norm(B - A, axis=1, keepdims=True)
+        T = np.array([[1, 0, np.sin(b)], [0, np.cos(a), -np.sin(a) * np.cos(b)],
+                      [0, np.sin(a), np.cos(a) * np.cos(b)]])
+        out.append(np.sign(np.linalg.det(np.hstack([u, np.cross(B - xi[:3], u) @ T]))))
+    return np.array(out)
+
+
+def test_a_singularity_between_samples_fails_the_condition_stage(case):
+    """The sign of det(J^-1) from the dynamics' LU, checked between neighbouring samples: a
+    6-UPS whose platform passes a singularity between two samples, every sample well
+    conditioned, fails as stage 28 (singularity_crossing) at the top of stage 9's band; a
+    valid design's path keeps its sign.  The oracle: the closed-form Stewart Jacobian."""
+    free, fixed, diag, tasks = case
+    cfg = sf.with_free_rotation(sf.load_config(EXAMPLE), "fixed")
+    cfg["task"]["tilt_deg"] = 30.0
+    tilt30 = _problem(cfg).task  # the same shapes: the fixed fitness's program
+    cap_rho = np.log(1e300)
+    for u, task, crosses in ((CROSSING, tilt30, True), (FIXED_VALID, fixed.task, False)):
+        x = np.asarray(task.x)
+        sign = _ups_det_sign(fixed.space.to_robot(u[0]), x)
+        assert np.all(np.abs(sign) == 1)
+        assert (np.count_nonzero(np.diff(sign)) > 0) == crosses
+        d = jax.tree.map(np.asarray, fixed.fitness.evaluate(u, task, fixed.limits))
+        if not crosses:
+            assert d.stage[0] == 0
+            continue
+        assert d.stage[0] == CROSSING_STAGE and STAGE_NAMES[CROSSING_STAGE - 1] == "singularity_crossing"
+        assert d.first_failure[0] == x.shape[0] and d.max_cond[0] < 300
+        # stage 9's band (1e5, 1e6), f_norm = 2/pi atan(rho / 20) (eq. 23), rho shifted by
+        # ln(1e300): above every design that fails at its samples only
+        assert stage_range(CROSSING_STAGE) == stage_range(9) == (1e5, 1e6)
+        band = lambda rho: 1e5 + 9e5 * 2 / np.pi * np.arctan(rho / 20.0)
+        np.testing.assert_allclose(d.fitness[0], band(cap_rho + np.log(d.max_cond[0])),
+                                   rtol=1e-12)
+        assert band(cap_rho) < d.fitness[0] < 1e6
 
 
 def test_synthesis_file_entries_and_errors(tmp_path):
