@@ -246,3 +246,49 @@ def test_a_class_without_a_redundant_rotation_is_refused():
             RD.redundant_class(cls)
     assert RD.redundant_class("3T3R") is None
     assert RD.redundant_class("3T1R").name == "3T1R"
+
+
+# a planar 3-RRR whose platform passes a singularity between two samples of the square at
+# Ts 0.04, every sample's condition number below 140 (found by a random search)
+PLANAR_CROSSING = np.array([[0.4961446812931869, 0.7990027925904307, 0.2631760625764509,
+                             0.14022047838405616]])
+
+
+def _planar_rrr_det_sign(robot, q, x):
+    """sign det(J^-1) of a planar 3-RRR with actuated base joints along the joint trajectory q
+    (T, 3, 3) at the poses x (T, 6), in closed form from the joint positions: the platform
+    joint C_i moves with the base joint's rate along k x (E_i - A_i) across the distal link
+    n_i = C_i - E_i, so theta_1' n_i . (k x (E_i - A_i)) = n_i . (v + phi' z x (C_i - P))."""
+    from pkmjax.kinematics.legs import leg_forward_kinematics
+    rot, pos = (np.asarray(v) for v in leg_forward_kinematics(robot, jax.numpy.asarray(q)))
+    R0, p0 = np.asarray(robot.world_rot), np.asarray(robot.world_pos)
+    pos = p0 + pos @ R0.T  # (T, 3 legs, 3 joints, 3) in the world
+    k = rot[..., 0, :, 2] @ R0.T  # the base joints' axes (T, 3, 3)
+    A, E, C = pos[..., 0, :], pos[..., 1, :], pos[..., 2, :]
+    n = C - E
+    P = np.broadcast_to(x[:, None, :3], C.shape)
+    z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), C.shape)
+    num = np.stack([n[..., 0], n[..., 1], np.sum(n * np.cross(z, C - P), -1)], -1)
+    den = np.sum(n * np.cross(k, E - A), -1)  # (T, 3)
+    return np.sign(np.linalg.det(num)) * np.prod(np.sign(den), -1)
+
+
+def test_a_class_robot_passing_a_singularity_between_samples_fails_the_condition_stage(planar):
+    """The class fitness's crossing check (MobilityCheck.det_sign between solved samples)
+    against the closed-form Jacobian of the planar 3-RRR along the trajectory the IK found:
+    the crossing design fails as stage 28 with well-conditioned samples, and the committed
+    design's verdict agrees with the oracle too."""
+    _, fixed = planar
+    robot = fixed.space.to_robot(PLANAR_CROSSING[0])
+    assert robot.actuated == (0, 0, 0)
+    x = np.asarray(fixed.task.x)
+    for u in (PLANAR_CROSSING, PLANAR_DESIGN):
+        rep = fixed.evaluate(u[0], with_trajectory=True)
+        assert int(rep.diagnostics.first_failure) == x.shape[0]
+        sign = _planar_rrr_det_sign(fixed.space.to_robot(u[0]), rep.q, x)
+        assert np.all(np.abs(sign) == 1)
+        crosses = np.count_nonzero(np.diff(sign)) > 0
+        d = jax.tree.map(np.asarray, fixed.fitness.evaluate(u, fixed.task, fixed.limits))
+        assert (int(d.stage[0]) == CROSSING_STAGE) == crosses, (u, d.stage)
+        if u is PLANAR_CROSSING:
+            assert crosses and d.max_cond[0] < 140
