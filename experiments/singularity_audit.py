@@ -1,7 +1,8 @@
 """Singularity crossings of a tilt-sweep study's valid best designs: the sign of det(J^-1)
-along each run's trajectory (its study's sample time).  The ladder checks the condition
-number at the samples only; a platform that passes a parallel singularity between two samples
-changes the sign of det(J^-1) there without a large condition number at either.
+along each run's trajectory (its study's sample time).  A platform that passes a parallel
+singularity between two samples changes the sign of det(J^-1) there without a large
+condition number at either; the ladder rejects such designs (stage 28,
+``singularity_crossing``), so this audit is for studies computed before it did.
 
     python -m experiments.singularity_audit studies/paper_tilt_sweep/parts/tilt_0_30 \\
         --out results/singularity_audit.csv
