@@ -126,7 +126,7 @@ def finite_or_inf(v):
 
 
 def dynamic_stage(robot, task: Task, yield_strength, cond, sigma, power, drive_power,
-                  tau_max, crossed=False):
+                  tau_max, crossed):
     """:class:`DynamicStage` from the condition numbers cond (T,), the largest link stresses
     sigma (m, n) (Pa) against the links' ``yield_strength`` (Pa, of the design space's mass
     model), the DC-link power (T,), the drives' powers (T, m), the largest |actuator

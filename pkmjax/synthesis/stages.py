@@ -22,8 +22,8 @@ from pkmjax.synthesis.checks import (
     range_excess,
     reach_violations,
 )
-from pkmjax.synthesis.ladder import combine_stages
-from pkmjax.synthesis.types import CornerStage, FitnessSettings, Limits
+from pkmjax.synthesis.ladder import combine_stages, condition_violation
+from pkmjax.synthesis.types import CornerStage, DynamicStage, FitnessSettings, Limits
 from pkmjax.task.tasks import Task
 
 __all__ = ["corner_ik", "corner_stage", "stage_corners", "stage_trajectory", "stage_motion",
@@ -128,10 +128,11 @@ def stage_dynamics(robot, task: Task, mm: mass.MassModel, sol, section=None):
                          dyn.drive_power, tau_max, crossed)
 
 
-def reaches_stress_stage(flags, max_cond, lim: Limits):
+def reaches_stress_stage(flags, ds: DynamicStage, lim: Limits):
     """Whether a design passed every stage before stage 10 (``flags``: the violation flags
-    of stages 1-8 and the singularity crossing, ``max_cond``: its largest condition number)."""
-    return ~jnp.any(jnp.stack([jnp.asarray(f) for f in flags])) & (max_cond <= lim.cond_limit)
+    of stages 1-8; stage 9 from its :class:`DynamicStage` ``ds``)."""
+    f9, _ = condition_violation(ds.max_cond, ds.crossed, lim.cond_limit)
+    return ~jnp.any(jnp.stack([jnp.asarray(f) for f in flags])) & ~f9
 
 
 def stage_sections(robot, motion: D.MotionSoA, kin: D.ConstraintFactors, task: Task,
@@ -187,8 +188,7 @@ def evaluate_robot(robot, task: Task, mm: mass.MassModel, energy_scale, st: Fitn
         section = mass.tube_section(mm, *joint_tubes(sections.space, tubes))
     ds = stage_dynamics(robot, task, mm, sol, section)
     if sections is not None and sections.mode == "nested":
-        reached = reaches_stress_stage(tuple(cs.flags) + tuple(ks.flags) + (ds.crossed,),
-                                       ds.max_cond, lim)
+        reached = reaches_stress_stage(tuple(cs.flags) + tuple(ks.flags), ds, lim)
         tubes, robot, section = stage_sections(
             robot, D.MotionSoA.on_path(sol.q, sol.qd, sol.qdd, task),
             D.ConstraintFactors(sol.ev, sol.factors), task, mm, sections, reached)

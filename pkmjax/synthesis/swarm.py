@@ -287,7 +287,7 @@ def evaluate_swarm(space: DesignSpace, sc: Scenario, st: FitnessSettings, pop, k
         ks = kinematic_checks(robot, task, lim, q, qd, sol.first_failure)
         ds0 = dynamic_stage(robot, task, mm.yield_strength, cond, sigma, power, drive_power,
                             tau_max, crossed)
-        reached = reaches_stress_stage(tuple(ks.flags) + (crossed,), ds0.max_cond, lim)
+        reached = reaches_stress_stage(ks.flags, ds0, lim)
         motion = sample_major_motion(sol, x, xd, xdd)
 
         def with_sections():

@@ -52,7 +52,8 @@ def test_legwise_stages_equal_the_reference_composition(name):
         return (r.q, r.qd, r.first_failure,
                 pk.synthesis.checks.kinematic_checks(robot, task, lim, r.q, r.qd, r.first_failure),
                 pk.synthesis.checks.dynamic_stage(robot, task, sc.mass_model.yield_strength, r.cond, r.sigma,
-                                                  r.power, r.drive_power, r.actuator_force))
+                                                  r.power, r.drive_power, r.actuator_force,
+                                                  r.crossed))
 
     for q, expect_fail in ((q_t, None), (broken, 7)):
         ref, new = reference(q, its), leg_major(q)
