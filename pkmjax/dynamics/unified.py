@@ -37,12 +37,12 @@ from pkmjax.math import soa as S
 from pkmjax.model.robot import ParallelRobot
 
 
-def platform_generalised_force_soa(robot: ParallelRobot, x, xd, xdd, g_world):
-    """tau_P = M_P xdd + c_P + g_P of platform + payload in the coordinates x (eq. 9).
-
-    Newton-Euler of the rigid body E/P, mapped by virtual work: delta r = delta x_t +
-    delta theta x l, delta theta = T(x_r) delta x_r  =>  tau_P = [F; T^T (N_c + l x F)]
-    (world frame).  Returns a 6-tuple of arrays (...)."""
+def platform_wrench_soa(robot: ParallelRobot, x, xd, xdd, g_world):
+    """The wrench (F, M_E) the platform + payload needs for its motion (Newton-Euler):
+    F = m (a_c - g), M_E = N_c + l x F about the end-effector point E, world frame; with the
+    Euler-rate matrix T (omega = T xd_r).  x, xd, xdd: 6-tuples of arrays (...) (position m,
+    XYZ Euler angles rad); g_world: gravity (3,) m/s^2.  Returns (F, M_E, T): Vec3s (N,
+    N m) and the 3 x 3 nested tuple."""
     xr, xdr, xddr = x[3:], xd[3:], xdd[3:]
     RE = S.euler_xyz_to_rot(xr)
     ee_rot = S.mat_from_last(robot.ee_rot)
@@ -65,6 +65,16 @@ def platform_generalised_force_soa(robot: ParallelRobot, x, xd, xdd, g_world):
     I_w = S.mm(RP, S.mm(S.mat_from_last(robot.plf_inertia), S.mT(RP)))
     Nc = S.vadd(S.mv(I_w, dw), S.vcross(w, S.mv(I_w, w)))
     M_E = S.vadd(Nc, S.vcross(l, F))
+    return F, M_E, T
+
+
+def platform_generalised_force_soa(robot: ParallelRobot, x, xd, xdd, g_world):
+    """tau_P = M_P xdd + c_P + g_P of platform + payload in the coordinates x (eq. 9).
+
+    Newton-Euler of the rigid body E/P (:func:`platform_wrench_soa`), mapped by virtual
+    work: delta r = delta x_t + delta theta x l, delta theta = T(x_r) delta x_r  =>
+    tau_P = [F; T^T (N_c + l x F)] (world frame).  Returns a 6-tuple of arrays (...)."""
+    F, M_E, T = platform_wrench_soa(robot, x, xd, xdd, g_world)
     return F + S.mtv(T, M_E)
 
 
@@ -149,13 +159,22 @@ def cut_wrenches_soa(ev: K.ConstraintEval, leg: LegDynamics, tau_a):
     y_B = tuple(yt - tau_a * ya for yt, ya in zip(leg.y_tau, leg.y_act))
     fB = y_B[:3]
     mB = S.mtv(ev.rot_map, y_B[3:6])
-    # free-chain wrench minus the transported coupling wrench
-    pE = ev.frames[-1][1]
+    jf, jm = joint_cut_wrenches_soa(ev.frames, leg.forces, leg.moments, fB, mB)
+    return fB, mB, jf, jm
+
+
+def joint_cut_wrenches_soa(frames, forces, moments, fB, mB):
+    """The total cut wrench of every joint (eq. 17-18): the free chain's joint wrench minus
+    the coupling wrench (fB, mB) of the platform on the leg at its end point, transported
+    to the joint origin.  frames: the leg's joint frames (R, p); forces, moments: the free
+    chain's joint wrenches (:func:`rnea_soa`), lists over joints of Vec3 (..., m); fB, mB:
+    Vec3 (..., m).  Returns (joint forces, joint moments), lists over joints of Vec3."""
+    pE = frames[-1][1]
     jf, jm = [], []
-    for (R, pj), f, mo in zip(ev.frames, leg.forces, leg.moments):
+    for (R, pj), f, mo in zip(frames, forces, moments):
         jf.append(S.vsub(f, fB))
         jm.append(S.vsub(mo, S.vadd(mB, S.vcross(S.vsub(pE, pj), fB))))
-    return fB, mB, jf, jm
+    return jf, jm
 
 
 def actuated_mask_soa(robot: ParallelRobot, dtype):

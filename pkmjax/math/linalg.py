@@ -128,11 +128,10 @@ def solve(A, b):
     return lu_solve(lu_factor(A), b)
 
 
-def cholesky_solve(A, b, tiny=1e-300):
-    """Solve A y = b for symmetric positive definite A by an unrolled Cholesky factorisation.
-
-    Non-positive diagonal entries (round-off on a singular matrix) are floored at ``tiny``.
-    """
+def cholesky_factor(A, tiny=1e-300):
+    """Unrolled Cholesky factorisation A = L L^T of a symmetric positive definite A (n x n
+    nested tuple of arrays): L as a lower-triangular nested list (None above the diagonal).
+    Non-positive diagonal entries (round-off on a singular matrix) are floored at ``tiny``."""
     n = len(A)
     L = [[None] * n for _ in range(n)]
     for j in range(n):
@@ -147,6 +146,12 @@ def cholesky_solve(A, b, tiny=1e-300):
             for k in range(j):
                 s = s - L[i][k] * L[j][k]
             L[i][j] = s * inv
+    return L
+
+
+def cholesky_solve_factored(L, b):
+    """y = A^-1 b from the factor L of :func:`cholesky_factor` (b: n-tuple of arrays)."""
+    n = len(L)
     y = list(b)
     for i in range(n):
         for k in range(i):
@@ -157,6 +162,12 @@ def cholesky_solve(A, b, tiny=1e-300):
             y[i] = y[i] - L[k][i] * y[k]
         y[i] = y[i] / L[i][i]
     return tuple(y)
+
+
+def cholesky_solve(A, b, tiny=1e-300):
+    """Solve A y = b for symmetric positive definite A by an unrolled Cholesky factorisation
+    (:func:`cholesky_factor`, :func:`cholesky_solve_factored`)."""
+    return cholesky_solve_factored(cholesky_factor(A, tiny), b)
 
 
 def matvec(A, x):

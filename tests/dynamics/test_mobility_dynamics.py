@@ -1,8 +1,12 @@
-"""Actuator forces of lower-mobility robots (pkmjax.dynamics.mobility) against independent
-derivations: the power balance (drive power = rate of kinetic + potential energy, the energy
-from link velocities by forward kinematics: conftest.energy_rate), statics by virtual work
-from IK solutions alone (no Jacobian, no RNEA), and the 3T3R case equal to the unified
-inverse dynamics (eq. 9-13)."""
+"""Actuator forces and cut wrenches of lower-mobility robots (pkmjax.dynamics.mobility)
+against independent derivations: the power balance (drive power = rate of kinetic +
+potential energy, the energy from link velocities by forward kinematics:
+conftest.energy_rate), statics by virtual work from IK solutions alone (no Jacobian, no
+RNEA), the 3T3R case equal to the unified inverse dynamics (eq. 9-18), and the coupling
+wrenches of massless legs from the platform's Newton-Euler equations written in the test:
+Tsai's 3-UPU (determinate: axial forces and the couples normal to the U axes), the planar
+3-RPR (in-plane two-force legs; out of plane overconstrained, the least-norm share by
+numpy's least squares)."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -127,6 +131,12 @@ def test_six_dof_class_equals_the_unified_inverse_dynamics():
     np.testing.assert_allclose(np.asarray(got.tau_a), np.asarray(want.tau_a), rtol=1e-9,
                                atol=1e-9)
     np.testing.assert_allclose(float(got.power), float(want.power), rtol=1e-9, atol=1e-9)
+    # six-joint legs carry no constraint wrench: w_B is the legs' J^-T (tau - tau_a e_a)
+    scale = float(jnp.max(jnp.abs(want.w_B)))
+    for name in ("w_B", "joint_force", "joint_moment"):
+        np.testing.assert_allclose(np.asarray(getattr(got, name)),
+                                   np.asarray(getattr(want, name)), rtol=0,
+                                   atol=1e-9 * scale, err_msg=name)
 
 
 def test_robots_that_do_not_fit_are_refused():
@@ -167,6 +177,8 @@ def test_power_balance_of_the_3t2r_robot_along_its_trajectory_ik():
     assert d.tau_a.shape == (t.shape[0], 5) and float(jnp.max(jnp.abs(d.power))) > 0.1
     np.testing.assert_allclose(np.asarray(d.power), np.asarray(dE), rtol=0,
                                atol=1e-8 * float(jnp.max(jnp.abs(dE))))
+    # the five legs' constraint couples balance the platform about the one blocked axis
+    assert float(jnp.max(d.equilibrium)) < 1e-10 * float(jnp.max(jnp.abs(d.w_B)))
 
 
 
@@ -190,3 +202,116 @@ def test_only_the_classes_platform_inertia_acts(case, acting):
             assert change > 1e-4 * scale, name
         else:
             assert change < 1e-12 * scale, (name, change)
+
+
+# ------------------------------------------------------------------- coupling (cut) wrenches
+
+def _massless_legs(robot, plf_mass=3.0, plf_com=(0.03, -0.02, 0.0),
+                   plf_inertia=(0.02, 0.03, 0.05)):
+    """Legs without mass or inertia, a platform of ``plf_mass`` kg with its centre of mass at
+    ``plf_com`` (m, platform frame) and a diagonal inertia tensor (kg m^2)."""
+    from pkmjax.model.robot import with_inertia
+    m, n = robot.n_legs, robot.n_joints
+    return with_inertia(robot, np.zeros((m, n)), np.zeros((m, n, 3)), np.zeros((m, n, 3, 3)),
+                        plf_mass, np.asarray(plf_com), np.diag(plf_inertia))
+
+
+def _platform_load(robot, x, xd, xdd):
+    """The platform's required wrench (F, M_E) about E for a rotation about z only (the
+    oracle's Newton-Euler, world frame = base frame): F = m (a_c - g), M_E = I_zz theta''
+    e_z + l x F with l the E -> com offset."""
+    th, w, al = float(x[5]), float(xd[5]), float(xdd[5])
+    c, s = np.cos(th), np.sin(th)
+    l = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ np.asarray(robot.plf_com)
+    a_c = np.asarray(xdd[:3]) + np.cross([0, 0, al], l) - w**2 * l
+    F = float(robot.plf_mass) * (a_c - np.asarray(robot.gravity))
+    M = np.array([0, 0, float(robot.plf_inertia[2, 2]) * al]) + np.cross(l, F)
+    return F, M
+
+
+def test_determinate_3upu_coupling_wrenches_equal_the_closed_form():
+    """Tsai's 3-UPU with massless legs, the platform accelerating: each leg carries a force
+    s_i u_i along its line (the actuated slide) and a couple c_i n_i normal to both U axes,
+    n_i = u_i - (t_i . u_i) t_i (t_i: the base U's tangential first axis); the platform's six
+    equations sum_i (s_i u_i, c_i n_i + r_i x s_i u_i) = -(F, M_E) fix the six unknowns."""
+    robot = _massless_legs(LM.tsai_upu())
+    radial, rot = LM.star_frames(np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3]))
+    A, b, t = 0.5 * radial, 0.2 * radial, rot[:, :, 2]
+    for p, acc in (([0.05, -0.03, -0.6], [0.0, 0.0, 0.0]), ([-0.04, 0.06, -0.5], [1.5, -2.0, 3.0])):
+        x = jnp.asarray([*p, 0, 0, 0.0])
+        xdd = jnp.asarray([*acc, 0, 0, 0.0])
+        q = _start(robot, x)
+        d = DM.inverse_dynamics(robot, q, 0 * q, 0 * q, x, 0 * x, xdd, "3T0R")
+        F, M = _platform_load(robot, x, 0 * x, xdd)
+        B = np.asarray(p) + b
+        u = (B - A) / np.linalg.norm(B - A, axis=1)[:, None]
+        n = u - np.sum(u * t, 1)[:, None] * t
+        n /= np.linalg.norm(n, axis=1)[:, None]
+        r = B - np.asarray(p)
+        C = np.zeros((6, 6))
+        C[:3, :3] = u.T
+        C[3:, :3] = np.cross(r, u).T
+        C[3:, 3:] = n.T
+        sc = np.linalg.solve(C, -np.concatenate([F, M]))
+        want = np.concatenate([sc[:3, None] * u, sc[3:, None] * n], 1)
+        np.testing.assert_allclose(np.asarray(d.w_B), want, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(np.abs(np.asarray(d.tau_a)), np.abs(sc[:3]), rtol=1e-10)
+        assert np.abs(sc[3:]).max() > 0.1 and float(d.equilibrium) < 1e-10
+
+
+def test_overconstrained_planar_3rpr_shares_the_out_of_plane_load_by_least_norm():
+    """The planar 3-RPR with massless legs, gravity normal to its plane, the platform moving
+    in the plane: in the plane each leg is a two-force member (force s_i u_i along it, no
+    moment), fixed by the platform's three in-plane equations; out of the plane nine
+    components (f_z, m_x, m_y per leg) meet three equations, and the module's share is the
+    least-norm one: numpy's least squares of those equations."""
+    robot = _massless_legs(LM.planar_rpr([[0, 0], [1.0, 0], [0.3, 1.0]],
+                                         [[0, 0], [0.4, 0], [0.2, 0.2]]))
+    Apts = np.array([[0, 0, 0], [1.0, 0, 0], [0.3, 1.0, 0]])
+    bpts = np.array([[0, 0, 0], [0.4, 0, 0], [0.2, 0.2, 0]])
+    x = jnp.asarray([0.35, 0.3, 0, 0, 0, 0.25])
+    xd = jnp.asarray([0.2, -0.1, 0, 0, 0, 0.8])
+    xdd = jnp.asarray([1.0, 2.0, 0, 0, 0, -3.0])
+    q = _start(robot, x)
+    d = DM.inverse_dynamics(robot, q, 0 * q, 0 * q, x, xd, xdd, "2T1R")
+    F, M = _platform_load(robot, x, xd, xdd)
+    c, s = np.cos(0.25), np.sin(0.25)
+    r = bpts @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]).T
+    B = np.asarray(x[:3]) + r
+    u = (B - Apts) / np.linalg.norm(B - Apts, axis=1)[:, None]
+    s_in = np.linalg.solve(np.stack([u[:, 0], u[:, 1], np.cross(r, u)[:, 2]]),
+                           -np.array([F[0], F[1], M[2]]))
+    # out of plane: sum f_z = -F_z, sum (m_x + r_y f_z) = -M_x, sum (m_y - r_x f_z) = -M_y
+    C = np.zeros((3, 9))
+    for i in range(3):
+        C[:, 3 * i:3 * i + 3] = [[1, 0, 0], [r[i, 1], 1, 0], [-r[i, 0], 0, 1]]
+    v = np.linalg.lstsq(C, -np.array([F[2], M[0], M[1]]), rcond=None)[0].reshape(3, 3)
+    want = np.zeros((3, 6))
+    want[:, :2] = s_in[:, None] * u[:, :2]
+    want[:, 2], want[:, 3], want[:, 4] = v[:, 0], v[:, 1], v[:, 2]
+    np.testing.assert_allclose(np.asarray(d.w_B), want, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.asarray(d.tau_a)), np.abs(s_in), rtol=1e-10)
+    assert np.abs(v).max() > 1.0 and np.abs(s_in).max() > 0.1
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_cut_wrenches_balance_the_platform_and_load_only_the_drives(case):
+    """With massive legs along a path: the coupling wrenches satisfy the platform's
+    equations (residual at round-off), and every joint's cut wrench along its own axis is
+    zero for a passive joint and the actuator force for the actuated one (moment for R,
+    force for P; eq. 17-18)."""
+    make, cls, x0, amp = CASES[case]
+    robot = make()
+    q, qd, qdd, x, xd, xdd = _path(robot, cls, x0, amp, n=5)
+    d = DM.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd, cls)
+    scale = float(jnp.max(jnp.abs(d.w_B)))
+    assert scale > 1.0 and float(jnp.max(d.equilibrium)) < 1e-11 * scale
+    R, _ = leg_forward_kinematics(robot, q)
+    z = np.asarray(R[..., :, 2])
+    along = np.where(np.asarray(robot.prismatic) > 0,
+                     np.einsum("tmnk,tmnk->tmn", np.asarray(d.joint_force), z),
+                     np.einsum("tmnk,tmnk->tmn", np.asarray(d.joint_moment), z))
+    act = np.asarray(robot.actuated_mask)
+    np.testing.assert_allclose(along * (1 - act), 0.0, atol=1e-11 * scale)
+    np.testing.assert_allclose(np.sum(along * act, -1), np.asarray(d.tau_a), rtol=0,
+                               atol=1e-11 * scale)
