@@ -31,7 +31,7 @@ positions, and the bands of stages 4 and 8 are shared with them (:func:`ladder_r
   26 obstacles along the trajectory      1e6 - 1.5e6         sample)
 
 Robots of lower mobility (:mod:`pkmjax.synthesis.mobility`: 2T1R, 3T0R, 3T1R, 3T2R) have
-no leg-length, reach, flip or stress stage; after the start pose they check their class's
+no leg-length, reach or flip stage; after the start pose they check their class's
 mobility on the samples the trajectory IK solved, then the trajectory itself
 (:func:`class_ladder_rows`), in the band of stage 5: a structure without the class's
 mobility is named so even where its IK also fails later on the path.
@@ -41,7 +41,7 @@ mobility is named so even where its IK also fails later on the path.
 
 then joint ranges (6) and the active joints' speed (7) as above, with a collision model
 stages 24-26 along the trajectory (the start pose is its first sample, so there are no
-corner collision stages), and the condition number (9).
+corner collision stages), the condition number (9) and the link stress (10).
 
 Stage 9 also fails where det(J^-1) changes sign between two solved samples: the path passes
 a singularity between them (:func:`pkmjax.math.singular.crosses_singularity`), however
@@ -141,14 +141,14 @@ def class_ladder_rows(collision: bool = False) -> tuple:
     half), the joint ranges (6), the active joints' speed (7), with ``collision`` the
     trajectory's collision stages (self-collision, installation space, obstacles in the 3T3R
     ladder's bands; the trajectory starts at the start pose, so it is the class's only
-    collision check), and the condition number (9)."""
+    collision check), the condition number (9) and the link stress (10)."""
     rows = {i + 1: (i + 1, s.lo, s.hi, s.scale) for i, s in enumerate(LADDER)}
     split = 10.0 ** 7.5
     c = _FIRST_COLLISION
     traj = ((c + 3, 2e6, 2.5e6, 1.0), (c + 4, 1.5e6, 2e6, 1.0),
             (c + 5, 1e6, 1.5e6, 1.0)) if collision else ()
     return (rows[3], (MOBILITY_STAGE, split, 1e8, None), (5, 1e7, split, None), rows[6],
-            rows[7]) + traj + (rows[9],)
+            rows[7]) + traj + (rows[9], rows[10])
 
 
 def ladder_rows(collision: bool = False) -> tuple:

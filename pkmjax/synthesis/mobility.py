@@ -21,18 +21,20 @@ space does not describe, e.g. legs of different chains).  The fitness of one des
    collision stages at every ``trajectory_stride``-th sample the IK solved
    (:func:`pkmjax.collision.capsules.collision_state`: self-collision, installation space,
    obstacles; the trajectory starts at the start pose, so it is the only check);
-4. the condition number of J^-1 (stage 9, ``Limits.cond_limit``), then the limits on
-   physical values (the paper's stages 11-19, ``Limits.objective_limits``);
+4. the condition number of J^-1 (stage 9, ``Limits.cond_limit``), the link stress from the
+   cut wrenches (stage 10, eq. 29-30: the least-norm share of an overconstrained structure,
+   :mod:`pkmjax.dynamics.mobility`; the yield strength of the space's mass model, the
+   design's tubes with a joint-mode cross-section design, else the mass model's tube; the
+   paper's for a :class:`ClassSpace`), then the limits on physical values (the paper's
+   stages 11-19, ``Limits.objective_limits``);
 5. valid designs: the scalar objective of the selected objectives
    (:func:`~pkmjax.synthesis.objectives.scalar_objective`; the paper's: the grid energy of
    the actuator forces, :func:`pkmjax.dynamics.mobility.inverse_dynamics`, eq. 19-21, 23, 26).
 
 The result is the 3T3R fitness's :class:`~pkmjax.synthesis.types.Diagnostics`, so that
 :class:`~pkmjax.synthesis.problem.Problem`, the optimisers, the Pareto search and the
-synthesis files serve every class.  What the class fitness does not compute: the link
-stress (no cut wrenches: most lower-mobility structures are overconstrained):
-``stress_ratio`` is 0 and :data:`CLASS_OBJECTIVES` excludes it; ``collision_distance`` is the
-smallest clearance with a collision model, 0 without one.  The bands are the paper's
+synthesis files serve every class.  ``collision_distance`` is the smallest clearance with a
+collision model, 0 without one.  The bands are the paper's
 (:func:`~pkmjax.synthesis.ladder.class_ladder_rows`); the restarts of a design are seeded
 from its vector u (:func:`~pkmjax.synthesis.fitness.design_key`), so the fitness is a pure
 function of (u, task, limits).  Example spaces:
@@ -51,13 +53,14 @@ from pkmjax.backend import precision
 from pkmjax.backend.compile import jit
 from pkmjax.collision.capsules import CollisionGeometry, collision_geometry, collision_state
 from pkmjax.dynamics import mobility as DM
-from pkmjax.dynamics.unified import drive_energy, grid_energy
+from pkmjax.dynamics.unified import drive_energy, grid_energy, link_stress
 from pkmjax.kinematics import mobility as MB
 from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.kinematics.ik import IKSettings
 from pkmjax.math import singular
 from pkmjax.model import mass
-from pkmjax.synthesis.checks import joint_ranges, range_excess
+from pkmjax.sections.tubes import joint_tubes
+from pkmjax.synthesis.checks import finite_or_inf, joint_ranges, range_excess, stress_ratio
 from pkmjax.synthesis.design import DesignSpace
 from pkmjax.synthesis.fitness import Fitness, design_key
 from pkmjax.synthesis.ladder import (
@@ -77,7 +80,7 @@ from pkmjax.task.redundancy import RedundancySettings, free_rotation_task, redun
 from pkmjax.task.scenario import Scenario, get_scenario
 from pkmjax.task.tasks import Task
 
-__all__ = ["ClassSpace", "ClassSettings", "CLASS_OBJECTIVES", "check_class_objectives",
+__all__ = ["ClassSpace", "ClassSettings", "check_class_objectives",
            "class_space", "check_class_settings", "class_design_task", "ClassEvaluator",
            "class_evaluator", "class_fitness"]
 
@@ -156,18 +159,14 @@ class ClassSettings(NamedTuple):
     free_rotation: RedundancySettings | None = None
 
 
-CLASS_OBJECTIVES = tuple(n for n in OBJECTIVES if n != "stress_ratio")
-"""The objectives (and limits) a lower-mobility synthesis computes: the catalogue's without
-the link stress (no cut wrenches); ``collision_distance`` needs the space's collision model."""
-
-
 def check_class_objectives(names, what: str, space=None):
-    """ValueError if any of ``names`` is not in :data:`CLASS_OBJECTIVES`, or is the
-    collision distance of a ``space`` without a collision model."""
-    bad = [n for n in names if n not in CLASS_OBJECTIVES]
+    """ValueError if any of ``names`` is not an objective of the catalogue
+    (:data:`~pkmjax.synthesis.objectives.OBJECTIVES`), or is the collision distance of a
+    ``space`` without a collision model."""
+    bad = [n for n in names if n not in OBJECTIVES]
     if bad:
         raise ValueError(f"{what} {bad[0]!r}: a lower-mobility synthesis computes "
-                         f"{', '.join(CLASS_OBJECTIVES)}")
+                         f"{', '.join(OBJECTIVES)}")
     if space is not None and "collision_distance" in names and space.collision is None:
         raise ValueError(f"{what} 'collision_distance' needs a collision model: the design "
                          f"space {space.name} has none (DesignSpace.create(..., "
@@ -244,6 +243,15 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
     cond = jnp.max(jnp.where(jnp.isfinite(check.cond), check.cond, 1e300))
     crossed = singular.crosses_singularity(check.det_sign, ran)
     dyn = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd, cls)
+    mm = getattr(space, "mass_model", mass.PUBLISHED)
+    # the tubes: the design's own with a joint-mode cross-section design (its robot carries
+    # their inertia), else the mass model's in every link
+    tubes = None if space.sections is None else space.tubes(space.physical(u))
+    section = (mass.tube_section(mm) if tubes is None else
+               mass.tube_section(mm, *joint_tubes(space.sections.space, tubes)))
+    sigma = finite_or_inf(link_stress(dyn.joint_force, dyn.joint_moment, *section))  # (T, m, n)
+    sigma = jnp.max(jnp.where(ran[:, None, None], sigma, 0.0), axis=0)
+    ratio = _clean(stress_ratio(robot, sigma, mm.yield_strength))
     by_stage = {
         3: (start_failed, jnp.mean(jnp.where(start_err > tol, start_err, 0.0))),
         5: (traj_failed, 1.0 - tr.first_failure / T),
@@ -251,6 +259,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
         6: (rho6 > 0, rho6),
         7: (rho7 > 0, rho7),
         9: condition_violation(cond, crossed, lim.cond_limit),
+        10: (ratio > 1.0, ratio - 1.0),
     }
     distance = jnp.zeros((), rho6.dtype)
     if geom is not None:
@@ -267,19 +276,18 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
               for s, lo, hi, scale in rows]
     ranges = joint_ranges(robot, tr.q)
     revolute = jnp.asarray(1.0 - robot.prismatic, ranges.dtype)
-    zero = jnp.zeros((), ranges.dtype)
-    mm = getattr(space, "mass_model", mass.PUBLISHED)
     diag = Diagnostics(
         fitness=None, stage=None, energy=_clean(grid_energy(dyn.power, task.dt)),
         energy_drives=_clean(drive_energy(dyn.drive_power, task.dt)),
-        max_cond=_clean(cond), stress_ratio=zero, mass=mass.total_moving_mass(robot),
+        max_cond=_clean(cond), stress_ratio=ratio, mass=mass.total_moving_mass(robot),
         first_failure=tr.first_failure, q_start=start.q, range_corners=ranges,
         range_trajectory=ranges, actuator_force=_clean(jnp.max(jnp.abs(dyn.tau_a))),
         actuator_power=_clean(jnp.max(jnp.abs(dyn.drive_power))),
         active_velocity=_clean(jnp.max(qd_a)),
         chain_length=jnp.max(jnp.sum(mass.tube_lengths(robot), -1)),
         joint_range=jnp.max(revolute * ranges), collision_distance=distance,
-        tubes=mass.scenario_tubes(mm, 1, ranges.dtype))
+        tubes=(mass.scenario_tubes(mm, 1, ranges.dtype) if tubes is None
+               else jnp.asarray(tubes, ranges.dtype)))
     lf, lv = limit_stages(diag, lim.objective_limits)
     ids = [s for s, *_ in rows] + [len(STAGES) + 1 + i for i in range(len(lf))]
     fitness, stage = first_violated(flags + lf, values + lv,

@@ -340,8 +340,9 @@ class Problem:
 
     def _only_3t3r(self, what: str):
         if self.mobility != "3T3R":
-            raise ValueError(f"{what} needs the cut wrenches of the 3T3R dynamics: not "
-                             f"available for {self.mobility} robots yet")
+            raise ValueError(f"{what} is the 3T3R stages' motion (structure of arrays, the "
+                             f"section optimisation's input): not available for "
+                             f"{self.mobility} robots yet")
 
     def _report(self, u, diag, q) -> Report:
         values = {n: float(o.value(diag)) for n, o in OBJECTIVES.items()}

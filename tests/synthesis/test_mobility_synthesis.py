@@ -85,15 +85,53 @@ def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
     assert STAGE_NAMES[int(diag.stage[0]) - 1] == "limit_actuator_force"
     lo, hi = limit_band(i)
     assert float(fit[0]) == pytest.approx(lo + (hi - lo) * float(f_norm(1.0)), rel=1e-9)
+    # the link stress from the class's cut wrenches: computed, and a limit on it binds
+    ratio = float(res.best_aux.stress_ratio)
+    assert 1e-4 < ratio < 1.0
+    fit, diag = problem.fitness(jnp.stack([jnp.asarray(res.best_x)] * 2),
+                                limits=default_limits("energy", {"stress_ratio": ratio / 2}))
+    assert STAGE_NAMES[int(diag.stage[0]) - 1] == "limit_stress_ratio"
     task = problem.task
     no_collision = dataclasses.replace(problem.space, collision=None)
     for space, limits, msg in (
-            (problem.space, {"stress_ratio": 1.0}, "a lower-mobility synthesis computes energy"),
+            (problem.space, {"stiffness": 1.0}, "unknown"),
             (no_collision, {"collision_distance": 0.01},
              "'collision_distance' needs a collision model: the design space Delta 3-RUU"),
             (problem.space, {"mass": -1.0}, "limit 'mass': give a finite number > 0")):
         with pytest.raises(ValueError, match=msg):
             SM.class_fitness(space, task, limits=limits)
+
+
+def test_joint_mode_tubes_of_a_delta_set_its_inertia_and_stress(delta_run):
+    """Joint cross-section design for a lower class: two tube variables appended to u; at
+    the mass model's tube the fitness, energy, stress and mass are the fixed space's (the
+    tube inertia and the stress section come from the variables: another code path), a
+    thin-walled narrow tube is lighter and more stressed; nested design is refused."""
+    from pkmjax.sections import tubes as CS
+    problem, res = delta_run
+    sp = CS.single_class(5, diameter=(10e-3, 50e-3), wall=(0.5e-3, 5e-3))
+    space = dataclasses.replace(problem.space, sections=CS.SectionDesign(sp, mode="joint"))
+    assert space.variables[-2:] == ("D_tube", "wall_tube")
+    mm = space.mass_model
+    (d0, d1), (t0, t1) = sp.diameter, sp.wall
+    at_mm = [(mm.tube_diameter - d0) / (d1 - d0), (mm.tube_wall - t0) / (t1 - t0)]
+    u = np.asarray(res.best_x)
+    pop = jnp.asarray([[*u, *at_mm], [*u, 0.0, 0.0]])
+    _, d = SM.class_fitness(space, problem.task)(pop)
+    _, fixed = problem.fitness(jnp.stack([jnp.asarray(u)] * 2))
+    for name in ("fitness", "energy", "stress_ratio", "mass"):
+        np.testing.assert_allclose(float(getattr(d, name)[0]), float(getattr(fixed, name)[0]),
+                                   rtol=1e-9, err_msg=name)
+    np.testing.assert_allclose(np.asarray(d.tubes[0]), [[mm.tube_diameter, mm.tube_wall]],
+                               rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(d.tubes[1]), [[d0, t0]], rtol=1e-12)
+    # 10 x 0.5 mm: 15 mm^2 of section against 131 mm^2, a twentieth of the section modulus
+    assert float(d.mass[1]) < float(d.mass[0])
+    assert float(d.stress_ratio[1]) > 5 * float(d.stress_ratio[0]) > 0
+    with pytest.raises(ValueError, match="nested cross-section design is not available"):
+        SM.class_space(type(space).create(
+            "RUU", r_base=(0.1, 0.4), r_plf=(0.03, 0.12), p_scale=None,
+            sections=CS.SectionDesign(sp)))
 
 
 def test_delta_collision_stages_find_crossing_arms_and_the_conveyor(delta_run):
