@@ -49,6 +49,7 @@ def summarise(folder: Path, examples=EXAMPLES, files: Path = Path("examples")) -
             best_stage=best["stage_name"], energy_J=float(best["energy_J"]),
             mass_kg=float(best["mass_kg"]), condition=float(best["condition"]),
             actuator_force=float(best["actuator_force_N_or_Nm"]),
+            stress_ratio=float(best.get("stress_ratio", "nan")),
             clearance_m=(float(best["collision_distance_m"]) if study.get("collision")
                          else None),
             median_energy_J=(float(np.median([float(r["energy_J"]) for r in valid]))
@@ -62,9 +63,9 @@ def summarise(folder: Path, examples=EXAMPLES, files: Path = Path("examples")) -
 
 def table(rows) -> str:
     head = ("| example | class | task | valid | best energy | moving mass | max cond | "
-            "max actuator force (N or N m) | clearance | median energy (valid) | "
-            "wall per repetition |")
-    lines = [head, "|" + "---|" * 11]
+            "max actuator force (N or N m) | stress / yield | clearance | "
+            "median energy (valid) | wall per repetition |")
+    lines = [head, "|" + "---|" * 12]
     for r in rows:
         med = "-" if r["median_energy_J"] is None else f"{r['median_energy_J']:.3f} J"
         clear = ("no checks" if r.get("clearance_m") is None
@@ -72,7 +73,8 @@ def table(rows) -> str:
         lines.append(f"| `{r['file']}` ({r['robot']}) | {r['mobility']} | {r['path']}, "
                      f"Ts {r['ts']:g} s | {r['valid']} / {r['repetitions']} | "
                      f"{r['energy_J']:.3f} J | {r['mass_kg']:.2f} kg | {r['condition']:.1f} | "
-                     f"{r['actuator_force']:.1f} | {clear} | {med} | {r['wall_s']:.0f} s |")
+                     f"{r['actuator_force']:.1f} | {r.get('stress_ratio', float('nan')):.3f} | "
+                     f"{clear} | {med} | {r['wall_s']:.0f} s |")
     return "\n".join(lines)
 
 

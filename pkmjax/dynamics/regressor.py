@@ -16,9 +16,11 @@ and a new set of inertial parameters costs one small product per sample, not a n
 Newton-Euler pass: the basis of link cross-section design (:mod:`pkmjax.sections.tubes`).
 
 The columns of Y are directional derivatives (``jax.jvp``) of the inverse dynamics of
-:func:`pkmjax.dynamics.unified.inverse_dynamics_soa` with respect to pi, taken at a reference point
-with positive masses; because the map is linear, they are exact (to rounding) at every pi.
-Nothing here re-derives the dynamics: every column calls the one implementation.
+:func:`pkmjax.dynamics.unified.inverse_dynamics_soa` (or, for the lower mobility classes, of
+:func:`pkmjax.dynamics.mobility.inverse_dynamics`, whose least-norm cut wrenches are linear in
+pi too) with respect to pi, taken at a reference point with positive masses; because the map
+is linear, they are exact (to rounding) at every pi.  Nothing here re-derives the dynamics:
+every column calls the one implementation.
 """
 from __future__ import annotations
 
@@ -27,12 +29,14 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from pkmjax.dynamics import mobility as DM
 from pkmjax.dynamics import unified as D
 from pkmjax.math import soa as S
 from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["N_PARAMS", "LinearDynamics", "origin_parameters", "com_parameters",
-           "robot_parameters", "with_parameters", "linear_dynamics", "dynamics_columns",
+           "robot_parameters", "with_parameters", "linear_dynamics", "class_linear_dynamics",
+           "columns_of", "dynamics_columns",
            "inertial_regressor", "apply_columns"]
 
 N_PARAMS = 10  # inertial parameters per body: m, h (3), I about the frame origin (6)
@@ -106,6 +110,15 @@ def linear_dynamics(robot: ParallelRobot, motion: D.MotionSoA, kin: D.Constraint
                           d.power)
 
 
+def class_linear_dynamics(robot: ParallelRobot, motion: tuple, cls, links,
+                          platform) -> LinearDynamics:
+    """:func:`linear_dynamics` of a lower-mobility robot (:func:`pkmjax.dynamics.mobility.
+    inverse_dynamics`): motion = (q, qd, qdd (..., m, n), x, xd, xdd (..., 6)) of a closed,
+    admissible motion of the class ``cls``."""
+    d = DM.inverse_dynamics(with_parameters(robot, links, platform), *motion, cls)
+    return LinearDynamics(d.tau_a, d.joint_force, d.joint_moment, d.power)
+
+
 def _reference_point(robot: ParallelRobot):
     """A point with positive masses where the map is differentiated (any point gives the
     same derivative, as the map is linear; positive masses keep h / m finite)."""
@@ -115,16 +128,23 @@ def _reference_point(robot: ParallelRobot):
     return jnp.broadcast_to(unit, (m, n, N_PARAMS)), unit
 
 
+def columns_of(linear, robot: ParallelRobot, link_dirs, platform_dirs) -> LinearDynamics:
+    """Regressor columns of a linear map ``linear(links (m, n, 10), platform (10,)) ->``
+    :class:`LinearDynamics` along k directions link_dirs (k, m, n, 10), platform_dirs
+    (k, 10): a leading axis k, column c being the map at (link_dirs[c], platform_dirs[c])."""
+    links0, plf0 = _reference_point(robot)
+    col = lambda dl, dp: jax.jvp(linear, (links0, plf0), (dl, dp))[1]
+    return jax.vmap(col)(jnp.asarray(link_dirs, links0.dtype),
+                         jnp.asarray(platform_dirs, links0.dtype))
+
+
 def dynamics_columns(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFactors,
                      link_dirs, platform_dirs) -> LinearDynamics:
     """Regressor columns along k directions of the inertial parameters: link_dirs
     (k, m, n, 10), platform_dirs (k, 10) -> :class:`LinearDynamics` with a leading axis k,
     column c being the dynamics of the parameters (link_dirs[c], platform_dirs[c])."""
-    links0, plf0 = _reference_point(robot)
-    f = lambda links, plf: linear_dynamics(robot, motion, kin, links, plf)
-    col = lambda dl, dp: jax.jvp(f, (links0, plf0), (dl, dp))[1]
-    return jax.vmap(col)(jnp.asarray(link_dirs, links0.dtype),
-                         jnp.asarray(platform_dirs, links0.dtype))
+    return columns_of(lambda links, plf: linear_dynamics(robot, motion, kin, links, plf),
+                      robot, link_dirs, platform_dirs)
 
 
 def inertial_regressor(robot: ParallelRobot, motion: D.MotionSoA,

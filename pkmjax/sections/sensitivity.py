@@ -124,13 +124,12 @@ def _solve(A, b):
     return jnp.stack(linalg.solve(rows, tuple(b[i] for i in range(k))))
 
 
-def nested_sections(robot, motion, kin, design: CS.SectionDesign, dt, yield_strength,
+def nested_sections(model: CS.SectionModel, design: CS.SectionDesign, yield_strength,
                     mm: M.MassModel = M.PUBLISHED) -> CS.SectionResult:
     """The inner optimisation of the nested mode for one design along its motion; its tubes
     and values are differentiable in the design's motion and parameters
-    (:func:`optimal_sections`).  robot: :class:`~pkmjax.model.robot.ParallelRobot`; motion,
-    kin: :class:`~pkmjax.dynamics.unified.MotionSoA` and ``ConstraintFactors`` of its
-    trajectory; dt: sample time (s); yield_strength (Pa)."""
-    model = CS.section_model(robot, motion, kin, design.space, dt, mm)
+    (:func:`optimal_sections`).  model: the design's
+    :class:`~pkmjax.sections.tubes.SectionModel` (:func:`~pkmjax.sections.tubes.section_model`,
+    ``class_section_model``); yield_strength (Pa)."""
     return optimal_sections(model, design.space, yield_strength, design.objective,
                             steps=design.steps, mm=mm, peaks=design.peaks)

@@ -36,6 +36,7 @@ from pkmjax.model import mass as M
 from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["SectionDesign", "SectionSpace", "per_joint_classes", "single_class", "tube_properties",
+           "class_section_model", "section_model_of",
            "sections_from_unit", "tube_directions", "SectionModel", "section_model",
            "SectionValues", "section_values", "SectionResult", "peak_samples", "at_samples",
            "optimise_sections",
@@ -145,6 +146,24 @@ def section_model(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFa
                   space: SectionSpace, dt, mm: M.MassModel = M.PUBLISHED) -> SectionModel:
     """:class:`SectionModel` of ``robot`` along ``motion`` (T samples) with the constraint
     factors ``kin`` of that motion."""
+    return section_model_of(robot, lambda links, plf: RG.linear_dynamics(robot, motion, kin,
+                                                                         links, plf),
+                            space, dt, mm)
+
+
+def class_section_model(robot: ParallelRobot, motion: tuple, cls, space: SectionSpace, dt,
+                        mm: M.MassModel = M.PUBLISHED) -> SectionModel:
+    """:class:`SectionModel` of a lower-mobility robot of class ``cls`` along motion = (q, qd,
+    qdd (T, m, n), x, xd, xdd (T, 6)) (:func:`pkmjax.dynamics.regressor.class_linear_dynamics`)."""
+    return section_model_of(robot, lambda links, plf: RG.class_linear_dynamics(
+        robot, motion, cls, links, plf), space, dt, mm)
+
+
+def section_model_of(robot: ParallelRobot, linear, space: SectionSpace, dt,
+                     mm: M.MassModel = M.PUBLISHED) -> SectionModel:
+    """:class:`SectionModel` from the robot's dynamics along its motion as a linear map of
+    the inertial parameters, ``linear(links (m, n, 10), platform (10,))`` ->
+    :class:`~pkmjax.dynamics.regressor.LinearDynamics`."""
     space.validate(robot.n_joints)
     links, plf = RG.robot_parameters(robot)
     housing = M.joint_housings(robot, mm)
@@ -153,10 +172,9 @@ def section_model(robot: ParallelRobot, motion: D.MotionSoA, kin: D.ConstraintFa
     h_links = RG.origin_parameters(
         housing, jnp.zeros(links.shape[:-1] + (3,), plf.dtype),
         (0.4 * housing * mm.joint_radius**2)[..., None, None] * jnp.eye(3, dtype=plf.dtype))
-    offset = RG.linear_dynamics(robot, motion, kin, h_links, plf)
+    offset = linear(h_links, plf)
     dirs = tube_directions(robot, space, mm)
-    cols = RG.dynamics_columns(robot, motion, kin, dirs, jnp.zeros(dirs.shape[:1] + plf.shape,
-                                                                   plf.dtype))
+    cols = RG.columns_of(linear, robot, dirs, jnp.zeros(dirs.shape[:1] + plf.shape, plf.dtype))
     return SectionModel(offset, cols, M.tube_lengths(robot), robot.plf_mass + housing.sum(),
                         jnp.asarray(dt, plf.dtype))
 

@@ -178,7 +178,7 @@ class DesignSpace:
                          for b, p in zip(given, ctype.parameters))
 
         mc, n_legs, collision = check_structure(leg, mobility, n_legs, base, platform,
-                                                collision, sections)
+                                                collision)
         for nm, v in (("qd_max_revolute", qd_max_revolute),
                       ("qd_max_prismatic", qd_max_prismatic)):
             if not (np.isfinite(float(v)) and float(v) > 0):

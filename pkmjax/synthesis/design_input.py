@@ -52,12 +52,10 @@ def free_variables(leg: R.LegChain, free) -> list:
 
 
 def check_structure(leg: R.LegChain, mobility: str, n_legs, base: str, platform: str,
-                    collision, sections) -> tuple[MobilityClass, int, object]:
+                    collision) -> tuple[MobilityClass, int, object]:
     """(class, number of legs, collision model) of a structure after checking it against
     its mobility class: one leg per platform DoF with the class's joints per leg, pairwise
-    couplings only for an even number of legs, and for the lower classes no nested
-    cross-section design (its inner optimisation runs on the 3T3R stages' regressor; the
-    joint mode's tubes are design variables).  ``n_legs`` None: the class's; ``collision``
+    couplings only for an even number of legs.  ``n_legs`` None: the class's; ``collision``
     "default": the self-collision checks, except for the planar class 2T1R."""
     n = leg.n_joints
     mc = mobility_class(mobility)
@@ -81,8 +79,4 @@ def check_structure(leg: R.LegChain, mobility: str, n_legs, base: str, platform:
         # a planar robot's links lie in layers above one another, so links that cross in
         # the plane do not meet: no checks unless a model is given
         collision = None if mc.name == "2T1R" else CollisionModel()
-    if mc.name != "3T3R" and sections is not None and sections.mode != "joint":
-        raise ValueError(f"nested cross-section design is not available for {mc.name} robots "
-                         f"yet (the inner optimisation runs on the 3T3R dynamics' regressor): "
-                         f"use mode 'joint' (the tubes as design variables) or sections=None")
     return mc, n_legs, collision

@@ -23,8 +23,8 @@ space does not describe, e.g. legs of different chains).  The fitness of one des
    obstacles; the trajectory starts at the start pose, so it is the only check);
 4. the condition number of J^-1 (stage 9, ``Limits.cond_limit``), the link stress from the
    cut wrenches (stage 10, eq. 29-30: the least-norm share of an overconstrained structure,
-   :mod:`pkmjax.dynamics.mobility`; the yield strength of the space's mass model, the
-   design's tubes with a joint-mode cross-section design, else the mass model's tube; the
+   :mod:`pkmjax.dynamics.mobility`; the yield strength of the space's mass model; the
+   tubes of its cross-section design, nested or joint, else the mass model's tube; the
    paper's for a :class:`ClassSpace`), then the limits on physical values (the paper's
    stages 11-19, ``Limits.objective_limits``);
 5. valid designs: the scalar objective of the selected objectives
@@ -59,6 +59,7 @@ from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.kinematics.ik import IKSettings
 from pkmjax.math import singular
 from pkmjax.model import mass
+from pkmjax.sections import tubes as CS
 from pkmjax.sections.tubes import joint_tubes
 from pkmjax.synthesis.checks import finite_or_inf, joint_ranges, range_excess, stress_ratio
 from pkmjax.synthesis.design import DesignSpace
@@ -75,6 +76,7 @@ from pkmjax.synthesis.ladder import (
 )
 from pkmjax.synthesis.objectives import OBJECTIVES, limit_stages, scalar_objective
 from pkmjax.synthesis.settings import default_limits
+from pkmjax.synthesis.stages import nested_tubes
 from pkmjax.synthesis.types import Diagnostics, Limits
 from pkmjax.task.redundancy import RedundancySettings, free_rotation_task, redundant_class
 from pkmjax.task.scenario import Scenario, get_scenario
@@ -224,6 +226,31 @@ def class_design_task(space, settings: ClassSettings, u, task: Task, lim: Limits
     return _start(space, settings, u, task, lim)[-1]
 
 
+def _dynamics(space, robot, tr, cls, task: Task, u, ran, reached):
+    """The inverse dynamics along the solved trajectory ``tr`` with the design's tubes:
+    the mass model's in every link, a joint-mode design's own (its robot carries their
+    inertia), or with nested design the inner optimisation's for a design that ``reached``
+    the stress stage (:func:`pkmjax.synthesis.stages.nested_tubes`).  Returns (the robot
+    with its tubes, :class:`~pkmjax.dynamics.mobility.ReducedDynamics`, the stress ratio
+    over the samples ``ran`` (T,), the tubes (C, 2))."""
+    mm = getattr(space, "mass_model", mass.PUBLISHED)
+    motion = (tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd)
+    design = space.sections
+    if design is not None and design.mode == "nested":
+        tubes, robot, section = nested_tubes(
+            robot, lambda: CS.class_section_model(robot, motion, cls, design.space, task.dt,
+                                                  mm), mm, design, reached)
+    elif design is not None:
+        tubes = space.tubes(space.physical(u))
+        section = mass.tube_section(mm, *joint_tubes(design.space, tubes))
+    else:
+        tubes, section = mass.scenario_tubes(mm, 1, tr.q.dtype), mass.tube_section(mm)
+    dyn = DM.inverse_dynamics(robot, *motion, cls)
+    sigma = finite_or_inf(link_stress(dyn.joint_force, dyn.joint_moment, *section))  # (T, m, n)
+    sigma = jnp.max(jnp.where(ran[:, None, None], sigma, 0.0), axis=0)
+    return robot, dyn, _clean(stress_ratio(robot, sigma, mm.yield_strength)), tubes
+
+
 def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
                   lim: Limits, with_solution: bool, geom: CollisionGeometry | None):
     cls, robot, start, start_err, start_failed, task = _start(space, settings, u, task, lim)
@@ -242,16 +269,6 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
     rho7 = jnp.max(qd_a / robot.qd_max[act]) - 1.0
     cond = jnp.max(jnp.where(jnp.isfinite(check.cond), check.cond, 1e300))
     crossed = singular.crosses_singularity(check.det_sign, ran)
-    dyn = DM.inverse_dynamics(robot, tr.q, tr.qd, tr.qdd, tr.x, tr.xd, tr.xdd, cls)
-    mm = getattr(space, "mass_model", mass.PUBLISHED)
-    # the tubes: the design's own with a joint-mode cross-section design (its robot carries
-    # their inertia), else the mass model's in every link
-    tubes = None if space.sections is None else space.tubes(space.physical(u))
-    section = (mass.tube_section(mm) if tubes is None else
-               mass.tube_section(mm, *joint_tubes(space.sections.space, tubes)))
-    sigma = finite_or_inf(link_stress(dyn.joint_force, dyn.joint_moment, *section))  # (T, m, n)
-    sigma = jnp.max(jnp.where(ran[:, None, None], sigma, 0.0), axis=0)
-    ratio = _clean(stress_ratio(robot, sigma, mm.yield_strength))
     by_stage = {
         3: (start_failed, jnp.mean(jnp.where(start_err > tol, start_err, 0.0))),
         5: (traj_failed, 1.0 - tr.first_failure / T),
@@ -259,7 +276,6 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
         6: (rho6 > 0, rho6),
         7: (rho7 > 0, rho7),
         9: condition_violation(cond, crossed, lim.cond_limit),
-        10: (ratio > 1.0, ratio - 1.0),
     }
     distance = jnp.zeros((), rho6.dtype)
     if geom is not None:
@@ -270,6 +286,11 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
             by_stage[c + j] = (v > 0, v / geom.model.depth_scale)
         distance = jnp.where(jnp.isfinite(coll.clearance), coll.clearance, 0.0)
     rows = class_ladder_rows(geom is not None)
+    # the stages before the stress stage are kinematic: whether a design reaches it decides
+    # the nested cross-section design's inner optimisation
+    reached = ~jnp.any(jnp.stack([by_stage[s][0] for s, *_ in rows if s != 10]))
+    robot, dyn, ratio, tubes = _dynamics(space, robot, tr, cls, task, u, ran, reached)
+    by_stage[10] = (ratio > 1.0, ratio - 1.0)
     flags = [by_stage[s][0] for s, *_ in rows]
     values = [band_value(lo, hi, scale, jnp.where(jnp.isfinite(by_stage[s][1]),
                                                   by_stage[s][1], 1e6))
@@ -286,8 +307,7 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
         active_velocity=_clean(jnp.max(qd_a)),
         chain_length=jnp.max(jnp.sum(mass.tube_lengths(robot), -1)),
         joint_range=jnp.max(revolute * ranges), collision_distance=distance,
-        tubes=(mass.scenario_tubes(mm, 1, ranges.dtype) if tubes is None
-               else jnp.asarray(tubes, ranges.dtype)))
+        tubes=jnp.asarray(tubes, ranges.dtype))
     lf, lv = limit_stages(diag, lim.objective_limits)
     ids = [s for s, *_ in rows] + [len(STAGES) + 1 + i for i in range(len(lf))]
     fitness, stage = first_violated(flags + lf, values + lv,

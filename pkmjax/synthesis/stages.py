@@ -12,6 +12,7 @@ from pkmjax.kinematics.ik_trajectory import trajectory_ik_soa
 from pkmjax.math import singular
 from pkmjax.math import soa as S
 from pkmjax.model import mass
+from pkmjax.sections import tubes as CS
 from pkmjax.sections.sensitivity import nested_sections
 from pkmjax.sections.tubes import SectionDesign, joint_tubes, with_tubes
 from pkmjax.synthesis.checks import (
@@ -28,7 +29,7 @@ from pkmjax.task.tasks import Task
 
 __all__ = ["corner_ik", "corner_stage", "stage_corners", "stage_trajectory", "stage_motion",
            "stage_kinematic_checks", "stage_dynamics", "stage_collision_corners",
-           "stage_collision_trajectory", "reaches_stress_stage", "stage_sections",
+           "stage_collision_trajectory", "reaches_stress_stage", "stage_sections", "nested_tubes",
            "evaluate_robot"]
 
 
@@ -137,15 +138,23 @@ def reaches_stress_stage(flags, ds: DynamicStage, lim: Limits):
 
 def stage_sections(robot, motion: D.MotionSoA, kin: D.ConstraintFactors, task: Task,
                    mm: mass.MassModel, design: SectionDesign, reached):
-    """Nested cross-section design (:mod:`pkmjax.sections.tubes`): the tubes (C, 2) of the
-    inner optimisation for a design that ``reached`` stage 10 (links of the mass model ``mm``,
-    its material), else the mass model's tube in every class (the optimisation is skipped where the program branches, i.e. outside
-    ``vmap``).  Returns (tubes, the robot with these tubes, their (A0, W) per joint)."""
-    default = mass.scenario_tubes(mm, design.space.n_classes, kin.ev.phi[0].dtype)
+    """Nested cross-section design (:mod:`pkmjax.sections.tubes`) of a 3T3R design along
+    ``motion`` with the constraint factors ``kin``: :func:`nested_tubes`."""
+    return nested_tubes(robot, lambda: CS.section_model(robot, motion, kin, design.space,
+                                                        task.dt, mm), mm, design, reached)
+
+
+def nested_tubes(robot, section_model, mm: mass.MassModel, design: SectionDesign, reached):
+    """The tubes (C, 2) of the nested inner optimisation for a design that ``reached`` stage
+    10 (links of the mass model ``mm``, its material), else the mass model's tube in every
+    class (the optimisation is skipped where the program branches, i.e. outside ``vmap``).
+    section_model: () -> the design's :class:`~pkmjax.sections.tubes.SectionModel`, built
+    in the branch that optimises.  Returns (tubes, the robot with these tubes, their
+    (A0, W) per joint)."""
+    default = mass.scenario_tubes(mm, design.space.n_classes, robot.dh_a.dtype)
     tubes = jax.lax.cond(
         reached,
-        lambda: nested_sections(robot, motion, kin, design, task.dt, mm.yield_strength,
-                                mm).sections,
+        lambda: nested_sections(section_model(), design, mm.yield_strength, mm).sections,
         lambda: default)
     return tubes, with_tubes(robot, design.space, tubes, mm), mass.tube_section(
         mm, *joint_tubes(design.space, tubes))

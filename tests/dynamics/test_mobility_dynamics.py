@@ -315,3 +315,37 @@ def test_cut_wrenches_balance_the_platform_and_load_only_the_drives(case):
     np.testing.assert_allclose(along * (1 - act), 0.0, atol=1e-11 * scale)
     np.testing.assert_allclose(np.sum(along * act, -1), np.asarray(d.tau_a), rtol=0,
                                atol=1e-11 * scale)
+
+
+def test_class_dynamics_are_linear_in_the_inertial_parameters():
+    """The basis of cross-section design for the classes (pkmjax.dynamics.regressor):
+    actuator forces, cut wrenches (the least-norm share included) and power of a Delta are
+    linear in the links' and platform's inertial parameters about their frame origins:
+    the dynamics at pi_1 + 2 pi_2 equal those at pi_1 plus twice those at pi_2, and the
+    regressor columns (jvp at another point) reproduce the dynamics at random pi."""
+    from pkmjax.dynamics import regressor as RG
+    make, cls, x0, amp = CASES["delta 3T0R"]
+    robot = make()
+    motion = _path(robot, cls, x0, amp, n=4)
+    rng = np.random.default_rng(5)
+    m, n = robot.n_legs, robot.n_joints
+
+    def draw():
+        return (RG.origin_parameters(rng.uniform(0.5, 2.0, (m, n)), rng.uniform(-0.1, 0.1, (m, n, 3)),
+                                     0.01 * np.eye(3) * rng.uniform(1, 2, (m, n, 1, 1))),
+                RG.origin_parameters(rng.uniform(0.5, 2.0), rng.uniform(-0.05, 0.05, 3),
+                                     0.02 * np.eye(3)))
+
+    (l1, p1), (l2, p2) = draw(), draw()
+    f = lambda lk, pk: RG.class_linear_dynamics(robot, motion, cls, lk, pk)
+    a, b, ab = f(l1, p1), f(l2, p2), f(l1 + 2 * l2, p1 + 2 * p2)
+    cols = RG.columns_of(f, robot, jnp.stack([l1, l2]), jnp.stack([p1, p2]))
+    for name in ("tau_a", "joint_force", "joint_moment", "power"):
+        want = np.asarray(getattr(a, name)) + 2 * np.asarray(getattr(b, name))
+        scale = np.abs(want).max()
+        assert scale > 1.0, name
+        np.testing.assert_allclose(np.asarray(getattr(ab, name)), want, rtol=0,
+                                   atol=1e-10 * scale, err_msg=name)
+        np.testing.assert_allclose(np.asarray(getattr(cols, name)[1]),
+                                   np.asarray(getattr(b, name)), rtol=0,
+                                   atol=1e-10 * scale, err_msg=name)

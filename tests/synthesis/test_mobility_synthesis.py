@@ -102,21 +102,35 @@ def test_limits_on_physical_values_take_the_papers_limit_bands(delta_run):
             SM.class_fitness(space, task, limits=limits)
 
 
+def _tube_space(problem, **design):
+    """The Delta's space with a cross-section design of one tube class (10-50 mm, walls
+    0.5-5 mm); equal spaces share one compiled program."""
+    from pkmjax.sections import tubes as CS
+    sp = CS.single_class(5, diameter=(10e-3, 50e-3), wall=(0.5e-3, 5e-3))
+    return dataclasses.replace(problem.space, **{k: v for k, v in design.items()
+                                                  if k != "mode" and k != "steps"},
+                               sections=CS.SectionDesign(sp, mode=design.get("mode", "joint"),
+                                                         steps=design.get("steps", 60)))
+
+
+def _unit_tube(space, D, t):
+    """The joint mode's unit coordinates of the tube (D, t) [m]."""
+    (d0, d1), (t0, t1) = space.sections.space.diameter, space.sections.space.wall
+    return [(D - d0) / (d1 - d0), (t - t0) / (min(t1, D / 4) - t0)]
+
+
 def test_joint_mode_tubes_of_a_delta_set_its_inertia_and_stress(delta_run):
     """Joint cross-section design for a lower class: two tube variables appended to u; at
     the mass model's tube the fitness, energy, stress and mass are the fixed space's (the
     tube inertia and the stress section come from the variables: another code path), a
-    thin-walled narrow tube is lighter and more stressed; nested design is refused."""
-    from pkmjax.sections import tubes as CS
+    thin-walled narrow tube is lighter and more stressed."""
     problem, res = delta_run
-    sp = CS.single_class(5, diameter=(10e-3, 50e-3), wall=(0.5e-3, 5e-3))
-    space = dataclasses.replace(problem.space, sections=CS.SectionDesign(sp, mode="joint"))
+    space = _tube_space(problem)
     assert space.variables[-2:] == ("D_tube", "wall_tube")
     mm = space.mass_model
-    (d0, d1), (t0, t1) = sp.diameter, sp.wall
-    at_mm = [(mm.tube_diameter - d0) / (d1 - d0), (mm.tube_wall - t0) / (t1 - t0)]
     u = np.asarray(res.best_x)
-    pop = jnp.asarray([[*u, *at_mm], [*u, 0.0, 0.0]])
+    pop = jnp.asarray([[*u, *_unit_tube(space, mm.tube_diameter, mm.tube_wall)],
+                       [*u, 0.0, 0.0]])
     _, d = SM.class_fitness(space, problem.task)(pop)
     _, fixed = problem.fitness(jnp.stack([jnp.asarray(u)] * 2))
     for name in ("fitness", "energy", "stress_ratio", "mass"):
@@ -124,14 +138,38 @@ def test_joint_mode_tubes_of_a_delta_set_its_inertia_and_stress(delta_run):
                                    rtol=1e-9, err_msg=name)
     np.testing.assert_allclose(np.asarray(d.tubes[0]), [[mm.tube_diameter, mm.tube_wall]],
                                rtol=1e-12)
-    np.testing.assert_allclose(np.asarray(d.tubes[1]), [[d0, t0]], rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(d.tubes[1]), [[10e-3, 0.5e-3]], rtol=1e-12)
     # 10 x 0.5 mm: 15 mm^2 of section against 131 mm^2, a twentieth of the section modulus
     assert float(d.mass[1]) < float(d.mass[0])
     assert float(d.stress_ratio[1]) > 5 * float(d.stress_ratio[0]) > 0
-    with pytest.raises(ValueError, match="nested cross-section design is not available"):
-        SM.class_space(type(space).create(
-            "RUU", r_base=(0.1, 0.4), r_plf=(0.03, 0.12), p_scale=None,
-            sections=CS.SectionDesign(sp)))
+
+
+def test_nested_tubes_repair_an_overstressed_delta(delta_run):
+    """Nested cross-section design for a lower class: with a material of a third of the
+    stress the mass model's tube carries (so that tube fails the stress stage by 3x), the
+    inner optimisation (on the class's regressor, pkmjax.sections.tubes.class_section_model)
+    finds heavier tubes within the bounds at the stress limit; the same tubes as the joint
+    mode's variables (the inverse dynamics of the robot with them, no regressor) give the
+    same energy and mass, and the same stress relative to the yield strength."""
+    problem, res = delta_run
+    u = jnp.asarray(res.best_x)
+    mm = problem.space.mass_model
+    factor = float(res.best_aux.stress_ratio) / 3
+    nested = _tube_space(problem, mode="nested", steps=30,
+                         mass_model=mm._replace(yield_strength=mm.yield_strength * factor))
+    _, d = SM.class_fitness(nested, problem.task)(jnp.stack([u, u]))
+    assert int(d.stage[0]) == 0 and 0.9 < float(d.stress_ratio[0]) <= 1.0 + 1e-9
+    (D, t), = np.asarray(d.tubes[0])
+    assert 10e-3 <= D <= 50e-3 and 0.5e-3 <= t <= min(5e-3, D / 4)
+    assert float(d.mass[0]) > float(res.best_aux.mass)
+    joint = _tube_space(problem)
+    _, dj = SM.class_fitness(joint, problem.task)(
+        jnp.asarray([[*u, *_unit_tube(joint, D, t)], [*u, 0.0, 0.0]]))
+    for name in ("energy", "mass"):
+        np.testing.assert_allclose(float(getattr(dj, name)[0]), float(getattr(d, name)[0]),
+                                   rtol=1e-9, err_msg=name)
+    np.testing.assert_allclose(float(dj.stress_ratio[0]) / factor, float(d.stress_ratio[0]),
+                               rtol=1e-9)
 
 
 def test_delta_collision_stages_find_crossing_arms_and_the_conveyor(delta_run):
