@@ -22,7 +22,8 @@ The model (:func:`to_mjcf`):
   (the feed-forward force or torque, N or N m), ``kp{i}`` a position servo and ``kv{i}`` a
   velocity servo; so ``ctrl = [tau_ff (m), q_ref (m), qd_ref (m)]`` gives each actuated
   joint ``tau_ff + kp (q_ref - q) + kv (qd_ref - qd)`` (:func:`pd_gains`: gains from the
-  joint's reflected inertia and a bandwidth);
+  joint's reflected inertia and a bandwidth; the drives' apparent inertia where the time
+  step cannot resolve the closed loop's fastest mode);
 - the keyframe ``start`` with ``q_start`` (m, n); gravity from the robot (world frame).
 
 Solver settings that keep the loops closed: the implicit-in-velocity integrator
@@ -166,13 +167,22 @@ class PDGains(NamedTuple):
 
 
 def pd_gains(robot: ParallelRobot, q, x=None, bandwidth_hz: float = BANDWIDTH_HZ,
-             damping: float = 1.0, cls: str | None = None) -> PDGains:
-    """PD gains for the actuated joints from their reflected inertia M_a,ii
-    (:func:`pkmjax.dynamics.unified.actuator_inertia` at q (m, n), platform pose x (6,),
+             damping: float = 1.0, cls: str | None = None,
+             timestep: float | None = None) -> PDGains:
+    """PD gains for the actuated joints from their reflected inertia
+    (:func:`pkmjax.dynamics.unified.actuator_inertia` M_a at q (m, n), platform pose x (6,),
     default the pose leg 1 places; for a lower-mobility ``cls``,
-    :func:`pkmjax.dynamics.mobility.actuator_inertia`): kp = M_a,ii w^2 and
-    kv = 2 damping M_a,ii w with w = 2 pi ``bandwidth_hz``, so every joint alone is a
-    second-order loop of that bandwidth and damping ratio."""
+    :func:`pkmjax.dynamics.mobility.actuator_inertia`): kp = d_i w^2 and
+    kv = 2 damping d_i w with w = 2 pi ``bandwidth_hz`` and d_i = M_a,ii, so every joint
+    alone is a second-order loop of that bandwidth and damping ratio.
+
+    With MuJoCo's ``timestep`` dt (s): the closed loop's fastest mode is
+    w_f = w sqrt(lambda_max(M_a^-1 D)) (D = diag d); a strongly coupled M_a (a structure
+    near a singularity, its eigenvalues 1e4 apart) puts it beyond what the step resolves.
+    Where w_f dt > 1, d_i is the apparent inertia 1 / (M_a^-1)_ii instead (what joint i
+    feels while the other drives exert no force): M_a^-1 D then has the diagonal 1, so
+    w_f <= sqrt(m) w however coupled M_a is.  The diagonal stays the default because the
+    softer apparent gains lose the tracking of well-conditioned 3T3R robots."""
     if bandwidth_hz <= 0 or damping <= 0:
         raise ValueError(f"bandwidth_hz and damping must be positive, got {bandwidth_hz}, "
                          f"{damping}")
@@ -182,12 +192,18 @@ def pd_gains(robot: ParallelRobot, q, x=None, bandwidth_hz: float = BANDWIDTH_HZ
         Ma = actuator_inertia(robot, q, x)
     else:
         Ma = class_actuator_inertia(robot, q, x, cls)
-    Ma = np.abs(np.diag(np.asarray(Ma)))
+    Ma = np.asarray(Ma)
     if not np.all(np.isfinite(Ma)):
         raise ValueError("the actuated joints' inertia is not finite at the start "
                          "configuration (a singular pose?)")
+    d = np.abs(np.diag(Ma))
     w = 2 * np.pi * bandwidth_hz
-    return PDGains(Ma * w**2, 2 * damping * Ma * w)
+    if timestep is not None:
+        inv = np.linalg.inv(0.5 * (Ma + Ma.T))
+        h = np.sqrt(d)  # lambda_max(M^-1 D) = lambda_max(D^1/2 M^-1 D^1/2), symmetric
+        if float(np.linalg.eigvalsh(h[:, None] * inv * h[None, :]).max()) * (w * timestep) ** 2 > 1:
+            d = 1.0 / np.abs(np.diag(inv))
+    return PDGains(d * w**2, 2 * damping * d * w)
 
 
 def joint_names(robot: ParallelRobot):
@@ -245,7 +261,7 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
                       "(pkmjax.model.mass) avoid the difference", stacklevel=2)
     r = exported_robot(robot)
     if gains is None:
-        gains = pd_gains(r, q_start, cls=cls)
+        gains = pd_gains(r, q_start, cls=cls, timestep=timestep)
     kp, kv = (np.broadcast_to(np.asarray(g, float), (m,)) for g in gains)
     if not (np.all(kp >= 0) and np.all(kv >= 0) and np.all(np.isfinite(kp + kv))):
         raise ValueError(f"gains must be finite and non-negative, got kp {kp}, kv {kv}")

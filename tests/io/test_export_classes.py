@@ -1,8 +1,9 @@
 """MuJoCo export of lower-mobility robots (pkmjax.io.mjcf with a mobility class) against
 MuJoCo's own equations: the welds closed at pkmjax's trajectory IK (the free tool rotation
 of 3T2R included), the actuator forces of MuJoCo's mass matrix, bias forces and weld
-Jacobian by virtual work equal to pkmjax's class dynamics, and the Delta's forward
-simulation along a pick-and-place cycle with the feed-forward."""
+Jacobian by virtual work equal to pkmjax's class dynamics, and the forward simulation with
+the feed-forward of the Delta along a pick-and-place cycle and of the 5-RPUR (3T2R,
+overconstrained welds, an actuated inertia coupled 1e4:1) along a five-axis path."""
 import jax
 import numpy as np
 import pytest
@@ -83,3 +84,20 @@ def test_overconstrained_3t2r_export_closes_its_loops_with_pkmjaxs_actuator_forc
     assert np.ptp(ref.x[:, 5]) > 1e-3
     assert np.all(MC.closure_errors(M, ref.x, ref.q) < 1e-9)
     assert MC.actuator_force_error(M, ref.q, ref.qd, ref.qdd, ref.tau) < 1e-8
+
+
+def test_overconstrained_3t2r_export_tracks_a_five_axis_path_with_the_feed_forward():
+    """The 5-RPUR along a sine in its five coordinates at MuJoCo's 1 ms step (condition
+    number up to 670): the export's controller (pkmjax's forces as feed-forward, the PD
+    gains of the drives' apparent inertia, pkmjax.io.mjcf.pd_gains) tracks within the
+    tolerances; the PD loop alone does not follow."""
+    robot = LM.with_uniform_links(LM.rpur_3t2r(), seed=4)
+    ref = _reference(robot, "3T2R", _sine([0.0, 0.0, 0.6, 0.15, -0.12, 0.0],
+                                          [0.04, -0.03, 0.05, 0.08, 0.06, 0.0], duration=1.0,
+                                          dt=DT))
+    M = _model(robot, "3T2R", ref)
+    sim = SIM.simulate(M, ref, feed_forward=True)
+    s = sim.summary(ref)
+    assert sim.within() and s["position_mm"] < 0.05 and s["force_deviation"] < 0.05, s
+    without = SIM.simulate(M, ref, feed_forward=False).summary(ref)
+    assert without["position_mm"] > 100 * s["position_mm"], without
