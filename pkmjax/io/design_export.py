@@ -97,7 +97,7 @@ def export_design(space, task, u, out: Path, name: str, tubes=None,
         q, qd, qdd = (v[:T] for v in (tr.q, tr.qd, tr.qdd))
         tau = np.asarray(DM.inverse_dynamics(robot, q, qd, qdd, x, xd, xdd, cls).tau_a)
     kw = {} if bandwidth_hz is None else dict(bandwidth_hz=bandwidth_hz)
-    gains = export.pd_gains(robot, q[0], x[0], cls=cls, timestep=timestep, **kw)
+    gains = export.pd_gains(robot, q[0], x[0], cls=cls, **kw)
     xml = export.write_mjcf(out, designed, np.asarray(q[0]), name=name, tube_radius=radius,
                             gains=gains, timestep=timestep, cls=cls)
     path = out.with_name(out.stem + "_trajectory.csv")

@@ -22,8 +22,8 @@ The model (:func:`to_mjcf`):
   (the feed-forward force or torque, N or N m), ``kp{i}`` a position servo and ``kv{i}`` a
   velocity servo; so ``ctrl = [tau_ff (m), q_ref (m), qd_ref (m)]`` gives each actuated
   joint ``tau_ff + kp (q_ref - q) + kv (qd_ref - qd)`` (:func:`pd_gains`: gains from the
-  joint's reflected inertia and a bandwidth; the drives' apparent inertia where the time
-  step cannot resolve the closed loop's fastest mode);
+  joint's reflected inertia and a bandwidth; the drives' apparent inertia where they are
+  strongly coupled);
 - the keyframe ``start`` with ``q_start`` (m, n); gravity from the robot (world frame).
 
 Solver settings that keep the loops closed: the implicit-in-velocity integrator
@@ -57,7 +57,8 @@ from pkmjax.kinematics.closure import platform_pose
 from pkmjax.kinematics.mobility import mobility_class
 from pkmjax.model.robot import ParallelRobot
 
-__all__ = ["MASS_FLOOR", "INERTIA_FLOOR", "TIMESTEP", "BANDWIDTH_HZ", "PDGains", "pd_gains",
+__all__ = ["MASS_FLOOR", "INERTIA_FLOOR", "TIMESTEP", "BANDWIDTH_HZ", "COUPLING_LIMIT",
+           "PDGains", "pd_gains",
            "exported_robot", "light_bodies", "to_mjcf", "write_mjcf", "joint_names",
            "actuator_names"]
 
@@ -73,6 +74,13 @@ TIMESTEP = 2.5e-4
 # the PD loop's bandwidth (Hz): far below the welds' (1 / (2 dt) = 500 Hz at 1 ms), and the
 # feed-forward carries the motion (20 Hz destabilises robot III at 1 ms)
 BANDWIDTH_HZ = 10.0
+# the drives' coupling M_a,ii (M_a^-1)_ii above which the PD gains come from their apparent
+# inertia (pd_gains): the paper's robots and the 3T3R examples reach 1.5-21 and track with
+# the diagonal gains (with the apparent ones, up to 21 times softer, robot II and the
+# 6-UPS, 6-RUS and 6-PUS examples do not); near-singular 5-RPUR designs reach 280-2100,
+# where the diagonal gains (kp up to 1e9 N/m) open the welds at 0.25 and at 1 ms and the
+# apparent ones track
+COUPLING_LIMIT = 100.0
 
 
 def _rotx(a):
@@ -167,8 +175,7 @@ class PDGains(NamedTuple):
 
 
 def pd_gains(robot: ParallelRobot, q, x=None, bandwidth_hz: float = BANDWIDTH_HZ,
-             damping: float = 1.0, cls: str | None = None,
-             timestep: float | None = None) -> PDGains:
+             damping: float = 1.0, cls: str | None = None) -> PDGains:
     """PD gains for the actuated joints from their reflected inertia
     (:func:`pkmjax.dynamics.unified.actuator_inertia` M_a at q (m, n), platform pose x (6,),
     default the pose leg 1 places; for a lower-mobility ``cls``,
@@ -176,13 +183,12 @@ def pd_gains(robot: ParallelRobot, q, x=None, bandwidth_hz: float = BANDWIDTH_HZ
     kv = 2 damping d_i w with w = 2 pi ``bandwidth_hz`` and d_i = M_a,ii, so every joint
     alone is a second-order loop of that bandwidth and damping ratio.
 
-    With MuJoCo's ``timestep`` dt (s): the closed loop's fastest mode is
-    w_f = w sqrt(lambda_max(M_a^-1 D)) (D = diag d); a strongly coupled M_a (a structure
-    near a singularity, its eigenvalues 1e4 apart) puts it beyond what the step resolves.
-    Where w_f dt > 1, d_i is the apparent inertia 1 / (M_a^-1)_ii instead (what joint i
-    feels while the other drives exert no force): M_a^-1 D then has the diagonal 1, so
-    w_f <= sqrt(m) w however coupled M_a is.  The diagonal stays the default because the
-    softer apparent gains lose the tracking of well-conditioned 3T3R robots."""
+    Where the drives are strongly coupled, kappa_i = M_a,ii (M_a^-1)_ii above
+    :data:`COUPLING_LIMIT` for some drive (kappa_i >= 1, equal for a drive that moves
+    alone), d_i is the apparent inertia 1 / (M_a^-1)_ii instead, what drive i feels while
+    the others exert no force: M_a^-1 K_p then has the diagonal w^2, so no mode of the
+    closed loop is faster than sqrt(m) w, where the diagonal gains put the fastest at
+    w sqrt(lambda_max(M_a^-1 diag M_a)) and pull the welds open."""
     if bandwidth_hz <= 0 or damping <= 0:
         raise ValueError(f"bandwidth_hz and damping must be positive, got {bandwidth_hz}, "
                          f"{damping}")
@@ -197,12 +203,10 @@ def pd_gains(robot: ParallelRobot, q, x=None, bandwidth_hz: float = BANDWIDTH_HZ
         raise ValueError("the actuated joints' inertia is not finite at the start "
                          "configuration (a singular pose?)")
     d = np.abs(np.diag(Ma))
+    inv_diag = np.abs(np.diag(np.linalg.inv(0.5 * (Ma + Ma.T))))
+    if np.max(d * inv_diag) > COUPLING_LIMIT:
+        d = 1.0 / inv_diag
     w = 2 * np.pi * bandwidth_hz
-    if timestep is not None:
-        inv = np.linalg.inv(0.5 * (Ma + Ma.T))
-        h = np.sqrt(d)  # lambda_max(M^-1 D) = lambda_max(D^1/2 M^-1 D^1/2), symmetric
-        if float(np.linalg.eigvalsh(h[:, None] * inv * h[None, :]).max()) * (w * timestep) ** 2 > 1:
-            d = 1.0 / np.abs(np.diag(inv))
     return PDGains(d * w**2, 2 * damping * d * w)
 
 
@@ -261,7 +265,7 @@ def to_mjcf(robot: ParallelRobot, q_start, *, name: str = "pkmjax_robot",
                       "(pkmjax.model.mass) avoid the difference", stacklevel=2)
     r = exported_robot(robot)
     if gains is None:
-        gains = pd_gains(r, q_start, cls=cls, timestep=timestep)
+        gains = pd_gains(r, q_start, cls=cls)
     kp, kv = (np.broadcast_to(np.asarray(g, float), (m,)) for g in gains)
     if not (np.all(kp >= 0) and np.all(kv >= 0) and np.all(np.isfinite(kp + kv))):
         raise ValueError(f"gains must be finite and non-negative, got kp {kp}, kv {kv}")
