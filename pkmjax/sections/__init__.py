@@ -1,4 +1,5 @@
-"""Link cross-sections: tube design for a fixed motion (:mod:`~pkmjax.sections.tubes`), the
-differentiable inner optimum (:mod:`~pkmjax.sections.sensitivity`), standard tubes and
-materials (:mod:`~pkmjax.sections.catalogue`)."""
-from pkmjax.sections import catalogue, sensitivity, tubes  # noqa: F401
+"""Link cross-sections: the tube classes and design modes (:mod:`~pkmjax.sections.space`),
+tube design for a fixed motion (:mod:`~pkmjax.sections.tubes`), the differentiable inner
+optimum (:mod:`~pkmjax.sections.sensitivity`), standard tubes and materials
+(:mod:`~pkmjax.sections.catalogue`)."""
+from pkmjax.sections import catalogue, sensitivity, space, tubes  # noqa: F401
