@@ -162,13 +162,9 @@ class ClassSettings(NamedTuple):
 
 
 def check_class_objectives(names, what: str, space=None):
-    """ValueError if any of ``names`` is not an objective of the catalogue
-    (:data:`~pkmjax.synthesis.objectives.OBJECTIVES`), or is the collision distance of a
-    ``space`` without a collision model."""
-    bad = [n for n in names if n not in OBJECTIVES]
-    if bad:
-        raise ValueError(f"{what} {bad[0]!r}: a lower-mobility synthesis computes "
-                         f"{', '.join(OBJECTIVES)}")
+    """ValueError if ``names`` (objectives and limits, already checked against the
+    catalogue by :func:`~pkmjax.synthesis.settings.default_limits`) ask for the collision
+    distance of a ``space`` without a collision model."""
     if space is not None and "collision_distance" in names and space.collision is None:
         raise ValueError(f"{what} 'collision_distance' needs a collision model: the design "
                          f"space {space.name} has none (DesignSpace.create(..., "
