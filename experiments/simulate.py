@@ -79,7 +79,8 @@ def simulate_run(run: Path, space_file=None, dt: float = 2.5e-4,
     row["condition"] = float(cond.max())
     row["cond_limit"] = float(d.limits.cond_limit)
     row["within_tolerances"] = bool(sim.within())
-    row["residual_tolerance"] = simulate.tolerances(dt)["loop_residual"]
+    row["tolerances"] = simulate.tolerances(dt)
+    row["residual_tolerance"] = row["tolerances"]["loop_residual"]
     row["total_s"] = time.perf_counter() - t0
     base = out / f"{d.label}_simulation"
     with open(base.with_suffix(".csv"), "w", newline="") as f:
@@ -112,10 +113,15 @@ def report(row: dict) -> str:
              f"MuJoCo's inverse dynamics = pkmjax's to {row['force_agreement']:.1g} (relative)",
              f"  condition number {row['condition']:.4g} (limit {row['cond_limit']:.4g})"]
     if not row["within_tolerances"]:
-        lines.append(f"  NOT within the tolerances (1 mm, 0.2 deg, residual "
-                     f"{row.get('residual_tolerance', 1e-6):.0e}): the "
-                     f"design's condition number is {row['condition']:.4g}, "
-                     f"{row['condition'] / row['cond_limit']:.0%} of the limit"
+        lim = dict(row.get("tolerances") or {}) or dict(
+            position_m=1e-3, rotation_deg=0.2, loop_residual=row.get("residual_tolerance", 1e-6))
+        over = [f"{name} {v:.2g} > {tol:.2g}" for name, v, tol in (
+            ("platform error (mm)", row["position_mm"], 1e3 * lim["position_m"]),
+            ("rotation error (deg)", row["rotation_deg"], lim["rotation_deg"]),
+            ("loop residual", row["loop_residual"], lim["loop_residual"])) if v > tol]
+        lines.append("  NOT within the tolerances: " + ", ".join(over) + "; the design's "
+                     f"condition number is {row['condition']:.4g}, "
+                     f"{row['condition'] / row['cond_limit']:.0%} of the stage's limit"
                      + (" (near a singularity)" if row["condition"] > 0.1 * row["cond_limit"]
                         else ""))
     if "video" in row:
