@@ -12,7 +12,7 @@ LAYERS = {
     "backend": 0, "math": 0,
     "optim": 1,
     "model": 2, "kinematics": 3, "dynamics": 4, "collision": 4, "sections": 5, "task": 6,
-    "synthesis": 7, "io": 8, "paper": 9, "viz": 10,
+    "synthesis": 7, "io": 8, "structures": 8, "paper": 9, "viz": 10,
 }
 # packages that optim may not import although their rank is lower than its own is not an
 # issue: optim's rank 1 lets it see backend and math only
