@@ -1,5 +1,6 @@
 """Structural synthesis: the structures of leg chains (:mod:`~pkmjax.structures.types`),
 their enumeration, canonical form and names (:mod:`~pkmjax.structures.chains`) and the
 numerical check of the degrees of freedom a leg gives its platform
-(:mod:`~pkmjax.structures.mobility`)."""
-from pkmjax.structures import chains, types  # noqa: F401
+(:mod:`~pkmjax.structures.mobility`) and the symmetric robots built on them
+(:mod:`~pkmjax.structures.robots`)."""
+from pkmjax.structures import chains, mobility, robots, types  # noqa: F401

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from pkmjax.model import lower_mobility as LM
+from pkmjax.model.couplings import PAIRWISE
 from pkmjax.model.robot import LegChain
 from pkmjax.structures import chains as C
 from pkmjax.structures import mobility as M
+from pkmjax.structures import robots as RB
 from pkmjax.structures.types import (
     ANGLES,
     LENGTHS,
@@ -283,3 +285,71 @@ def test_class_leg_chains_keep_the_class_legs_and_name_why_others_fail():
     assert any(k.startswith("spans") for k in why5)
     mob = M.leg_mobility(five)
     assert (mob.rank == 5).all() and (mob.translations == 3).all()
+
+
+# ---------------------------------------------------------------- symmetric robots
+
+def test_the_known_robots_are_structures_of_their_classes():
+    """The paper's four robots (their couplings G8/P3 and G1/P1, actuated joint 1), the 6-RUS
+    and 6-UPS, the Delta (G2/P5), the planar 3-RRR and 3-RPR (G1/P1), the 4-RRRRR (G3/P1)
+    and the 5-RPUR (G9/P8, its slide): each one of the structures of its class built on its
+    own leg chain, under a name that reads back."""
+    from pkmjax.paper import ROBOTS
+
+    known = [(spec.key, "3T3R", LEG_CATALOGUE[key], spec.base, spec.platform)
+             for key, spec in zip(("PRRS", "PRRRRR", "RRRS", "RRRRRR"), ROBOTS.values())]
+    known += [(k, e.mobility, e, e.base, e.platform) for k, e in LEG_CATALOGUE.items()
+              if k in ("RUS", "UPS", "RUU", "RRR", "RPR", "RRRRR", "RPUR")]
+    for name, cls, entry, base, plf in known:
+        s = C.structure_of(entry.chain, entry.free)
+        robot = RB.RobotStructure(cls, s, base, plf, entry.actuated)
+        assert robot in RB.robot_structures(cls, [s]), name
+        assert RB.parse_robot_name(RB.robot_name(robot)) == robot
+    delta = RB.RobotStructure("3T0R", C.structure_of(LM.delta_leg()), "G2", "P5", 0)
+    assert RB.robot_name(delta) == "3T0R_3_R-Rpa-Ro-Rpa-Ro_G2_P5_A1"
+
+
+def test_class_couplings_follow_the_class_filters_and_spherical_ends():
+    assert RB.class_couplings("2T1R") == (("G1", "P1"),)
+    for cls in ("3T0R", "3T1R"):
+        pairs = RB.class_couplings(cls)
+        assert not any(b in PAIRWISE or p in PAIRWISE for b, p in pairs)
+        assert len(pairs) == 5 * 5                       # G1-G4, G9 x P1, P2, P5, P6, P8
+    assert {b for b, _ in RB.class_couplings("3T2R")} == {"G1", "G2", "G3", "G4", "G9"}
+    assert {p for _, p in RB.class_couplings("3T2R")} == {"P1", "P5", "P6", "P8"}
+    assert len(RB.class_couplings("3T3R")) == 9 * 7
+    ups = C.structure_of(LEG_CATALOGUE["UPS"].chain)     # ends in a spherical joint
+    assert {p for _, p in RB.class_couplings("3T3R", ups)} == {"P1", "P3"}
+    sps = C.parse_chain_name("R-Ro-Ro-Pp-Ro-Ro")          # starts with one (S-P-U)
+    assert {b for b, _ in RB.class_couplings("3T3R", sps)} == {"G1", "G5"}
+    # the count is chains x admitted pairs x actuated joints
+    chains = C.enumerate_chains(4)[:40]
+    expected = sum(len(RB.class_couplings("3T1R", c)) * len(C.actuation_candidates(c))
+                   for c in chains)
+    assert len(RB.robot_structures("3T1R", chains)) == expected
+
+
+def test_bad_robot_names_are_refused():
+    for bad, match in (("3T0R_3_R-Rpa-Ro-Rpa-Ro_G2_P5", "expected"),
+                       ("3T0R_4_R-Rpa-Ro-Rpa-Ro_G2_P5_A1", "3 legs"),
+                       ("3T0R_3_R-Rpa-Ro-Rpa-Ro_G0_P5_A1", "coupling"),
+                       ("4T0R_3_R-Rpa-Ro-Rpa-Ro_G2_P5_A1", "mobility class")):
+        with pytest.raises(ValueError, match=match):
+            RB.parse_robot_name(bad)
+
+
+def test_the_counting_command_writes_its_tables(tmp_path):
+    """`python -m experiments.structure_counts --classes 2T1R`: the row's numbers are the
+    library's, every kept chain listed with its actuation."""
+    import csv
+
+    from experiments import structure_counts
+
+    assert structure_counts.main(["--classes", "2T1R", "--out", str(tmp_path)]) == 0
+    row = next(csv.DictReader(open(tmp_path / "counts.csv")))
+    kept, _ = M.class_leg_chains("2T1R")
+    assert int(row["chains"]) == len(kept)
+    assert int(row["actuated_robots"]) == len(RB.robot_structures("2T1R", kept))
+    listed = list(csv.DictReader(open(tmp_path / "chains_2T1R.csv")))
+    assert [r["name"] for r in listed] == [C.chain_name(c) for c in kept]
+    assert "| 2T1R | joints |" in (tmp_path / "counts.md").read_text()
