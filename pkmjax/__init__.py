@@ -24,8 +24,9 @@ The subpackages follow the layers, each importing only those below it (``tests/t
 - :mod:`pkmjax.synthesis`: design spaces, the fitness ladder, objectives, problems,
   gradient refinement;
 - :mod:`pkmjax.optim`: PSO, CMA-ES, NSGA-II, MOPSO and their driver (needs only backend);
-- :mod:`pkmjax.io` (MJCF export, synthesis files, study files), :mod:`pkmjax.paper` (the
-  paper's four robots, the tilt sweep) and :mod:`pkmjax.viz` (figures) on top.
+- :mod:`pkmjax.io` (MJCF export, synthesis files, study files), :mod:`pkmjax.structures`
+  (leg-chain and robot structures of every class), :mod:`pkmjax.paper` (the paper's four
+  robots, the tilt sweep) and :mod:`pkmjax.viz` (figures) on top.
 
 The top level holds the names of the workflow; everything else has one path, in its module.
 """
@@ -40,6 +41,7 @@ from pkmjax import (  # noqa: E402
     optim,
     paper,
     sections,
+    structures,
     synthesis,
     task,
 )
@@ -63,7 +65,7 @@ __all__ = [
     "cap_cpu_isa", "jit", "enable_float64",
     # the subpackages, in layer order (pkmjax.viz, which imports matplotlib, on request)
     "backend", "math", "model", "kinematics", "dynamics", "collision", "sections", "task",
-    "synthesis", "optim", "io", "paper",
+    "synthesis", "optim", "io", "structures", "paper",
     # the workflow
     "LegChain", "ParallelRobot", "make_robot", "CollisionModel", "Task", "make_task",
     "FitnessSettings", "DesignSpace", "Problem", "Report", "OptimiserConfig", "MOConfig",
