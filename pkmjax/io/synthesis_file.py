@@ -2,6 +2,7 @@
 model in a small TOML or JSON file (``experiments.synthesise``; examples in ``examples/``).
 
 Tables: ``[robot]`` (leg chain from the catalogue or ``[robot.chain]`` with an MDH table,
+or ``structure``, the name of an enumerated robot structure, :mod:`pkmjax.structures`,
 its mobility class (3T3R, or 2T1R, 3T0R, 3T1R, 3T2R: :mod:`pkmjax.synthesis.mobility`),
 couplings, free entries and bounds, the robot's limits, ``[robot.mass]`` for the mass model),
 ``[task]`` (scenario, path: the cube at a tilt angle, the pick-and-place cycle or a planar
@@ -27,6 +28,7 @@ from pkmjax.model import mass
 from pkmjax.model import robot as R
 from pkmjax.optim import optimise
 from pkmjax.optim.config import OptimiserConfig
+from pkmjax.structures.space import design_space
 from pkmjax.synthesis import chains, design
 from pkmjax.synthesis.mobility import ClassSettings
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
@@ -48,7 +50,7 @@ __all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "PATHS", "TASK_K
 TABLES = {"robot", "task", "objectives", "limits", "optimiser", "collision"}
 
 
-ROBOT_KEYS = {"name", "label", "chain", "mobility", "actuated", "free", "base", "platform",
+ROBOT_KEYS = {"name", "label", "chain", "structure", "mobility", "actuated", "free", "base", "platform",
               "r_base",
               "r_plf", "base_parameters", "platform_parameters", "p_scale", "n_legs", "mass",
               "prismatic_limits", "qd_max_revolute", "qd_max_prismatic",
@@ -128,10 +130,18 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     task = wrap("[task]", lambda: make_task(0.0, sc, ts=ts, corners=corners))
     Lref, world_pos = placement(corners, float(rob.get("base_below", sc.base_below_task)))
 
-    if "chain" not in rob:
+    if "chain" not in rob and "structure" not in rob:
         raise ConfigError(f"{path}: [robot] chain is missing: a catalogue name "
-                          f"({', '.join(chains.LEG_CATALOGUE)}) or a [robot.chain] table")
-    chain = rob["chain"]
+                          f"({', '.join(chains.LEG_CATALOGUE)}), a [robot.chain] table, or "
+                          f"instead a structure (an enumerated robot structure's name, e.g. "
+                          f"'3T0R_3_R-Rpa-Ro-Rpa-Ro_G2_P5_A1')")
+    if "chain" in rob and "structure" in rob:
+        raise ConfigError(f"{path}: [robot] has a chain and a structure: give one of them")
+    chain = rob.get("chain")
+    structure = rob.get("structure")
+    if structure is not None and not isinstance(structure, str):
+        raise ConfigError(f"{path}: [robot] structure must be a structure's name, got "
+                          f"{structure!r}")
     if isinstance(chain, dict):
         _check_keys(path, "robot.chain", chain, CHAIN_KEYS)
         joints = chain.get("joints")
@@ -170,9 +180,12 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         coll = "default"  # the design space's default for the structure's class
     if "mobility" in rob:
         kw["mobility"] = rob["mobility"]
-    space = wrap("[robot]", lambda: design.DesignSpace.create(
-        chain, reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
-        mass_model=mm, collision=coll, **kw))
+    common = dict(reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
+                  mass_model=mm, collision=coll)
+    if structure is not None:
+        space = wrap("[robot] structure", lambda: design_space(structure, **common, **kw))
+    else:
+        space = wrap("[robot]", lambda: design.DesignSpace.create(chain, **common, **kw))
     objectives = cfg.get("objectives", {"energy": 1.0})
     limits = cfg.get("limits", {})
     free = _free_rotation(path, task_cfg, space, wrap)
@@ -276,7 +289,10 @@ def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
         range_revolute_active=round(space.range_revolute_active, 6),
         range_revolute_passive=round(space.range_revolute_passive, 6),
         base_below=sc.base_below_task)
-    out += [f"[robot] {k} = {v!r}" for k, v in robot_defaults.items() if k not in rob]
+    # a structure brings its couplings, actuated joint, free entries and class
+    own = ("actuated", "base", "platform", "free", "mobility") if "structure" in rob else ()
+    out += [f"[robot] {k} = {v!r}" for k, v in robot_defaults.items()
+            if k not in rob and k not in own]
     if "mass" not in rob:
         out.append(f"[robot.mass] the scenario {sc.name!r}'s: {dict(sc.mass_model._asdict())}")
     if "scenario" not in task:
@@ -287,7 +303,7 @@ def defaults_used(cfg: dict, space, sc, ts, tilt) -> list[str]:
         out.append("[task] path = 'cube'")
     if "corners" not in task and task.get("path", "cube") == "cube" and "tilt_deg" not in task:
         out.append(f"[task] tilt_deg = {tilt}")
-    if "mobility" not in rob:
+    if "mobility" not in rob and not own:
         out.append(f"[robot] mobility = {space.mobility!r}")
     if space.mobility in ("3T3R", "3T1R", "2T1R") and "free_rotation" not in task:
         out.append("[task] free_rotation = 'fixed' (the rotation about the tool axis as the "

@@ -227,7 +227,9 @@ def test_each_synthesis_file_key_changes_what_it_owns(tmp_path, section, key):
 
 
 def test_every_robot_key_of_the_synthesis_file_is_covered():
-    assert sorted(synthesise.ROBOT_KEYS - {"chain", "mass", "n_legs", "mobility"}) == sorted(
+    # chain and structure (tests/structures/test_space.py) exclude each other
+    assert sorted(synthesise.ROBOT_KEYS - {"chain", "structure", "mass", "n_legs",
+                                           "mobility"}) == sorted(
         FILE_KEYS["robot"])
     assert sorted(synthesise.TASK_KEYS) == sorted(FILE_KEYS["task"])
     assert sorted(synthesise.OPTIMISER_KEYS) == sorted(FILE_KEYS["optimiser"])
