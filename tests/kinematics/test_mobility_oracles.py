@@ -15,6 +15,7 @@ import pytest
 from conftest import gimbal_tool_rotation
 
 from pkmjax.kinematics import ik
+from pkmjax.kinematics import mobility as MB
 from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.model import lower_mobility as LM
 
@@ -442,3 +443,97 @@ def test_5upu_lacks_3t2r_mobility():
             assert float(c.phi_dot) > 1e-2
         else:
             assert float(c.phi) > 1e-2
+
+
+# ------------------------------------------------------------ linear Delta and planar 3-RRR
+
+def _linear_delta(r_base=0.3, r_plf=0.1, bar=0.4, z_plf=-0.3):
+    """A linear Delta (3-PUU, the parallelogram as two parallel U joints): vertical slides at
+    the base points (actuated; theta_1 = 90 deg turns x_1 inwards, so the first U axis is
+    tangential), a U, the bar, a U at the platform point.  The platform frames are the legs'
+    end frames at a home pose (platform at (0, 0, z_plf), each bar in its leg's vertical
+    plane), so the constant orientation holds there.  Returns (robot, home q (3, 5),
+    base points (3, 3), platform points (3, 3))."""
+    from pkmjax.kinematics.legs import leg_forward_kinematics
+    from pkmjax.model.couplings import base_circular
+    from pkmjax.model.robot import LegChain, make_robot
+
+    leg = LegChain("PUU", ("P", "R", "R", "R", "R"), alpha=(0, np.pi / 2, np.pi / 2, 0, np.pi / 2),
+                   a=(0, 0, 0, bar, 0), theta=(np.pi / 2, 0, 0, 0, 0), d=(0,) * 5,
+                   kinds="PUUUU")
+    A, RA = (np.asarray(v) for v in base_circular(r_base, 3))
+    b = np.asarray(base_circular(r_plf, 3)[0])
+    drop = np.sqrt(bar**2 - (r_base - r_plf) ** 2)       # the bar's height at home
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    probe = make_robot(leg, (A, RA), (b, eye), actuated=0)
+    q_home = np.zeros((3, 5))
+    q_home[:, 0] = z_plf + drop                          # carriage above the platform point
+    # turn the first U axis (tangential) until the bar (along x_3, inwards at 0) points
+    # at the platform point: down by atan(drop / (r_base - r_plf))
+    q_home[:, 1] = -np.arctan2(drop, r_base - r_plf)
+    R, p = (np.asarray(v) for v in leg_forward_kinematics(probe, jnp.asarray(q_home)))
+    target = b + np.array([0.0, 0.0, z_plf])
+    if not np.allclose(p[:, -1], target, atol=1e-12):  # the other sense of the turn
+        q_home[:, 1] *= -1
+        R, p = (np.asarray(v) for v in leg_forward_kinematics(probe, jnp.asarray(q_home)))
+    np.testing.assert_allclose(p[:, -1], target, atol=1e-12)
+    robot = make_robot(leg, (A, RA), (b, R[:, -1]), actuated=0,
+                       q_min=np.tile([-2.0, -np.pi, -np.pi, -np.pi, -np.pi], (3, 1)),
+                       q_max=np.tile([2.0, np.pi, np.pi, np.pi, np.pi], (3, 1)))
+    return robot, q_home, A, b
+
+
+def test_linear_delta_slides_equal_the_closed_form():
+    """MOBILITY's linear Delta: q_i = z + b_iz - a_iz + sqrt(l^2 - (x + b_ix - a_ix)^2 -
+    (y + b_iy - a_iy)^2) for carriages above the platform points (the slide measured up
+    from the base point), at random platform positions with the orientation held; and the
+    3T0R mobility check passes there."""
+    bar = 0.4
+    robot, q_home, A, b = _linear_delta(bar=bar)
+    solve = jax.jit(lambda x, q0: MIK.pose_ik(robot, x, q0, "3T0R", settings=TIGHT))
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        p = np.array([0.0, 0.0, -0.3]) + rng.uniform(-0.06, 0.06, 3)
+        x = jnp.asarray([*p, 0.0, 0.0, 0.0])
+        r = solve(x, jnp.asarray(q_home))
+        assert np.all(np.asarray(r.success)), p
+        rel = p + b - A
+        closed = rel[:, 2] + np.sqrt(bar**2 - rel[:, 0] ** 2 - rel[:, 1] ** 2)
+        np.testing.assert_allclose(np.asarray(r.q)[:, 0], closed, atol=1e-10)
+        mc = MB.mobility_check(robot, r.q, r.x, "3T0R")
+        assert bool(mc.mobile), (float(mc.phi), float(mc.phi_dot), float(mc.held))
+
+
+def test_planar_3rrr_joint_angles_equal_the_two_link_closed_form():
+    """Planar 3-RRR (links l1, l2, all axes along z): per leg the platform point P_i = p +
+    R(phi) b_i seen from the base point A_i is a two-link arm's target, d = |P_i - A_i|,
+    theta_1 = atan2(P_i - A_i) +- acos((l1^2 + d^2 - l2^2) / (2 l1 d)); the IK's first joint
+    is one of the two roots, and its joint sum the platform's turn, at random poses."""
+    from pkmjax.model.robot import LegChain, make_robot
+
+    l1, l2 = 0.35, 0.3
+    leg = LegChain("RRR", ("R", "R", "R"), alpha=(0, 0, 0), a=(0, l1, l2), theta=(0,) * 3,
+                   d=(0,) * 3)
+    beta = 2 * np.pi * np.arange(3) / 3
+    A = 0.5 * np.stack([np.cos(beta), np.sin(beta), 0 * beta], -1)
+    b = 0.12 * np.stack([np.cos(beta), np.sin(beta), 0 * beta], -1)
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    robot = make_robot(leg, (A, eye), (b, eye), actuated=0)
+    rng = np.random.default_rng(4)
+    wrap = lambda v: (v + np.pi) % (2 * np.pi) - np.pi
+    for _ in range(6):
+        px, py, phi = rng.uniform(-0.08, 0.08), rng.uniform(-0.08, 0.08), rng.uniform(-0.3, 0.3)
+        c, s = np.cos(phi), np.sin(phi)
+        P = np.array([px, py, 0.0]) + b @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+        v = P - A
+        dist = np.hypot(v[:, 0], v[:, 1])
+        psi = np.arctan2(v[:, 1], v[:, 0])
+        gamma = np.arccos((l1**2 + dist**2 - l2**2) / (2 * l1 * dist))
+        roots = np.stack([psi + gamma, psi - gamma], -1)
+        x = jnp.asarray([px, py, 0.0, 0.0, 0.0, phi])
+        r = ik.pose_ik(robot, x, None, key=jax.random.PRNGKey(1), n_restarts=8, settings=TIGHT)
+        assert np.all(np.asarray(r.success))
+        q = np.asarray(r.q)
+        err = np.abs(wrap(q[:, :1] - roots)).min(-1)
+        assert np.all(err < 1e-10), err
+        np.testing.assert_allclose(wrap(q.sum(-1) - phi), 0.0, atol=1e-10)
