@@ -46,7 +46,7 @@ from pkmjax.kinematics import legs as LK
 from pkmjax.kinematics import mobility as MB
 from pkmjax.math import linalg
 from pkmjax.math import soa as S
-from pkmjax.model.robot import ParallelRobot
+from pkmjax.model.robot import ParallelRobot, actuated_values
 
 __all__ = ["ReducedDynamics", "inverse_dynamics", "static_actuator_forces", "actuator_inertia"]
 
@@ -125,7 +125,7 @@ def inverse_dynamics(robot: ParallelRobot, q, qd, qdd, x, xd, xdd,
     # programs sharded over several CPU devices
     tau_a = S.to_last(linalg.lu_solve_transpose(linalg.lu_factor(S.mat_from_last(Jinv)),
                                                 S.from_last(tau_c)))
-    qd_a = qd[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated)]
+    qd_a = actuated_values(robot, qd)
     drive_power = tau_a * qd_a
     fB, mB, jf, jm, eq = _cut_wrenches(robot, lp, frames, tau, forces, moments, tau_a,
                                        xs[:3], (F_P, M_P))

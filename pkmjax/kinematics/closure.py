@@ -36,7 +36,7 @@ from pkmjax.kinematics.legs import (
 from pkmjax.math import linalg
 from pkmjax.math import soa as S
 from pkmjax.math.rotations import euler_xyz_angles
-from pkmjax.model.robot import ParallelRobot
+from pkmjax.model.robot import ParallelRobot, actuated_values
 
 
 class PlatformParams(NamedTuple):
@@ -289,8 +289,7 @@ def full_inverse_jacobian(robot: ParallelRobot, q, x):
 def inverse_jacobian(robot: ParallelRobot, q, x):
     """Analytic inverse Jacobian J^-1 = P_a J~^-1 (eq. 6): (..., m, 6), qd_a = J^-1 xd."""
     Jt = full_inverse_jacobian(robot, q, x)
-    m = robot.n_legs
-    return Jt[..., jnp.arange(m), jnp.asarray(robot.actuated), :]  # any batch shape (...)
+    return actuated_values(robot, Jt, joint_axis=-2)  # any batch shape (...)
 
 
 def joint_velocities(robot: ParallelRobot, q, x, xd):

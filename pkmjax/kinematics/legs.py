@@ -41,9 +41,11 @@ def leg_params(robot: ParallelRobot) -> LegParams:
     """The robot's leg parameters as :class:`LegParams` (fields (m,) per joint)."""
     n = robot.n_joints
     cols = lambda arr: tuple(arr[..., j] for j in range(n))
-    pris_np = np.asarray(robot.prismatic)
-    pris = jnp.asarray(pris_np, dtype=robot.dh_a.dtype)
-    prismatic = tuple(None if not pris_np[..., j].any() else pris[..., j] for j in range(n))
+    # the joints that may be prismatic: the static structure's, or with the structure as
+    # data (joint_masks) those its static joint types mark "P"
+    may_slide = np.array([[t == "P" for t in leg] for leg in robot.joint_types]).any(0)
+    pris = jnp.asarray(robot.prismatic, dtype=robot.dh_a.dtype)
+    prismatic = tuple(pris[..., j] if may_slide[j] else None for j in range(n))
     return LegParams(
         ca=cols(jnp.cos(robot.dh_alpha)), sa=cols(jnp.sin(robot.dh_alpha)),
         a=cols(robot.dh_a), theta=cols(robot.dh_theta), d=cols(robot.dh_d),

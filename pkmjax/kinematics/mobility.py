@@ -40,7 +40,7 @@ from pkmjax.kinematics.closure import (
 from pkmjax.kinematics.legs import _q_soa, leg_params
 from pkmjax.math import linalg, singular
 from pkmjax.math import soa as S
-from pkmjax.model.robot import ParallelRobot
+from pkmjax.model.robot import ParallelRobot, actuated_values
 
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",
@@ -190,7 +190,7 @@ def _jacobians(ev, c: MobilityClass):
 
 def actuated_rows(robot: ParallelRobot, Jt):
     """J^-1 = P_a J~^-1 (eq. 6): each leg's actuated row of J~^-1 (..., m, n, k)."""
-    return Jt[..., jnp.arange(robot.n_legs), jnp.asarray(robot.actuated), :]
+    return actuated_values(robot, Jt, joint_axis=-2)
 
 
 def actuated_inverse_jacobian(robot: ParallelRobot, q, x, cls: str | MobilityClass):

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pkmjax.model.robot import ParallelRobot
+from pkmjax.model.robot import JOINT_KINDS, ParallelRobot, joint_kind_masks
 
 
 class MassModel(NamedTuple):
@@ -128,6 +128,9 @@ def joint_housings(robot: ParallelRobot, mm: MassModel):
     ``jit`` as an argument)."""
     share = {"R": mm.revolute_joint_mass, "U": mm.universal_joint_mass / 2,
              "S": mm.spherical_joint_mass / 3, "P": mm.prismatic_joint_mass}
+    if robot.joint_masks is not None:  # the kinds as traced masks: each kind's share
+        return sum(jnp.where(k > 0, jnp.asarray(share[name], k.dtype), 0.0)
+                   for name, k in zip(JOINT_KINDS, joint_kind_masks(robot, robot.dh_a.dtype)))
     rows = [[share[k] for k in leg] for leg in robot.kinds]
     if any(isinstance(v, jax.core.Tracer) for v in share.values()):
         return jnp.stack([jnp.stack([jnp.asarray(v) for v in row]) for row in rows])

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -34,6 +35,23 @@ _GROUP_SIZE = {"U": 2, "S": 3}
 
 def _static(**kw):
     return field(metadata=dict(static=True), **kw)
+
+
+class JointMasks(NamedTuple):
+    """The joint structure as data (:attr:`ParallelRobot.joint_masks`): 0/1 float arrays
+    (m, n), traced like the DH values, so that one compiled program serves robots of
+    different joint types and actuation (:mod:`pkmjax.structures.family`).
+
+    Attributes:
+      prismatic: 1 for prismatic joints.
+      actuated: 1 for each leg's actuated joint (one per leg).
+      universal: 1 for the two revolute joints of a universal joint.
+      spherical: 1 for the three revolute joints of a spherical joint.
+    """
+    prismatic: jax.Array
+    actuated: jax.Array
+    universal: jax.Array
+    spherical: jax.Array
 
 
 @dataclass(frozen=True)
@@ -124,6 +142,12 @@ class ParallelRobot:
     plf_mass (), plf_com (3,), plf_inertia (3, 3): platform + payload, in P
     gravity (3,): in the world frame
     joint_kinds (static): per leg a string of :data:`JOINT_KINDS` (:class:`LegChain`)
+    joint_masks: None (the joint structure is the static ``joint_types``, ``actuated`` and
+        ``joint_kinds``), or :class:`JointMasks` (m, n): the structure as traced data.  The
+        static ``joint_types`` then mark with "P" the joints that may be prismatic in some
+        robot of the program (the kernels leave out the prismatic terms of the others),
+        and ``actuated`` is None: read the structure through :attr:`prismatic`,
+        :attr:`actuated_mask`, :func:`actuated_values` and :func:`joint_kind_masks`.
     """
 
     joint_types: tuple[tuple[str, ...], ...] = _static()
@@ -153,6 +177,7 @@ class ParallelRobot:
     plf_inertia: jax.Array = None
     gravity: jax.Array = None
     joint_kinds: tuple[str, ...] | None = _static(default=None)
+    joint_masks: JointMasks | None = None
 
     @property
     def n_legs(self) -> int:
@@ -163,24 +188,63 @@ class ParallelRobot:
         return len(self.joint_types[0])
 
     @property
-    def prismatic(self) -> np.ndarray:
-        """(m, n) float mask, 1 for prismatic joints (a constant of the static structure)."""
+    def prismatic(self):
+        """(m, n) float mask, 1 for prismatic joints: a numpy constant of the static
+        structure, or the traced :attr:`joint_masks`' (a jax array)."""
+        if self.joint_masks is not None:
+            return self.joint_masks.prismatic
         return np.array([[t == "P" for t in leg] for leg in self.joint_types], dtype=float)
 
     @property
     def kinds(self) -> tuple[str, ...]:
-        """Per leg the joint kinds (:data:`JOINT_KINDS`); the joint types where none are set."""
+        """Per leg the joint kinds (:data:`JOINT_KINDS`); the joint types where none are set.
+        Static only: with :attr:`joint_masks` use :func:`joint_kind_masks`."""
+        if self.joint_masks is not None:
+            raise ValueError("this robot's joint structure is data (joint_masks): use "
+                             "pkmjax.model.robot.joint_kind_masks")
         return self.joint_kinds or tuple("".join(t) for t in self.joint_types)
 
     @property
-    def actuated_mask(self) -> np.ndarray:
-        """(m, n) float mask of the actuated joints."""
+    def actuated_mask(self):
+        """(m, n) float mask of the actuated joints (numpy, or the traced
+        :attr:`joint_masks`')."""
+        if self.joint_masks is not None:
+            return self.joint_masks.actuated
         m = np.zeros((self.n_legs, self.n_joints))
         m[np.arange(self.n_legs), list(self.actuated)] = 1.0
         return m
 
     def replace(self, **kw) -> "ParallelRobot":
         return dataclasses.replace(self, **kw)
+
+
+def actuated_values(robot: ParallelRobot, v, joint_axis: int = -1):
+    """Each leg's actuated-joint entry of ``v``, whose axes ``joint_axis - 1`` and
+    ``joint_axis`` are legs and joints (e.g. qd (..., m, n) -> (..., m); a Jacobian
+    (..., m, n, k) with ``joint_axis=-2`` -> (..., m, k)).  With :attr:`joint_masks` the
+    entry is selected by the traced mask (exactly: the other joints' values do not enter,
+    even where they are not finite)."""
+    v = jnp.asarray(v)
+    ax = joint_axis % v.ndim
+    if robot.joint_masks is None:
+        idx = (slice(None),) * (ax - 1) + (jnp.arange(robot.n_legs), jnp.asarray(robot.actuated))
+        return v[idx]
+    # a gather at each leg's masked joint: exact, whatever the other joints hold
+    act = jnp.argmax(jnp.asarray(robot.joint_masks.actuated) > 0, axis=-1)  # (m,)
+    idx = act.reshape(act.shape + (1,) * (v.ndim - ax))
+    idx = jnp.broadcast_to(idx, v.shape[:ax] + (1,) + v.shape[ax + 1:])
+    return jnp.squeeze(jnp.take_along_axis(v, idx, axis=ax), axis=ax)
+
+
+def joint_kind_masks(robot: ParallelRobot, dtype=float):
+    """(R, P, U, S) masks (m, n) of the joint kinds (:data:`JOINT_KINDS`): numpy arrays of the
+    static structure, or jax arrays of the traced :attr:`ParallelRobot.joint_masks`."""
+    jm = robot.joint_masks
+    if jm is None:
+        kinds = np.array([list(k) for k in robot.kinds])
+        return tuple((kinds == k).astype(dtype) for k in JOINT_KINDS)
+    p, u, s = jm.prismatic, jm.universal, jm.spherical
+    return 1.0 - p - u - s, p, u, s
 
 
 # ----------------------------------------------------------------------------- frames

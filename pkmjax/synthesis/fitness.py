@@ -15,6 +15,7 @@ import jax.numpy as jnp
 
 from pkmjax.backend.compile import jit
 from pkmjax.synthesis.design import DesignSpace
+from pkmjax.synthesis.family import FamilySpace
 from pkmjax.synthesis.free_rotation import evaluate_swarm_free_rotation
 from pkmjax.synthesis.objectives import OBJECTIVES
 from pkmjax.synthesis.settings import default_limits
@@ -89,10 +90,17 @@ def design_key(u, seed: int = 0):
     return jax.random.fold_in(jax.random.PRNGKey(seed), design_hash(jnp.asarray(u)))
 
 
+def seed_design(space, u):
+    """The part of design u that seeds its IK restarts (:func:`design_key`): u itself, or
+    a structure family's own design (:meth:`~pkmjax.synthesis.family.FamilySpace.seed_design`)."""
+    return space.seed_design(u) if isinstance(space, FamilySpace) else u
+
+
 def check_space(space) -> DesignSpace:
-    """``space`` if it is a 3T3R :class:`~pkmjax.synthesis.design.DesignSpace`, else a
-    TypeError that says how to get one (a ValueError for a lower class's space)."""
-    if isinstance(space, DesignSpace):
+    """``space`` if it is a 3T3R :class:`~pkmjax.synthesis.design.DesignSpace` (or
+    :class:`~pkmjax.synthesis.family.FamilySpace`), else a TypeError that says how to get
+    one (a ValueError for a lower class's space)."""
+    if isinstance(space, (DesignSpace, FamilySpace)):
         if space.mobility != "3T3R":
             raise ValueError(f"{space.name} is a {space.mobility} design space: the 3T3R "
                              f"fitness and refinement do not apply (pkmjax.Problem evaluates "
@@ -179,7 +187,7 @@ def _design_evaluator(structure: DesignSpace, sc: Scenario, settings: FitnessSet
 
     @jit
     def swarm(pop, task: Task, limits: Limits, robot_limits: RobotLimits):
-        keys = jax.vmap(lambda u: design_key(u, settings.seed))(pop)
+        keys = jax.vmap(lambda u: design_key(seed_design(structure, u), settings.seed))(pop)
         return evaluate(structure.with_limits(robot_limits), sc, settings, pop, keys, task,
                         limits, with_solution)
 

@@ -59,11 +59,13 @@ from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.kinematics.ik import IKSettings
 from pkmjax.math import singular
 from pkmjax.model import mass
+from pkmjax.model.robot import actuated_values
 from pkmjax.sections import tubes as CS
 from pkmjax.sections.tubes import joint_tubes
 from pkmjax.synthesis.checks import finite_or_inf, joint_ranges, range_excess, stress_ratio
 from pkmjax.synthesis.design import DesignSpace
-from pkmjax.synthesis.fitness import Fitness, design_key
+from pkmjax.synthesis.family import FamilySpace
+from pkmjax.synthesis.fitness import Fitness, design_key, seed_design
 from pkmjax.synthesis.ladder import (
     MOBILITY_STAGE,
     STAGE_NAMES,
@@ -174,7 +176,7 @@ def check_class_objectives(names, what: str, space=None):
 def class_space(space):
     """``space`` if it is a lower-mobility :class:`~pkmjax.synthesis.design.DesignSpace` or a
     :class:`ClassSpace` whose robots fit their class, else a ValueError / TypeError."""
-    if isinstance(space, DesignSpace):
+    if isinstance(space, (DesignSpace, FamilySpace)):
         if space.mobility == "3T3R":
             raise ValueError(f"{space.name} is a 3T3R design space: use "
                              f"pkmjax.synthesis.fitness.make_fitness")
@@ -205,7 +207,8 @@ def _start(space, settings: ClassSettings, u, task: Task, lim: Limits):
     cls = MB.mobility_class(space.mobility)
     robot = space.to_robot(u)
     tol = lim.traj_fail_tol
-    start = MIK.pose_ik(robot, task.x[0], None, cls, key=design_key(u, settings.seed),
+    start = MIK.pose_ik(robot, task.x[0], None, cls, key=design_key(seed_design(space, u),
+                                                                    settings.seed),
                         n_restarts=settings.n_restarts, settings=settings.start_ik)
     start_err = jnp.max(jnp.abs(start.phi), -1)  # (m,)
     start_failed = jnp.any(start_err > tol)
@@ -260,9 +263,8 @@ def _evaluate_one(space, sc: Scenario, settings: ClassSettings, u, task: Task,
     lost = ran & ~check.mobile
     n_ran = jnp.maximum(jnp.sum(ran), 1)
     rho6 = range_excess(robot, tr.q)
-    act = (jnp.arange(robot.n_legs), jnp.asarray(robot.actuated))
-    qd_a = jnp.abs(tr.qd[:, act[0], act[1]])
-    rho7 = jnp.max(qd_a / robot.qd_max[act]) - 1.0
+    qd_a = jnp.abs(actuated_values(robot, tr.qd))
+    rho7 = jnp.max(qd_a / actuated_values(robot, robot.qd_max)) - 1.0
     cond = jnp.max(jnp.where(jnp.isfinite(check.cond), check.cond, 1e300))
     crossed = singular.crosses_singularity(check.det_sign, ran)
     by_stage = {

@@ -156,7 +156,8 @@ def swarm_corner_ik(robots, corners, keys, st: FitnessSettings, lim: Limits, hop
     P, m, n = hopeless.shape[0], robots.n_legs, robots.n_joints
     dtype = robots.dh_a.dtype
     lp, pp, limits = swarm_legs(robots, st.corner_ik)
-    pris = jnp.asarray(np.tile(robots.prismatic, (P, 1)), dtype)
+    pris = (jnp.asarray(np.tile(robots.prismatic, (P, 1)), dtype) if robots.joint_masks is None
+            else robots.prismatic.reshape(P * m, n).astype(dtype))  # (P m, n)
     to_legs = lambda d: jnp.repeat(d, m)  # per design (P,) -> per leg
     per_design = lambda v: v.reshape((P, m) + v.shape[1:])
 
