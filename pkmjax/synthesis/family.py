@@ -191,10 +191,23 @@ class FamilySpace:
         return tuple(f"own{i + 1}" for i in range(self.own_width)) + tuple(code)
 
     # ------------------------------------------------------------ design vectors
+    def own_size(self, code):
+        """The number of variables (traced) of the structure of a code (C,): p_scale (if
+        any), the two radii, its couplings' parameters, its free MDH entries."""
+        c = self.decode(code)
+        counts = lambda types, lookup: jnp.asarray([len(lookup(t).parameters) for t in types])
+        return (int(self.template.p_scale is not None) + 2
+                + jnp.sum(c.base * counts(self.base_types, base_coupling))
+                + jnp.sum(c.platform * counts(self.platform_types, platform_coupling))
+                + jnp.sum(c.free)).astype(jnp.int32)
+
     def seed_design(self, u):
-        """The part of u that seeds a design's IK restarts: its own design (padding zeros
-        leave the design hash unchanged, so it equals the structure's own program's)."""
-        return u[..., :self.own_width]
+        """The part of u (n_dims,) that seeds a design's IK restarts: its own design with the
+        padding set to zero (zeros leave the design hash unchanged, so it equals the
+        structure's own program's, whatever an optimiser wrote into the padding)."""
+        own = u[..., :self.own_width]
+        keep = jnp.arange(self.own_width) < self.own_size(u[..., self.own_width:])
+        return jnp.where(keep, own, 0.0)
 
     def design(self, code, own):
         """The family design vector (..., n_dims) of a structure's code (C,) (or (..., C))
