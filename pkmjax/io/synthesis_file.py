@@ -42,7 +42,7 @@ from pkmjax.task.trajectory import cube_corners, pick_and_place_corners, planar_
 __all__ = ["ConfigError", "TABLES", "ROBOT_KEYS", "CHAIN_KEYS", "PATHS", "TASK_KEYS",
            "OPTIMISER_KEYS",
            "FREE_ROTATION_KEYS", "with_free_rotation", "OPTIMISER_DEFAULTS", "load_config",
-           "build_problem", "defaults_used",
+           "build_problem", "robot_and_task", "defaults_used",
            "optimiser_settings", "FIELDS_BASE", "result_fields", "repetition_seed",
            "one_repetition"]
 
@@ -108,9 +108,13 @@ def _check_keys(path, table, d, allowed):
                           f"{sorted(allowed)}")
 
 
-def build_problem(path: Path, cfg: dict, ts_override=None):
-    """(Problem, settings dict) from a parsed file; ConfigError for malformed entries."""
-
+def robot_and_task(path: Path, cfg: dict, ts_override=None) -> dict:
+    """What a synthesis file says about the robot's settings and the task, parsed and
+    checked (ConfigError for malformed entries): ``sc`` (scenario), ``ts``, ``corners``,
+    ``tilt``, ``task``, ``common`` (reference length, world pose, gravity, mass model,
+    collision model for :meth:`DesignSpace.create`), ``kw`` (the [robot] table's design-space
+    keys), ``chain`` and ``structure`` (as given), ``wrap`` (runs a call, turning its
+    ValueError into a ConfigError naming the file and a place)."""
     rob = cfg["robot"]
     _check_keys(path, "robot", rob, ROBOT_KEYS)
     task_cfg = cfg.get("task", {})
@@ -129,14 +133,6 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
     corners, tilt = _task_corners(path, task_cfg, sc, wrap)
     task = wrap("[task]", lambda: make_task(0.0, sc, ts=ts, corners=corners))
     Lref, world_pos = placement(corners, float(rob.get("base_below", sc.base_below_task)))
-
-    if "chain" not in rob and "structure" not in rob:
-        raise ConfigError(f"{path}: [robot] chain is missing: a catalogue name "
-                          f"({', '.join(chains.LEG_CATALOGUE)}), a [robot.chain] table, or "
-                          f"instead a structure (an enumerated robot structure's name, e.g. "
-                          f"'3T0R_3_R-Rpa-Ro-Rpa-Ro_G2_P5_A1')")
-    if "chain" in rob and "structure" in rob:
-        raise ConfigError(f"{path}: [robot] has a chain and a structure: give one of them")
     chain = rob.get("chain")
     structure = rob.get("structure")
     if structure is not None and not isinstance(structure, str):
@@ -182,6 +178,25 @@ def build_problem(path: Path, cfg: dict, ts_override=None):
         kw["mobility"] = rob["mobility"]
     common = dict(reference_length=Lref, world_pos=tuple(world_pos), gravity=sc.gravity,
                   mass_model=mm, collision=coll)
+    return dict(sc=sc, ts=ts, corners=corners, tilt=tilt, task=task, common=common, kw=kw,
+                chain=chain, structure=structure, wrap=wrap)
+
+
+def build_problem(path: Path, cfg: dict, ts_override=None):
+    """(Problem, settings dict) from a parsed file; ConfigError for malformed entries."""
+    rob = cfg["robot"]
+    if "chain" not in rob and "structure" not in rob:
+        raise ConfigError(f"{path}: [robot] chain is missing: a catalogue name "
+                          f"({', '.join(chains.LEG_CATALOGUE)}), a [robot.chain] table, or "
+                          f"instead a structure (an enumerated robot structure's name, e.g. "
+                          f"'3T0R_3_R-Rpa-Ro-Rpa-Ro_G2_P5_A1')")
+    if "chain" in rob and "structure" in rob:
+        raise ConfigError(f"{path}: [robot] has a chain and a structure: give one of them")
+    parsed = robot_and_task(path, cfg, ts_override)
+    sc, ts, corners, tilt, task = (parsed[k] for k in ("sc", "ts", "corners", "tilt", "task"))
+    common, kw, chain, structure, wrap = (parsed[k] for k in ("common", "kw", "chain",
+                                                              "structure", "wrap"))
+    task_cfg = cfg.get("task", {})
     if structure is not None:
         space = wrap("[robot] structure", lambda: design_space(structure, **common, **kw))
     else:

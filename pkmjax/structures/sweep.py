@@ -48,6 +48,7 @@ class StructureResult(NamedTuple):
       u: the best design's own normalised variables (d,), in the order of the structure's
         :func:`~pkmjax.structures.space.design_space`.
       evaluations: designs evaluated for this structure.
+      q_start: (m, n) the best design's joint values at the start pose.
     """
     name: str
     fitness: float
@@ -57,6 +58,7 @@ class StructureResult(NamedTuple):
     objectives: dict
     u: np.ndarray
     evaluations: int
+    q_start: np.ndarray
 
 
 def family_problem(family: FamilySpace, task, objectives="energy", limits=None,
@@ -110,7 +112,8 @@ def synthesise_structures(problem: Problem, structures, config: OptimiserConfig,
       structures: :class:`~pkmjax.structures.robots.RobotStructure` or names of the
         family's structures.
       config: the swarm of each structure (``population_size`` P, ``generations`` G,
-        ``seed``, method "pso" or "gbest_pso"); its ``swarms`` is set to ``batch``.
+        ``seed``, method "pso" or "gbest_pso"); its ``swarms`` is set to ``batch`` and
+        its ``devices`` to None (the default device).
       batch: structures per call B (the last batch is filled with repeats of its last
         structure, whose results are dropped, so the program's shapes stay the same).
       callback: optional ``callback(done, total, results_of_batch, seconds)`` after
@@ -132,7 +135,9 @@ def synthesise_structures(problem: Problem, structures, config: OptimiserConfig,
         raise ValueError(f"one swarm per structure needs a particle swarm, not {config.method!r}")
     structures = [robot_structure(s) for s in structures]
     codes = np.stack([structure_code(family, s) for s in structures]) if structures else None
-    cfg = dataclasses.replace(config, swarms=batch)
+    # the codes are per row of the population, which the swarm's sharding over devices
+    # would split without them: one device per sweep (run sweeps side by side for more)
+    cfg = dataclasses.replace(config, swarms=batch, devices=None)
     fitness = _fitness_fn(problem)
     D, P, G = family.own_width, cfg.population_size, cfg.generations
     out = []
@@ -163,4 +168,5 @@ def _best_of_swarm(problem: Problem, s: RobotStructure, code, res, b: int, P: in
         name=robot_name(s), fitness=float(f[g, p]), valid=bool(stage == 0 and f[g, p] < 1e3),
         stage=stage, stage_name=stage_label(problem, stage),
         objectives={n: float(o.value(diag)) for n, o in OBJECTIVES.items()},
-        u=np.asarray(res.populations)[g, row, :d], evaluations=P * (G + 1))
+        u=np.asarray(res.populations)[g, row, :d], evaluations=P * (G + 1),
+        q_start=np.asarray(diag.q_start))
