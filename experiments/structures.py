@@ -7,7 +7,8 @@ synthesis of every structure that passed, one compiled program per leg length.
     python -m experiments.structures --class 3T0R --task FILE --out DIR --merge
 
 The structures are the class's enumeration (:mod:`pkmjax.structures`; ``--joints`` limits
-the leg lengths, ``--sample N`` takes a stratified sample, ``--structures`` names them).
+the leg lengths, ``--sample N`` takes a stratified sample, ``--include`` adds named ones,
+``--structures`` names them all).
 Each structure gets its own particle swarm; ``--batch`` swarms run as one batched call of
 the family's fitness (:mod:`pkmjax.structures.sweep`).  The screening (``--screen G``
 generations of the same swarms) discards a structure whose best design cannot even be assembled or moves
@@ -46,6 +47,9 @@ def parse_args(argv=None):
     p.add_argument("--structures", nargs="+", default=None, metavar="NAME")
     p.add_argument("--sample", type=int, default=None, metavar="N",
                    help="a stratified sample of about N structures")
+    p.add_argument("--include", nargs="+", default=(), metavar="NAME",
+                   help="structures added to the enumeration's (or the sample's), e.g. "
+                        "known robots to rank among the others")
     p.add_argument("--screen", type=int, default=2, metavar="G",
                    help="generations of the screening swarms (default 2); their particles "
                         "are the synthesis's, so both run one compiled program")
@@ -174,10 +178,13 @@ def main(argv=None):
         if a.sample:
             structures = SS.sample_structures(structures, a.sample, a.seed)
         names = [robot_name(s) for s in structures]
+    extra = [robot_name(robot_structure(nm)) for nm in a.include]
+    names += [nm for nm in extra if nm not in names]
     P, G = a.budget or (opt["particles"], opt["generations"])
     settings.update(structures=len(names), sample=a.sample, screen=[P, a.screen],
                     budget=[P, G], seed=a.seed, batch=a.batch,
-                    named=sorted(a.structures) if a.structures else None)
+                    named=sorted(a.structures) if a.structures else None,
+                    include=sorted(extra) or None)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     fields = SS.FIELDS

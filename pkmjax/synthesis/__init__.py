@@ -1,5 +1,5 @@
 """Dimensional synthesis: its data types (:mod:`~pkmjax.synthesis.types`), design spaces
-(:mod:`~pkmjax.synthesis.design`) and their leg-chain catalogue (:mod:`~pkmjax.synthesis.chains`), settings (:mod:`~pkmjax.synthesis.settings`), the checks,
+(:mod:`~pkmjax.synthesis.design`; every structure of a class as one: :mod:`~pkmjax.synthesis.family`) and their leg-chain catalogue (:mod:`~pkmjax.synthesis.chains`), settings (:mod:`~pkmjax.synthesis.settings`), the checks,
 objectives and ladder of the hierarchical fitness (:mod:`~pkmjax.synthesis.checks`,
 :mod:`~pkmjax.synthesis.objectives`, :mod:`~pkmjax.synthesis.ladder`), the stages of one design
 and of a swarm (:mod:`~pkmjax.synthesis.stages`, :mod:`~pkmjax.synthesis.swarm`; each design on
@@ -11,6 +11,7 @@ from pkmjax.synthesis import (  # noqa: F401
     chains,
     checks,
     design,
+    family,
     fitness,
     free_rotation,
     ladder,

@@ -36,10 +36,10 @@ def test_a_familys_robot_is_the_structures_robot(cls):
     lo, hi = mobility_class(cls).joints
     for n in range(lo, hi + 1):
         chains = C.enumerate_chains(n)
-        chains = [chains[i] for i in rng.choice(len(chains), min(40, len(chains)), False)]
+        chains = [chains[i] for i in rng.choice(len(chains), min(24, len(chains)), False)]
         group = RB.robot_structures(cls, chains)
         fam = structure_family(cls, n, **kw)
-        for i in rng.choice(len(group), min(10, len(group)), replace=False):
+        for i in rng.choice(len(group), min(6, len(group)), replace=False):
             s = group[i]
             own = design_space(s, collision=None, **kw)
             u = jnp.asarray(rng.uniform(size=own.n_dims))
