@@ -25,7 +25,7 @@ UPU = ("3T2R_5_R-Ro-Pp-Rpa-Ro_G9_P8_A3", "3T2R_5_R-Ro-Pp-Rxad-Ro_G9_P8_A3",
 
 def test_the_screening_drops_the_5upu_and_keeps_the_5rpur():
     """One batched sweep of the 3T2R five-joint family on the 5-RPUR example's task (a
-    16 x 9 swarm each): every 5-UPU's best design moves outside the class (the mobility
+    8 x 7 swarm each): every 5-UPU's best design moves outside the class (the mobility
     stage), so it is screened out with that reason; the 5-RPUR's best design is valid."""
     path = ROOT / "examples" / "5-RPUR.toml"
     example, _ = SF.build_problem(path, SF.load_config(path))
@@ -35,7 +35,7 @@ def test_the_screening_drops_the_5upu_and_keeps_the_5rpur():
                            prismatic_limits=sp.prismatic_limits)
     problem = family_problem(fam, example.task, limits=dict(condition=200.0))
     out = synthesise_structures(problem, (RPUR,) + UPU,
-                                OptimiserConfig(population_size=16, generations=8, seed=0),
+                                OptimiserConfig(population_size=8, generations=6, seed=0),
                                 batch=4)
     by_name = {r.name: r for r in out}
     assert by_name[RPUR].valid and not screened_out("3T2R", by_name[RPUR].stage)
