@@ -27,6 +27,8 @@ parts.
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import os
 from pathlib import Path
 
@@ -114,7 +116,7 @@ def _phase(out, phase, names, a, P, G, fields):
     """Run the batches of ``names`` not yet in OUT/<phase>.csv; rows written per batch."""
     from pkmjax.io.workers import run_pool
     file = out / f"{phase}.csv"
-    rows = read_results(file)
+    rows = _complete_rows(file, fields)
     done = {r["name"] for r in rows}
     todo = [nm for nm in names if nm not in done]
     batches = _batches(todo, a.batch)
@@ -123,8 +125,9 @@ def _phase(out, phase, names, a, P, G, fields):
     total = len(names)
 
     def store(item, new):
-        rows.extend({k: str(v) for k, v in r.items()} for r in new)
-        write_results(file, rows, fields)
+        new = [{k: str(v) for k, v in r.items()} for r in new]
+        rows.extend(new)
+        _append_rows(file, new, fields)
         wall = sum(float(r["wall_s"]) for r in new)
         print(f"[{phase} {len(rows)}/{total}] {len(new)} structures of {item[1]} joints in "
               f"{wall:.1f} s", flush=True)
@@ -137,6 +140,31 @@ def _phase(out, phase, names, a, P, G, fields):
         for it in items:
             store(it, _worker_run(*it))
     return rows
+
+
+def _complete_rows(file: Path, fields):
+    """The rows of a phase's file; a last row cut short by a kill (its last column empty)
+    is dropped and the file rewritten without it, so that appending goes on cleanly."""
+    rows = read_results(file)
+    if rows and rows[-1].get(fields[-1]) in (None, ""):
+        rows = rows[:-1]
+        write_results(file, rows, fields)
+    return rows
+
+
+def _append_rows(file: Path, rows, fields):
+    """Append rows (one write, synced): a study's file grows by a batch at a time instead of
+    being rewritten, which a class of tens of thousands of structures needs."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields)
+    if not file.exists():
+        w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in fields})
+    with open(file, "a") as f:
+        f.write(buf.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def _merge(out: Path, fields):

@@ -81,3 +81,17 @@ def test_the_command_line_resumes_after_sigkill(tmp_path):
     results = _rows(out / "results.csv")
     assert sorted(r["name"] for r in results) == sorted(names)
     assert f"{len(first)} done" in done.stdout
+
+
+def test_a_row_cut_short_by_a_kill_is_dropped_and_appending_goes_on(tmp_path):
+    """The phase files grow by appending; a last line cut short (a kill during the write)
+    is dropped when the study starts again, and the next rows follow cleanly."""
+    from experiments.structures import _append_rows, _complete_rows
+    from pkmjax.io.structure_study import FIELDS
+    file = tmp_path / "screen.csv"
+    _append_rows(file, [{"name": "a", "screened": "kept", "wall_s": "1.0"}], FIELDS)
+    with open(file, "a") as f:
+        f.write("b,3T0R,3")  # half a row
+    assert [r["name"] for r in _complete_rows(file, FIELDS)] == ["a"]
+    _append_rows(file, [{"name": "c", "screened": "out", "wall_s": "2.0"}], FIELDS)
+    assert [(r["name"], r["wall_s"]) for r in _rows(file)] == [("a", "1.0"), ("c", "2.0")]
