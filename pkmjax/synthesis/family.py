@@ -23,6 +23,11 @@ restarts are seeded from ``own`` alone (:meth:`FamilySpace.seed_design`), so the
 fitness equals the structure's own program's.  The optimisers see the code as fixed
 columns: :meth:`FamilySpace.design` builds u from a structure's code and own design.
 
+Every structure of a family has the catalogue's bounds (free angles in [-pi, pi], free
+lengths in [-1, 1] p_scale, each coupling type's parameter bounds) and the family's shared
+radii, scale and limits: a structure's own :class:`DesignSpace` with other bounds is
+another program.
+
 Encoding a structure (a leg chain's structural values, its couplings) is the structures
 layer's (:func:`pkmjax.structures.family.structure_code`); this module only decodes.
 Collision models and designed tubes need a structure's static bodies and are not offered.
