@@ -11,8 +11,9 @@ the leg lengths, ``--sample N`` takes a stratified sample, ``--include`` adds na
 ``--structures`` names them all).
 Each structure gets its own particle swarm; ``--batch`` swarms run as one batched call of
 the family's fitness (:mod:`pkmjax.structures.sweep`).  The screening (``--screen G``
-generations of the same swarms) discards a structure whose best design cannot even be assembled or moves
-outside the class (``pkmjax.io.structure_study.SCREEN_OUT``), the reason recorded; the
+generations of the same swarms) discards a structure whose best design cannot even be
+assembled, moves outside the class or has a singular actuation
+(``pkmjax.io.structure_study.screened_out``), the reason recorded; the
 synthesis (``--budget P G``, default the file's ``[optimiser]``) optimises the rest for the
 file's objectives and limits.
 

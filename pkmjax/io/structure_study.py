@@ -8,7 +8,7 @@ table may only turn the collision stages off (a family has no collision bodies, 
 :mod:`pkmjax.synthesis.family`).
 
 Rows (:data:`FIELDS`): one per structure, its name and parts, whether the screening kept
-it and why not, the synthesis's best design (validity, first violated stage, fitness,
+it and why not (a stage's name, or ``actuation_rank``), the synthesis's best design (validity, first violated stage, fitness,
 every objective's physical value, the normalised design) and the work spent.
 """
 from __future__ import annotations
@@ -30,8 +30,9 @@ from pkmjax.structures.sweep import family_problem, synthesise_structures
 from pkmjax.structures.types import EnumerationRules
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
 
-__all__ = ["FAMILY_ROBOT_KEYS", "FIELDS", "SCREEN_OUT", "class_structures", "sample_structures",
-           "family_problems", "screened_out", "structure_row", "run_batch"]
+__all__ = ["FAMILY_ROBOT_KEYS", "FIELDS", "SCREEN_OUT", "RANK_DEFICIENT_CONDITION",
+           "class_structures", "sample_structures", "family_problems", "screened_out",
+           "screen_reason", "structure_row", "run_batch"]
 
 FAMILY_ROBOT_KEYS = {"r_base", "r_plf", "p_scale", "prismatic_limits", "qd_max_revolute",
                      "qd_max_prismatic", "range_revolute_active", "range_revolute_passive",
@@ -41,6 +42,11 @@ FAMILY_ROBOT_KEYS = {"r_base", "r_plf", "p_scale", "prismatic_limits", "qd_max_r
 # move as its class requires: a lower class's start pose (3) or mobility check (27), a 3T3R
 # robot's leg lengths, coupling reach or corner poses (1-3)
 SCREEN_OUT = {"3T3R": (1, 2, 3), "lower": (3, 27)}
+# a best design that fails the condition stage (9) with a condition number above this has
+# a singular active Jacobian along the trajectory (float64 rounding puts an exactly
+# singular matrix's at about 1e16): the actuation cannot move the platform, reason
+# "actuation_rank"
+RANK_DEFICIENT_CONDITION = 1e12
 
 FIELDS = (["name", "class", "legs", "chain", "short_name", "joints", "base", "platform",
            "actuated", "screened", "screen_stage", "screen_fitness", "valid", "stage_name",
@@ -111,9 +117,18 @@ def family_problems(path: Path, cfg: dict, cls: str, joints, rules=EnumerationRu
     return problems, settings
 
 
-def screened_out(cls: str, stage: int) -> bool:
-    """Whether a screened structure whose best design fails ``stage`` is discarded."""
-    return stage in SCREEN_OUT["3T3R" if cls == "3T3R" else "lower"]
+def screened_out(cls: str, stage: int, condition: float = 0.0) -> bool:
+    """Whether a screened structure whose best design fails ``stage`` (with the largest
+    condition number ``condition`` along the trajectory) is discarded."""
+    return (stage in SCREEN_OUT["3T3R" if cls == "3T3R" else "lower"]
+            or (stage == 9 and condition > RANK_DEFICIENT_CONDITION))
+
+
+def screen_reason(stage_name: str, stage: int, condition: float) -> str:
+    """The screening's reason: the stage's name, ``actuation_rank`` for a condition-stage
+    failure of a singular active Jacobian."""
+    return ("actuation_rank" if stage == 9 and condition > RANK_DEFICIENT_CONDITION
+            else stage_name)
 
 
 def structure_row(name: str) -> dict:
@@ -144,8 +159,10 @@ def run_batch(problem, names, config, phase: str, batch: int):
     rows = []
     for nm, r in zip(names, results):
         if phase == "screen":
+            cond = r.objectives["condition"]
             rows.append({"name": nm, "screened": "out" if screened_out(
-                problem.mobility, r.stage) else "kept", "screen_stage": r.stage_name,
+                problem.mobility, r.stage, cond) else "kept",
+                "screen_stage": screen_reason(r.stage_name, r.stage, cond),
                 "screen_fitness": r.fitness, "wall_s": round(wall, 3)})
         else:
             rows.append({"name": nm, **_result_fields(r), "wall_s": round(wall, 3)})

@@ -95,3 +95,15 @@ def test_a_row_cut_short_by_a_kill_is_dropped_and_appending_goes_on(tmp_path):
     assert [r["name"] for r in _complete_rows(file, FIELDS)] == ["a"]
     _append_rows(file, [{"name": "c", "screened": "out", "wall_s": "2.0"}], FIELDS)
     assert [(r["name"], r["wall_s"]) for r in _rows(file)] == [("a", "1.0"), ("c", "2.0")]
+
+
+def test_the_screening_rule_names_a_singular_actuation():
+    """A best design failing the condition stage with a singular active Jacobian (its
+    condition number at float64's rounding level) is screened out as ``actuation_rank``;
+    a merely ill-conditioned one is kept for the synthesis."""
+    from pkmjax.io.structure_study import screen_reason
+    assert screened_out("3T0R", 9, 1.4e15) and screen_reason("condition", 9, 1.4e15) == \
+        "actuation_rank"
+    assert not screened_out("3T0R", 9, 5e3) and screen_reason("condition", 9, 5e3) == "condition"
+    assert screened_out("3T3R", 3) and not screened_out("3T3R", 5)
+    assert screened_out("3T2R", 27) and not screened_out("3T2R", 10)
