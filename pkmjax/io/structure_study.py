@@ -28,6 +28,7 @@ from pkmjax.structures.robots import robot_structures
 from pkmjax.structures.space import robot_structure
 from pkmjax.structures.sweep import family_problem, synthesise_structures
 from pkmjax.structures.types import EnumerationRules
+from pkmjax.synthesis.ladder import CROSSING_STAGE
 from pkmjax.synthesis.objectives import OBJECTIVES, objective_column
 
 __all__ = ["FAMILY_ROBOT_KEYS", "FIELDS", "SCREEN_OUT", "RANK_DEFICIENT_CONDITION",
@@ -42,11 +43,13 @@ FAMILY_ROBOT_KEYS = {"r_base", "r_plf", "p_scale", "prismatic_limits", "qd_max_r
 # move as its class requires: a lower class's start pose (3) or mobility check (27), a 3T3R
 # robot's leg lengths, coupling reach or corner poses (1-3)
 SCREEN_OUT = {"3T3R": (1, 2, 3), "lower": (3, 27)}
-# a best design that fails the condition stage (9) with a condition number above this has
+# a best design that fails the condition stage (9, or its singularity crossing, 28) with a
+# condition number above this has
 # a singular active Jacobian along the trajectory (float64 rounding puts an exactly
 # singular matrix's at about 1e16): the actuation cannot move the platform, reason
 # "actuation_rank"
 RANK_DEFICIENT_CONDITION = 1e12
+CONDITION_STAGES = (9, CROSSING_STAGE)
 
 FIELDS = (["name", "class", "legs", "chain", "short_name", "joints", "base", "platform",
            "actuated", "screened", "screen_stage", "screen_fitness", "valid", "stage_name",
@@ -121,13 +124,13 @@ def screened_out(cls: str, stage: int, condition: float = 0.0) -> bool:
     """Whether a screened structure whose best design fails ``stage`` (with the largest
     condition number ``condition`` along the trajectory) is discarded."""
     return (stage in SCREEN_OUT["3T3R" if cls == "3T3R" else "lower"]
-            or (stage == 9 and condition > RANK_DEFICIENT_CONDITION))
+            or (stage in CONDITION_STAGES and condition > RANK_DEFICIENT_CONDITION))
 
 
 def screen_reason(stage_name: str, stage: int, condition: float) -> str:
     """The screening's reason: the stage's name, ``actuation_rank`` for a condition-stage
     failure of a singular active Jacobian."""
-    return ("actuation_rank" if stage == 9 and condition > RANK_DEFICIENT_CONDITION
+    return ("actuation_rank" if stage in CONDITION_STAGES and condition > RANK_DEFICIENT_CONDITION
             else stage_name)
 
 

@@ -105,5 +105,6 @@ def test_the_screening_rule_names_a_singular_actuation():
     assert screened_out("3T0R", 9, 1.4e15) and screen_reason("condition", 9, 1.4e15) == \
         "actuation_rank"
     assert not screened_out("3T0R", 9, 5e3) and screen_reason("condition", 9, 5e3) == "condition"
+    assert screened_out("3T2R", 28, 2e26) and not screened_out("3T2R", 28, 3e3)  # a crossing
     assert screened_out("3T3R", 3) and not screened_out("3T3R", 5)
     assert screened_out("3T2R", 27) and not screened_out("3T2R", 10)
