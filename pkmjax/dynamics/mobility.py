@@ -46,7 +46,8 @@ from pkmjax.kinematics import legs as LK
 from pkmjax.kinematics import mobility as MB
 from pkmjax.math import linalg
 from pkmjax.math import soa as S
-from pkmjax.model.robot import ParallelRobot, actuated_values
+from pkmjax.model.joint_masks import actuated_values
+from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["ReducedDynamics", "inverse_dynamics", "static_actuator_forces", "actuator_inertia"]
 

@@ -36,7 +36,8 @@ from pkmjax.kinematics.legs import (
 from pkmjax.math import linalg
 from pkmjax.math import soa as S
 from pkmjax.math.rotations import euler_xyz_angles
-from pkmjax.model.robot import ParallelRobot, actuated_values
+from pkmjax.model.joint_masks import actuated_values
+from pkmjax.model.robot import ParallelRobot
 
 
 class PlatformParams(NamedTuple):

@@ -40,7 +40,8 @@ from pkmjax.kinematics.closure import (
 from pkmjax.kinematics.legs import _q_soa, leg_params
 from pkmjax.math import linalg, singular
 from pkmjax.math import soa as S
-from pkmjax.model.robot import ParallelRobot, actuated_values
+from pkmjax.model.joint_masks import actuated_values
+from pkmjax.model.robot import ParallelRobot
 
 __all__ = ["MobilityClass", "CLASSES", "mobility_class", "check_robot",
            "reduced_inverse_jacobian", "actuated_inverse_jacobian", "joint_velocities",

@@ -23,7 +23,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pkmjax.model.robot import JOINT_KINDS, ParallelRobot, joint_kind_masks
+from pkmjax.model.joint_masks import joint_kind_masks
+from pkmjax.model.robot import JOINT_KINDS, ParallelRobot
 
 
 class MassModel(NamedTuple):

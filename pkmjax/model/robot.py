@@ -147,7 +147,7 @@ class ParallelRobot:
         static ``joint_types`` then mark with "P" the joints that may be prismatic in some
         robot of the program (the kernels leave out the prismatic terms of the others),
         and ``actuated`` is None: read the structure through :attr:`prismatic`,
-        :attr:`actuated_mask`, :func:`actuated_values` and :func:`joint_kind_masks`.
+        :attr:`actuated_mask` and :mod:`pkmjax.model.joint_masks`.
     """
 
     joint_types: tuple[tuple[str, ...], ...] = _static()
@@ -198,10 +198,11 @@ class ParallelRobot:
     @property
     def kinds(self) -> tuple[str, ...]:
         """Per leg the joint kinds (:data:`JOINT_KINDS`); the joint types where none are set.
-        Static only: with :attr:`joint_masks` use :func:`joint_kind_masks`."""
+        Static only: with :attr:`joint_masks` use
+        :func:`pkmjax.model.joint_masks.joint_kind_masks`."""
         if self.joint_masks is not None:
             raise ValueError("this robot's joint structure is data (joint_masks): use "
-                             "pkmjax.model.robot.joint_kind_masks")
+                             "pkmjax.model.joint_masks.joint_kind_masks")
         return self.joint_kinds or tuple("".join(t) for t in self.joint_types)
 
     @property
@@ -216,35 +217,6 @@ class ParallelRobot:
 
     def replace(self, **kw) -> "ParallelRobot":
         return dataclasses.replace(self, **kw)
-
-
-def actuated_values(robot: ParallelRobot, v, joint_axis: int = -1):
-    """Each leg's actuated-joint entry of ``v``, whose axes ``joint_axis - 1`` and
-    ``joint_axis`` are legs and joints (e.g. qd (..., m, n) -> (..., m); a Jacobian
-    (..., m, n, k) with ``joint_axis=-2`` -> (..., m, k)).  With :attr:`joint_masks` the
-    entry is selected by the traced mask (exactly: the other joints' values do not enter,
-    even where they are not finite)."""
-    v = jnp.asarray(v)
-    ax = joint_axis % v.ndim
-    if robot.joint_masks is None:
-        idx = (slice(None),) * (ax - 1) + (jnp.arange(robot.n_legs), jnp.asarray(robot.actuated))
-        return v[idx]
-    # a gather at each leg's masked joint: exact, whatever the other joints hold
-    act = jnp.argmax(jnp.asarray(robot.joint_masks.actuated) > 0, axis=-1)  # (m,)
-    idx = act.reshape(act.shape + (1,) * (v.ndim - ax))
-    idx = jnp.broadcast_to(idx, v.shape[:ax] + (1,) + v.shape[ax + 1:])
-    return jnp.squeeze(jnp.take_along_axis(v, idx, axis=ax), axis=ax)
-
-
-def joint_kind_masks(robot: ParallelRobot, dtype=float):
-    """(R, P, U, S) masks (m, n) of the joint kinds (:data:`JOINT_KINDS`): numpy arrays of the
-    static structure, or jax arrays of the traced :attr:`ParallelRobot.joint_masks`."""
-    jm = robot.joint_masks
-    if jm is None:
-        kinds = np.array([list(k) for k in robot.kinds])
-        return tuple((kinds == k).astype(dtype) for k in JOINT_KINDS)
-    p, u, s = jm.prismatic, jm.universal, jm.spherical
-    return 1.0 - p - u - s, p, u, s
 
 
 # ----------------------------------------------------------------------------- frames

@@ -59,7 +59,7 @@ from pkmjax.kinematics import mobility_ik as MIK
 from pkmjax.kinematics.ik import IKSettings
 from pkmjax.math import singular
 from pkmjax.model import mass
-from pkmjax.model.robot import actuated_values
+from pkmjax.model.joint_masks import actuated_values
 from pkmjax.sections import tubes as CS
 from pkmjax.sections.tubes import joint_tubes
 from pkmjax.synthesis.checks import finite_or_inf, joint_ranges, range_excess, stress_ratio

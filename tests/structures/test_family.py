@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pkmjax.kinematics.mobility import mobility_class
-from pkmjax.model.robot import actuated_values
+from pkmjax.model.joint_masks import actuated_values
 from pkmjax.structures import chains as C
 from pkmjax.structures import robots as RB
 from pkmjax.structures.family import family_design, structure_code, structure_family
